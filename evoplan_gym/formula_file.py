@@ -187,10 +187,16 @@ def _clause_text(clause: Formula) -> str:
 
 
 def as_formula(spec: Formula | str | os.PathLike[str]) -> Formula:
-    """Accept a formula, its text, or the path of an ``.stl`` file (what users pass around)."""
+    """Accept a formula, its text, or the path of a formula file (what users pass around).
+
+    A string is a path when it names an existing file or ends in ``.stl`` (so a mistyped file
+    name is reported as missing, not as a syntax error); otherwise it is formula text.
+    """
     if isinstance(spec, Formula):
         return spec
-    if isinstance(spec, os.PathLike) or (isinstance(spec, str) and spec.strip().endswith(".stl")):
+    if isinstance(spec, os.PathLike) or (
+        isinstance(spec, str) and (spec.strip().endswith(".stl") or os.path.isfile(spec))
+    ):
         return load_formula(spec)
     if isinstance(spec, str):
         return parse(spec)

@@ -1,4 +1,4 @@
-"""Hypothesis strategies for STL formulas and traces, and a printer to rtamt's syntax."""
+"""Hypothesis strategies for STL formulas and traces."""
 
 from __future__ import annotations
 
@@ -52,19 +52,3 @@ def traces(draw, length: st.SearchStrategy[int] = ANY_LENGTH, batch: int = 1):
     seed = draw(st.integers(0, 2**32 - 1))
     rng = np.random.default_rng(seed)
     return {name: np.round(rng.uniform(-3, 3, (batch, n)), 1) for name in SIGNALS}
-
-
-def to_rtamt(formula: Formula) -> str:
-    """rtamt 0.4.10 discrete-time syntax, fully bracketed."""
-    if isinstance(formula, Atom):
-        return f"({formula.signal} {formula.op} {formula.threshold!r})"
-    if isinstance(formula, Not):
-        return f"(not {to_rtamt(formula.child)})"
-    if isinstance(formula, And | Or):
-        glue = " and " if isinstance(formula, And) else " or "
-        return "(" + glue.join(to_rtamt(child) for child in formula.children_) + ")"
-    if isinstance(formula, Implies):
-        return f"({to_rtamt(formula.antecedent)} implies {to_rtamt(formula.consequent)})"
-    name = "always" if isinstance(formula, Always) else "eventually"
-    bounds = "" if formula.interval is None else f"[{formula.interval[0]}:{formula.interval[1]}]"
-    return f"({name}{bounds} {to_rtamt(formula.child)})"

@@ -7,7 +7,7 @@ import pytest
 import rtamt
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from stl_strategies import SIGNALS, formulas, to_rtamt, traces
+from stl_strategies import SIGNALS, formulas, traces
 
 from evoplan_gym.stl import (
     MissingSignalError,
@@ -16,6 +16,7 @@ from evoplan_gym.stl import (
     robustness,
     robustness_trace,
 )
+from evoplan_gym.stl.export import to_rtamt
 
 
 def rtamt_trace(formula, signals: dict[str, np.ndarray]) -> np.ndarray:

@@ -46,12 +46,21 @@ _IMPLIES, _OR, _AND, _UNARY = 1, 2, 3, 4
 class MissingSignalError(KeyError):
     """A formula reads a signal that the trace (or env) does not provide."""
 
-    def __init__(self, missing: Iterable[str], available: Iterable[str], *, where: str) -> None:
+    def __init__(
+        self,
+        missing: Iterable[str],
+        available: Iterable[str],
+        *,
+        where: str,
+        used: Iterable[str] = (),
+    ) -> None:
         self.missing = tuple(sorted(missing))
         self.available = tuple(sorted(available))
+        # Suggest only names the formula does not already read: those may be misspellings.
+        unused = sorted(set(self.available) - set(used))
         hints = []
         for name in self.missing:
-            close = difflib.get_close_matches(name, self.available, n=1)
+            close = difflib.get_close_matches(name, unused, n=1)
             hints.append(f"{name!r} (did you mean {close[0]!r}?)" if close else repr(name))
         given = ", ".join(self.available) or "none"
         self.message = f"formula reads {', '.join(hints)}, not in {where}; given: {given}"
@@ -101,7 +110,7 @@ class Formula:
         available = set(available)
         missing = self.signals - available
         if missing:
-            raise MissingSignalError(missing, available, where=where)
+            raise MissingSignalError(missing, available, where=where, used=self.signals)
 
     def robustness(self, signals: Mapping[str, np.typing.ArrayLike], t: int = 0) -> np.ndarray:
         """Robustness at sample ``t`` for each trace of a batch.
