@@ -20,6 +20,7 @@ STL parser, so the body keeps its line numbers in syntax errors.
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import re
 from collections.abc import Mapping
@@ -86,9 +87,9 @@ def read_formula_file(path: str | os.PathLike[str]) -> FormulaFile:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise FileNotFoundError(f"formula file {str(path)!r} does not exist") from None
-    formula = parse(text, source=str(path))
     header: dict[str, tuple[int, str]] = {}
-    for number, line in enumerate(text.splitlines(), start=1):
+    # Split at "\n" only, as the parser counts lines (splitlines() also splits at "\x85", ...).
+    for number, line in enumerate(text.split("\n"), start=1):
         match = _HEADER.match(line.strip())
         if match:
             header.setdefault(match.group(1), (number, match.group(2)))
@@ -102,13 +103,15 @@ def read_formula_file(path: str | os.PathLike[str]) -> FormulaFile:
             f"format version {header['evoplan-formula'][1]!r} is not supported (this is "
             f"version {FORMAT_VERSION}); upgrade evoplan-gym or re-save the file",
         )
+    # Parsed after the version check: a newer format's body may not be this version's syntax.
+    formula = parse(text, source=str(path))
     period = None
     if "sample_period_s" in header:
         try:
             period = float(header["sample_period_s"][1])
         except ValueError:
             period = None
-        if period is None or not period > 0:
+        if period is None or not (math.isfinite(period) and period > 0):
             raise fail("sample_period_s", "expected a positive number of seconds, e.g. 0.25")
     units: dict[str, str] = {}
     if header.get("units", (0, ""))[1]:
@@ -162,20 +165,32 @@ def save_formula(
         units=base.units if units is None else units,
         extra=base.extra if extra is None else extra,
     )
+    # Refuse what read_formula_file would reject or read back differently.
+    if clash := sorted(set(record.extra) & set(_KNOWN_KEYS)):
+        raise ValueError(f"extra keys {clash} are headers of their own: pass them as arguments")
+    period = None if record.sample_period_s is None else float(record.sample_period_s)
+    if period is not None and not (math.isfinite(period) and period > 0):
+        raise ValueError(f"sample_period_s must be a positive number of seconds, got {period!r}")
+    for signal, unit in record.units.items():
+        bad = not signal or not unit or any(c in signal + unit for c in ",=")
+        if bad or signal != signal.strip() or unit != unit.strip():
+            raise ValueError(f"units: {signal!r}={unit!r} needs a name and a unit without ',' '='")
     header = {"evoplan-formula": str(FORMAT_VERSION)}
     if record.name is not None:
         header["name"] = record.name
     if record.source is not None:
         header["source"] = record.source
-    if record.sample_period_s is not None:
-        header["sample_period_s"] = repr(float(record.sample_period_s))
+    if period is not None:
+        header["sample_period_s"] = repr(period)
     if record.units:
         header["units"] = ", ".join(f"{signal}={unit}" for signal, unit in record.units.items())
     header.update(record.extra)
     header["sha256"] = record.sha256
     for key, value in header.items():
-        if "\n" in value or not re.fullmatch(r"[A-Za-z_][\w-]*", key):
-            raise ValueError(f"header {key!r}: keys are identifiers and values one line of text")
+        if "\n" in value or "\r" in value or value != value.strip():
+            raise ValueError(f"header {key!r}: values are one line of text, unpadded: {value!r}")
+        if not re.fullmatch(r"[A-Za-z_][\w-]*", key):
+            raise ValueError(f"header {key!r}: keys are identifiers")
     lines = [f"# {key}: {value}" for key, value in header.items()]
     lines.append(" &\n".join(_clause_text(clause) for clause in conjuncts(record.formula)))
     return atomic_write(path, "\n".join(lines) + "\n")

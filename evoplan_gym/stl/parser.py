@@ -65,7 +65,9 @@ class STLSyntaxError(ValueError):
         self.expected = expected
         self.text = text
         self.reason = message
-        source_line = text.splitlines()[line - 1] if text.splitlines()[line - 1 : line] else ""
+        # Lines are what the column counts in: split at "\n" only (splitlines() also splits at
+        # "\r", "\x0c", "\u2028", ... which a comment may hold, and would show the wrong line).
+        source_line = text.split("\n")[line - 1].rstrip("\r")
         pointer = " " * (column - 1) + "^"
         where = f"{source}: " if source else ""
         super().__init__(
@@ -152,13 +154,16 @@ class _Parser:
         return formula
 
     def _nested(self, rule):
-        self.nesting += 1
-        if self.nesting > MAX_NESTING:
-            self._fail(("a shallower formula",), f"nesting deeper than {MAX_NESTING} levels")
+        self._enter()
         try:
             return rule()
         finally:
             self.nesting -= 1
+
+    def _enter(self) -> None:
+        self.nesting += 1
+        if self.nesting > MAX_NESTING:
+            self._fail(("a shallower formula",), f"nesting deeper than {MAX_NESTING} levels")
 
     def _implies(self) -> Formula:
         left = self._or()
@@ -179,17 +184,21 @@ class _Parser:
         return parts[0] if len(parts) == 1 else And(tuple(parts))
 
     def _unary(self) -> Formula:
-        return self._nested(self._unary_body)
+        self._enter()  # inline rather than _nested(): fewer Python frames per level
+        try:
+            return self._unary_body()
+        finally:
+            self.nesting -= 1
 
     def _unary_body(self) -> Formula:
         token = self._peek
         if self._accept("!"):
-            return Not(self._unary())
+            return Not(self._operand())
         if token.kind == "name" and token.text in ("G", "F"):
             self.index += 1
             interval = self._interval() if self._peek.text == "[" else None
             node = Always if token.text == "G" else Eventually
-            return node(self._unary(), interval)
+            return node(self._operand(), interval)
         if self._accept("("):
             inner = self._implies()
             self._expect(")", f"to close the '(' at column {self._column(token)}")
@@ -197,6 +206,20 @@ class _Parser:
         if token.kind == "name":
             return self._atom()
         return self._fail(("a signal name", "'!'", "'G'", "'F'", "'('"))
+
+    def _operand(self) -> Formula:
+        """The operand of ``!``, ``G`` or ``F``.
+
+        The printer brackets every such operand (``!(...)``, ``G(...)``), so that bracket costs no
+        nesting level of its own: else ``!!...!x <= 1`` could parse while its canonical text,
+        twice as deeply nested, would not.
+        """
+        opening = self._peek
+        if not self._accept("("):
+            return self._unary()
+        inner = self._implies()
+        self._expect(")", f"to close the '(' at column {self._column(opening)}")
+        return inner
 
     def _column(self, token: _Token) -> int:
         return token.offset - (self.text.rfind("\n", 0, token.offset) + 1) + 1
@@ -223,6 +246,9 @@ class _Parser:
                 ("a non-negative integer",),
                 f"expected a non-negative integer (sample offset) {role}, found {_describe(token)}",
             )
+        # int() refuses over 4300 digits; no trace is anywhere near 10**18 samples long.
+        if len(token.text.lstrip("0")) > 18:
+            self._fail(("a smaller integer",), f"interval bound {token.text[:20]}... is too large")
         self.index += 1
         return int(token.text)
 
