@@ -209,10 +209,11 @@ def as_formula(spec: Formula | str | os.PathLike[str]) -> Formula:
     """
     if isinstance(spec, Formula):
         return spec
-    if isinstance(spec, os.PathLike) or (
-        isinstance(spec, str) and (spec.strip().endswith(".stl") or os.path.isfile(spec))
-    ):
-        return load_formula(spec)
     if isinstance(spec, str):
+        spec_path = spec.strip()
+        if spec_path.endswith(".stl") or os.path.isfile(spec_path):
+            return load_formula(spec_path)
         return parse(spec)
+    if isinstance(spec, os.PathLike):
+        return load_formula(spec)
     raise TypeError(f"expected a Formula, formula text or an .stl path, got {type(spec).__name__}")

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import difflib
 import math
+import numbers
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
@@ -39,6 +41,7 @@ Comparison = Literal["<=", "<", ">=", ">"]
 COMPARISONS: tuple[Comparison, ...] = ("<=", "<", ">=", ">")
 Interval = tuple[int, int]
 
+_SIGNAL_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # what the parser reads as a name
 # Binding strength, loosest first; used to print only the parentheses the grammar needs.
 _IMPLIES, _OR, _AND, _UNARY = 1, 2, 3, 4
 
@@ -173,12 +176,17 @@ class Atom(Formula):
     threshold: float
 
     def __post_init__(self) -> None:
-        if not isinstance(self.signal, str) or not self.signal.isidentifier():
-            raise ValueError(f"Atom.signal must be an identifier, got {self.signal!r}")
+        if not isinstance(self.signal, str) or not _SIGNAL_NAME.fullmatch(self.signal):
+            raise ValueError(
+                f"Atom.signal must be an ASCII identifier ([A-Za-z_][A-Za-z0-9_]*), "
+                f"got {self.signal!r}"
+            )
         if self.signal in ("G", "F"):
             raise ValueError("Atom.signal cannot be 'G' or 'F': they are the temporal operators")
         if self.op not in COMPARISONS:
             raise ValueError(f"Atom.op must be one of {', '.join(COMPARISONS)}, got {self.op!r}")
+        if isinstance(self.threshold, bool) or not isinstance(self.threshold, numbers.Real):
+            raise TypeError(f"Atom.threshold must be a real number, got {self.threshold!r}")
         threshold = float(self.threshold)
         if not math.isfinite(threshold):
             raise ValueError(f"Atom.threshold must be finite, got {self.threshold!r}")
