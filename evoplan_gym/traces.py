@@ -4,7 +4,7 @@
   optional ``trace_id`` array of N names.
 * ``.csv``: a header row of signal names, one row per sample; an optional ``trace_id`` column
   splits the rows into traces (consecutive rows with the same id), and an optional ``time`` column
-  is ignored (samples are taken in row order).
+  is ignored (samples are taken in row order). Lines starting with ``#`` are comments.
 
 Both load to a list of :class:`Trace`; each trace's signals are arrays of shape ``(T,)``.
 """
@@ -85,9 +85,10 @@ def _load_npz(path: Path) -> list[Trace]:
 
 def _load_csv(path: Path) -> list[Trace]:
     with path.open(newline="", encoding="utf-8") as handle:
-        reader = csv.reader(handle)
-        header = next(reader, None)
-        if not header:
+        # Comment lines are blanked rather than dropped, so reported line numbers stay true.
+        rows = enumerate(csv.reader("\n" if line.startswith("#") else line for line in handle), 1)
+        header = next((row for _, row in rows if row), None)
+        if header is None:
             raise TraceFileError(f"{path}: empty file; expected a header row of signal names")
         header = [name.strip() for name in header]
         signal_columns = [
@@ -97,7 +98,7 @@ def _load_csv(path: Path) -> list[Trace]:
             raise TraceFileError(f"{path}: the header names no signal columns")
         id_column = header.index(ID_COLUMN) if ID_COLUMN in header else None
         groups: list[tuple[str, list[list[float]]]] = []
-        for line, row in enumerate(reader, start=2):
+        for line, row in rows:
             if not row:
                 continue
             if len(row) != len(header):

@@ -1,6 +1,8 @@
-"""Hypothesis strategies for STL formulas and traces."""
+"""Hypothesis strategies for STL formulas and traces, and the shipped paper formula's path."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 from hypothesis import strategies as st
@@ -17,6 +19,7 @@ from evoplan_gym.stl import (
     Or,
 )
 
+PAPER_FORMULA = Path(__file__).parents[1] / "configs" / "formulas" / "paper_scand.stl"
 SIGNALS = ("x", "y", "z")
 
 thresholds = st.floats(-3, 3, allow_nan=False).map(lambda v: round(v, 3))

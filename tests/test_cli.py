@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from stl_strategies import PAPER_FORMULA
 
 from evoplan_gym.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_VIOLATED, main
 from evoplan_gym.formula_file import save_formula
@@ -85,9 +86,32 @@ def test_sample_outside_a_trace_is_bad_input(npz, capsys):
     assert "--at 3 is outside trace 'calm' (3 samples)" in capsys.readouterr().err
 
 
+def test_shipped_example_traces_get_the_verdicts_their_comments_promise(capsys):
+    example = PAPER_FORMULA.parents[1] / "traces" / "synthetic_walks.csv"
+    assert main(["stl", "check", str(PAPER_FORMULA), str(example), "--json"]) == EXIT_VIOLATED
+    report = {row["trace_id"]: row for row in json.loads(capsys.readouterr().out)["traces"]}
+    assert {name: row["satisfied"] for name, row in report.items()} == {
+        "calm": True,
+        "rushing": False,
+        "close_pass": False,
+        "crowded": True,
+    }
+    assert report["rushing"]["binding_clause"] == "G(speed <= 2.603)"
+    assert report["close_pass"]["robustness"] == pytest.approx(0.42 - 0.6)
+
+
+def test_csv_comment_lines_keep_line_numbers(tmp_path):
+    path = tmp_path / "c.csv"
+    path.write_text("# a comment, with a comma\nspeed,gap\n# another\n1.0,2.0\n1.5,oops\n")
+    with pytest.raises(TraceFileError, match=r"c\.csv:5: column 'gap': 'oops' is not a number"):
+        load_traces(path)
+    path.write_text("# comment\nspeed,gap\n# another\n1.0,2.0\n1.5,1.0\n")
+    (trace,) = load_traces(path)
+    np.testing.assert_array_equal(trace.signals["speed"], [1.0, 1.5])
+
+
 def test_show_prints_canonical_form_and_clauses(capsys):
-    paper = Path(__file__).parents[1] / "configs" / "formulas" / "paper_scand.stl"
-    assert main(["stl", "show", str(paper)]) == EXIT_OK
+    assert main(["stl", "show", str(PAPER_FORMULA)]) == EXIT_OK
     out = capsys.readouterr().out
     assert "signals (17)" in out and "17 clauses" in out
     assert "[7] G(crowd_count >= 3.0 | min_clearance >= 0.6)" in out

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from stl_strategies import PAPER_FORMULA as PAPER
 from stl_strategies import formulas
 
 from evoplan_gym.stl import (
@@ -23,8 +22,6 @@ from evoplan_gym.stl import (
     conjuncts,
     parse,
 )
-
-PAPER = Path(__file__).parents[1] / "configs" / "formulas" / "paper_scand.stl"
 
 a = Atom("a", ">", 0.0)
 b = Atom("b", ">", 0.0)

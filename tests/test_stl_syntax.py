@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
+from stl_strategies import PAPER_FORMULA as PAPER
 from stl_strategies import formulas
 
 from evoplan_gym.stl import (
@@ -23,8 +23,6 @@ from evoplan_gym.stl import (
     conjuncts,
     parse,
 )
-
-PAPER = Path(__file__).parents[1] / "configs" / "formulas" / "paper_scand.stl"
 
 a = Atom("a", ">", 0.0)
 b = Atom("b", "<=", 1.0)
