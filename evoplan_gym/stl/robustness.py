@@ -328,12 +328,11 @@ class _Plan:
     def _reduce(
         group: _Group, arrays: Mapping[str, np.ndarray], t: int, length: int, out: np.ndarray
     ) -> None:
-        start = t + group.lo
         if group.agg == "point":
             for row, name in enumerate(group.names):
-                out[row] = arrays[name][:, start]
+                out[row] = arrays[name][:, t + group.lo]
             return
-        stop = length if group.hi is None else min(t + group.hi + 1, length)
+        start, stop = _window(group.lo, group.hi, t, length)
         if start >= stop:
             out[...] = _IDENTITY[group.agg]  # the signal's reduction over no samples
             return
@@ -369,8 +368,7 @@ class _Plan:
 
 def _fallback(expr: _Fallback, arrays: Mapping[str, np.ndarray], t: int, length: int) -> np.ndarray:
     batch = next(iter(arrays.values())).shape[0]
-    start = t + expr.lo
-    stop = length if expr.hi is None else min(t + expr.hi + 1, length)
+    start, stop = _window(expr.lo, expr.hi, t, length)
     if start >= stop:
         value = np.full(batch, _IDENTITY[expr.agg])
     else:
@@ -379,6 +377,11 @@ def _fallback(expr: _Fallback, arrays: Mapping[str, np.ndarray], t: int, length:
         window = {name: arrays[name][:, start:end] for name in expr.node.signals}
         value = _REDUCE[expr.agg](_trace(expr.node, window)[:, : stop - start], axis=-1)
     return -value if expr.negated else value
+
+
+def _window(lo: int, hi: int | None, t: int, length: int) -> tuple[int, int]:
+    """Samples ``[start, stop)`` of the window ``[t + lo, t + hi]``, cut at the trace end."""
+    return t + lo, length if hi is None else min(t + hi + 1, length)
 
 
 def _plan(formula: Formula) -> _Plan:
