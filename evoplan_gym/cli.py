@@ -10,6 +10,7 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -26,7 +27,7 @@ EXIT_OK, EXIT_VIOLATED, EXIT_BAD_INPUT = 0, 1, 2
 def _stl_check(args: argparse.Namespace) -> int:
     formula = as_formula(args.formula)
     clauses = conjuncts(formula)
-    rows = []
+    rows: list[dict[str, Any]] = []
     for trace in load_traces(args.traces):
         formula.require_signals(trace.signals, where=f"trace {trace.trace_id!r} of {args.traces}")
         if not -trace.length <= args.at < trace.length:

@@ -113,8 +113,8 @@ def _load_csv(path: Path) -> list[Trace]:
         raise TraceFileError(f"{path}: no samples below the header")
     names = [header[i] for i in signal_columns]
     traces = []
-    for trace_id, rows in groups:
-        samples = np.array(rows, dtype=np.float64)
+    for trace_id, group in groups:
+        samples = np.array(group, dtype=np.float64)
         traces.append(Trace(trace_id, {name: samples[:, i] for i, name in enumerate(names)}))
     return traces
 

@@ -7,7 +7,7 @@ column is ``0, 1, 2, ...``.
 
 from __future__ import annotations
 
-from evoplan_gym.stl.syntax import Always, And, Atom, Formula, Implies, Not, Or
+from evoplan_gym.stl.syntax import Always, And, Atom, Eventually, Formula, Implies, Not, Or
 
 __all__ = ["to_rtamt"]
 
@@ -28,6 +28,8 @@ def to_rtamt(formula: Formula) -> str:
         return "(" + glue.join(to_rtamt(child) for child in formula.children_) + ")"
     if isinstance(formula, Implies):
         return f"({to_rtamt(formula.antecedent)} implies {to_rtamt(formula.consequent)})"
+    if not isinstance(formula, Always | Eventually):
+        raise TypeError(f"unknown formula node {type(formula).__name__}")
     name = "always" if isinstance(formula, Always) else "eventually"
     bounds = "" if formula.interval is None else f"[{formula.interval[0]}:{formula.interval[1]}]"
     return f"({name}{bounds} {to_rtamt(formula.child)})"

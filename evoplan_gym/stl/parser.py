@@ -18,11 +18,13 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+from typing import NoReturn, cast
 
 from evoplan_gym.stl.syntax import (
     Always,
     And,
     Atom,
+    Comparison,
     Eventually,
     Formula,
     Implies,
@@ -105,14 +107,14 @@ class _Parser:
                     f"unexpected character {self.text[offset]!r}",
                     ("a signal name", "a number", "an operator"),
                 )
-            kind = match.lastgroup
+            kind = match.lastgroup or ""
             if kind != "space":
                 tokens.append(_Token(kind, match.group(), offset))
             offset = match.end()
         tokens.append(_Token("end", "", len(self.text)))
         return tokens
 
-    def _fail_at(self, offset: int, message: str, expected: tuple[str, ...]) -> None:
+    def _fail_at(self, offset: int, message: str, expected: tuple[str, ...]) -> NoReturn:
         line = self.text.count("\n", 0, offset) + 1
         column = offset - (self.text.rfind("\n", 0, offset) + 1) + 1
         raise STLSyntaxError(
@@ -124,7 +126,7 @@ class _Parser:
             source=self.source,
         )
 
-    def _fail(self, expected: tuple[str, ...], detail: str = "") -> None:
+    def _fail(self, expected: tuple[str, ...], detail: str = "") -> NoReturn:
         token = self.tokens[self.index]
         wanted = " or ".join(expected)
         self._fail_at(
@@ -205,7 +207,7 @@ class _Parser:
             return inner
         if token.kind == "name":
             return self._atom()
-        return self._fail(("a signal name", "'!'", "'G'", "'F'", "'('"))
+        self._fail(("a signal name", "'!'", "'G'", "'F'", "'('"))
 
     def _operand(self) -> Formula:
         """The operand of ``!``, ``G`` or ``F``.
@@ -273,7 +275,7 @@ class _Parser:
         if not math.isfinite(value):
             self._fail(("a finite number",), f"threshold {number.text} is not a finite float")
         self.index += 1
-        return Atom(name.text, op.text, value)
+        return Atom(name.text, cast(Comparison, op.text), value)
 
 
 def parse(text: str, *, source: str | None = None) -> Formula:

@@ -169,10 +169,12 @@ def _sliding(r: np.ndarray, interval: tuple[int, int] | None, agg: Agg) -> np.nd
 
 def _reach(node: Formula) -> int | None:
     """How many samples past ``t`` the value at ``t`` depends on (None: up to the trace end)."""
-    below = [_reach(child) for child in node.children()]
-    if any(r is None for r in below):
-        return None
-    deepest = max(below, default=0)
+    deepest = 0
+    for child in node.children():
+        below = _reach(child)
+        if below is None:
+            return None
+        deepest = max(deepest, below)
     if isinstance(node, Always | Eventually):
         return None if node.interval is None else node.interval[1] + deepest
     return deepest
@@ -363,6 +365,7 @@ class _Plan:
         for sub in expr.subs:
             value = self._combine(sub, values, arrays, t, length)
             out = value if out is None else fold(out, value)
+        assert out is not None  # a combine always has an atom or a sub-expression
         return out
 
 

@@ -27,6 +27,7 @@ __all__ = [
     "Always",
     "And",
     "Atom",
+    "Comparison",
     "Eventually",
     "Formula",
     "Implies",
@@ -159,12 +160,7 @@ def _require_formulas(node: Formula, *children: object) -> None:
             raise TypeError(f"{type(node).__name__} takes formulas, got {child!r}")
 
 
-def _frozen(cls):
-    """Frozen, structurally compared dataclass; ``cached_property`` still works (no slots)."""
-    return dataclass(frozen=True, repr=False)(cls)
-
-
-@_frozen
+@dataclass(frozen=True, repr=False)  # structural eq/hash; no slots, so cached_property works
 class Atom(Formula):
     """``signal OP threshold``; robustness ``x - c`` for ``>=``/``>``, ``c - x`` for ``<=``/``<``.
 
@@ -211,7 +207,7 @@ class Atom(Formula):
         return f"Atom({self.signal!r}, {self.op!r}, {self.threshold!r})"
 
 
-@_frozen
+@dataclass(frozen=True, repr=False)
 class Not(Formula):
     """``!phi``: robustness ``-rho(phi)``."""
 
@@ -259,7 +255,7 @@ class _Junction(Formula):
         return f"{type(self).__name__}({self.children_!r})"
 
 
-@_frozen
+@dataclass(frozen=True, repr=False)
 class And(_Junction):
     """``phi & psi & ...``: robustness is the minimum over the children."""
 
@@ -268,7 +264,7 @@ class And(_Junction):
     _precedence: ClassVar[int] = _AND
 
 
-@_frozen
+@dataclass(frozen=True, repr=False)
 class Or(_Junction):
     """``phi | psi | ...``: robustness is the maximum over the children."""
 
@@ -277,7 +273,7 @@ class Or(_Junction):
     _precedence: ClassVar[int] = _OR
 
 
-@_frozen
+@dataclass(frozen=True, repr=False)
 class Implies(Formula):
     """``phi -> psi`` (right-associative): robustness ``max(-rho(phi), rho(psi))``."""
 
@@ -330,7 +326,7 @@ class _Temporal(Formula):
         return f"{type(self).__name__}({self.child!r}, interval={self.interval!r})"
 
 
-@_frozen
+@dataclass(frozen=True, repr=False)
 class Always(_Temporal):
     """``G phi`` / ``G[a,b] phi``: minimum of ``rho(phi)`` over the window (+inf when empty)."""
 
@@ -339,7 +335,7 @@ class Always(_Temporal):
     symbol: ClassVar[str] = "G"
 
 
-@_frozen
+@dataclass(frozen=True, repr=False)
 class Eventually(_Temporal):
     """``F phi`` / ``F[a,b] phi``: maximum of ``rho(phi)`` over the window (-inf when empty)."""
 
