@@ -74,7 +74,9 @@ def test_state_carries_over_between_rollouts() -> None:
     actions = rng.integers(0, 4, size=(4, 10))
     whole = rollout(LIMITS, RobotState.at_rest(np.zeros((4, 3))), actions)
     first = rollout(LIMITS, RobotState.at_rest(np.zeros((4, 3))), actions[:, :6])
-    middle = RobotState(*(first[key][:, -1] for key in ("x", "y", "yaw", "speed", "yaw_rate", "accel")))
+    middle = RobotState(
+        *(first[key][:, -1] for key in ("x", "y", "yaw", "speed", "yaw_rate", "accel"))
+    )
     second = rollout(LIMITS, middle, actions[:, 6:])
     for key in ("speed", "yaw_rate", "accel", "jerk"):
         np.testing.assert_allclose(whole[key][:, 6:], second[key], atol=1e-12)
@@ -82,7 +84,7 @@ def test_state_carries_over_between_rollouts() -> None:
 
 
 def test_bad_limits_name_the_field() -> None:
-    with pytest.raises(ValueError, match="robot.cruise_speed"):
+    with pytest.raises(ValueError, match=r"robot\.cruise_speed"):
         DiffDriveLimits(cruise_speed=0.0)
-    with pytest.raises(ValueError, match="robot.substeps"):
+    with pytest.raises(ValueError, match=r"robot\.substeps"):
         DiffDriveLimits(substeps=0)

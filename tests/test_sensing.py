@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evoplan_gym.envs.sensing import SIGNAL_NAMES, KINEMATIC_SIGNALS, SensorConfig, StaticScene
+from evoplan_gym.envs.sensing import KINEMATIC_SIGNALS, SIGNAL_NAMES, SensorConfig, StaticScene
 
 ROBOT_R, WALL_R = 0.25, 0.05
 BOX = np.array([[0, 0, 10, 0], [10, 0, 10, 8], [10, 8, 0, 8], [0, 8, 0, 0], [4, 3, 6, 5]], float)
@@ -23,7 +23,7 @@ def dense_points(sc: StaticScene, n: int = 4001) -> np.ndarray:
 
 
 def segment_distance(points: np.ndarray, segments: np.ndarray = BOX) -> np.ndarray:
-    """Distance of each point (P, 2) to the nearest segment centre line, by the closest-point formula."""
+    """Distance of each point (P, 2) to the nearest segment centre line (closest-point formula)."""
     a, b = segments[:, None, :2], segments[:, None, 2:]
     d = b - a
     t = np.clip(((points[None] - a) * d).sum(-1) / (d * d).sum(-1), 0.0, 1.0)
@@ -74,9 +74,7 @@ def test_ttc_matches_marching_along_the_motion(seed: int) -> None:
     sc = scene()
     pos, yaw, speed, humans, vel, radius = random_scene(seed)
     speed = max(speed, 0.3)
-    out = sc.signals(
-        pos[None], np.array([yaw]), np.array([speed]), humans[None], vel[None], radius
-    )
+    out = sc.signals(pos[None], np.array([yaw]), np.array([speed]), humans[None], vel[None], radius)
     heading = np.array([np.cos(yaw), np.sin(yaw)])
     times = np.linspace(0.0, 10.0, 4001)
     robot = pos + times[:, None] * speed * heading
@@ -146,8 +144,14 @@ def test_batch_rows_equal_single_rows() -> None:
     radius = rows[0][5]
     batch = sc.signals(pos, yaw, speed, humans, vel, radius)
     for i in range(5):
-        one = sc.signals(pos[i : i + 1], yaw[i : i + 1], speed[i : i + 1], humans[i : i + 1],
-                         vel[i : i + 1], radius)
+        one = sc.signals(
+            pos[i : i + 1],
+            yaw[i : i + 1],
+            speed[i : i + 1],
+            humans[i : i + 1],
+            vel[i : i + 1],
+            radius,
+        )
         for name, value in one.items():
             assert batch[name][i] == value[0], name
 

@@ -60,15 +60,14 @@ class DiffDriveLimits:
         """Target forward speed and yaw rate of each action (any shape), as float arrays."""
         actions = np.asarray(actions)
         speed = np.where(actions == Action.FORWARD, self.cruise_speed, 0.0)
-        yaw_rate = np.select(
-            [actions == Action.LEFT, actions == Action.RIGHT], [self.turn_rate, -self.turn_rate], 0.0
-        )
+        turns = [actions == Action.LEFT, actions == Action.RIGHT]
+        yaw_rate = np.select(turns, [self.turn_rate, -self.turn_rate], 0.0)
         return speed, yaw_rate
 
 
 @dataclass
 class RobotState:
-    """Kinematic state of N robots (arrays of shape (N,)); `accel` is the last step's signed dv/dt."""
+    """Kinematic state of N robots, arrays of shape (N,); `accel` is the last step's signed dv/dt."""
 
     x: np.ndarray
     y: np.ndarray
@@ -134,7 +133,8 @@ def rollout(
     yaw_rates = np.empty((n, k, s))
     speed, yaw_rate = state.speed, state.yaw_rate
     for step in range(k):
-        speeds[:, step], yaw_rates[:, step] = step_profile(limits, speed, yaw_rate, actions[:, step])
+        profile = step_profile(limits, speed, yaw_rate, actions[:, step])
+        speeds[:, step], yaw_rates[:, step] = profile
         speed, yaw_rate = speeds[:, step, -1], yaw_rates[:, step, -1]
     dt = limits.dt
     flat_yaw_rate = yaw_rates.reshape(n, k * s)

@@ -1,0 +1,97 @@
+"""CrowdNav-v0 speed: env steps/s against the bare physics it runs, in one process.
+
+Prints, for one val_unseen world with ``--humans`` humans and 32 rays:
+
+- env steps/s (random actions, resets included), and microseconds per step;
+- the bare ``pymunk.Space.step`` cost of that same world times the sub-steps per env step, i.e.
+  the floor any pymunk crowd env pays, and the env's cost as a multiple of it;
+- the social-force, ray and signal costs per call, so a regression points at its part;
+- the predictive model: 4 action sequences x K=5 steps, all signals (the shield's query).
+
+Usage::
+
+    python benchmarks/crowdnav_steps.py [--humans 30] [--steps 5000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import timeit
+
+import gymnasium as gym
+import numpy as np
+
+import evoplan_gym  # noqa: F401  (registers the env ids)
+from evoplan_gym.envs.crowdnav import CrowdNavEnv
+
+
+def per_call_us(fn, number: int) -> float:  # type: ignore[no-untyped-def]
+    """Best of 5 repeats, microseconds per call (the minimum is the least noisy estimate)."""
+    return min(timeit.repeat(fn, number=number, repeat=5)) / number * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--humans", type=int, default=30, help="humans in the world (0-50)")
+    parser.add_argument("--steps", type=int, default=5000, help="env steps to time")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+
+    config = {"split": "val_unseen", "num_humans": args.humans, "max_episode_steps": 500}
+    env = gym.make("evoplan/CrowdNav-v0", config=config)
+    base: CrowdNavEnv = env.unwrapped  # type: ignore[assignment]
+    rng = np.random.default_rng(args.seed)
+    env.reset(seed=args.seed)
+    actions = rng.choice(4, size=args.steps, p=[0.1, 0.6, 0.15, 0.15])
+    start = time.perf_counter()
+    for action in actions:
+        _, _, terminated, truncated, _ = env.step(int(action))
+        if terminated or truncated:
+            env.reset()
+    elapsed = time.perf_counter() - start
+    env_us = elapsed / args.steps * 1e6
+
+    env.reset(seed=args.seed)
+    space, substeps, dt = base.space, base.limits.substeps, base.limits.dt
+    physics_us = per_call_us(lambda: space.step(dt), 2000) * substeps
+    bodies = base._read_bodies()
+    humans = bodies[:-1]
+    social_us = per_call_us(
+        lambda: base.crowd.desired_velocities(
+            humans[:, :2], humans[:, 2:], bodies[-1:, :2], bodies[-1:, 2:], 0.25
+        ),
+        2000,
+    )
+    pos, yaw = base.robot_position(), float(base.state.yaw[0])
+    rays_us = per_call_us(
+        lambda: base.scene.rays(pos, yaw, humans[:, :2], base.humans_radius), 2000
+    )
+    zero = np.zeros(1)
+    signals_us = per_call_us(lambda: base._signals(zero, zero, zero), 2000)
+    menu = np.array([[a] * 5 for a in range(4)])
+    predict_us = per_call_us(lambda: base.predict_signals(menu), 1000)
+
+    print(
+        f"CrowdNav-v0, {args.humans} humans, {base.config.sensing.num_rays} rays, "
+        f"{len(base.layout.segments)} wall segments, {substeps} sub-steps of {dt * 1e3:.1f} ms"
+    )
+    print(
+        f"  env:               {1e6 / env_us:8.0f} steps/s   ({env_us:6.1f} us/step, with resets)"
+    )
+    print(
+        f"  bare pymunk:       {1e6 / physics_us:8.0f} steps/s   ({physics_us:6.1f} us = "
+        f"Space.step x {substeps}); env / physics = {env_us / physics_us:.2f}x"
+    )
+    print(
+        f"  social force:      {social_us:6.1f} us/call   rays: {rays_us:6.1f} us   "
+        f"signals: {signals_us:6.1f} us"
+    )
+    print(
+        f"  predict_signals:   {predict_us:6.1f} us  (4 sequences x K=5, all "
+        f"{len(base.signal_names)} signals; target <= 150 us)"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Policies to shield and compare: privileged experts, baselines, learned policies."""
