@@ -1,0 +1,267 @@
+"""PDDL in, plans out: load a domain and problem with unified-planning, read and write plans.
+
+Parsing is unified-planning's :class:`~unified_planning.io.PDDLReader`; this module only makes its
+failures readable (which file, which line, what was expected) and refuses, up front and by
+name, the PDDL requirements the planner does not handle. Supported: :data:`SUPPORTED_REQUIREMENTS`.
+
+Plans are text, one ``(action arg ...)`` per line, the format VAL and Fast Downward use; ``;``
+starts a comment (Fast Downward ends its plans with ``; cost = 4 (unit cost)``).
+
+>>> steps = parse_plan_text("(pick-up a)\\n; a comment\\n(stack a b)")
+>>> [str(step) for step in steps]
+['(pick-up a)', '(stack a b)']
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import unified_planning.model as up_model
+from pyparsing.exceptions import ParseBaseException
+from unified_planning.exceptions import UPException
+from unified_planning.io import PDDLReader
+from unified_planning.plans import ActionInstance, SequentialPlan
+from unified_planning.shortcuts import get_environment
+
+from evoplan_gym.atomic_io import atomic_write
+
+__all__ = [
+    "SUPPORTED_REQUIREMENTS",
+    "PDDLError",
+    "PlanStep",
+    "PlanSyntaxError",
+    "format_plan",
+    "from_sequential_plan",
+    "load_problem",
+    "parse_plan_text",
+    "read_plan",
+    "to_sequential_plan",
+    "write_plan",
+]
+
+#: The PDDL requirements the planner's grounded simulator implements (``:adl``-free STRIPS with
+#: types, negative preconditions, equality and conditional effects).
+SUPPORTED_REQUIREMENTS = (
+    ":strips",
+    ":typing",
+    ":negative-preconditions",
+    ":equality",
+    ":conditional-effects",
+)
+
+# unified-planning's ProblemKind features the planner handles, and for the others the PDDL
+# requirement a domain author would recognise them by.
+_SUPPORTED_FEATURES = {
+    "ACTION_BASED",
+    "FLAT_TYPING",
+    "HIERARCHICAL_TYPING",
+    "NEGATIVE_CONDITIONS",
+    "EQUALITIES",
+    "CONDITIONAL_EFFECTS",
+    "STATIC_FLUENTS_IN_BOOLEAN_ASSIGNMENTS",
+    "FLUENTS_IN_BOOLEAN_ASSIGNMENTS",
+}
+_FEATURE_REQUIREMENT = {
+    "DISJUNCTIVE_CONDITIONS": ":disjunctive-preconditions",
+    "EXISTENTIAL_CONDITIONS": ":existential-preconditions",
+    "UNIVERSAL_CONDITIONS": ":universal-preconditions",
+    "FORALL_EFFECTS": ":conditional-effects with forall",
+    "CONTINUOUS_TIME": ":durative-actions",
+    "DISCRETE_TIME": ":durative-actions",
+    "INT_FLUENTS": ":numeric-fluents",
+    "REAL_FLUENTS": ":numeric-fluents",
+    "OBJECT_FLUENTS": ":object-fluents",
+    "ACTIONS_COST": ":action-costs",
+}
+_REQUIREMENTS_SECTION = re.compile(r"\(\s*:requirements\b([^)]*)\)", re.IGNORECASE)
+_UP_POSITION = re.compile(r"line:\s*(\d+),\s*col\s*(\d+)")
+_PLAN_LINE = re.compile(r"^\(\s*([^()\s]+)((?:\s+[^()\s]+)*)\s*\)$")
+
+
+class PDDLError(ValueError):
+    """A PDDL file that cannot be used: its path, line and column, and what was expected there.
+
+    :param path: the file at fault.
+    :param message: what is wrong.
+    :param line: 1-based line, when known.
+    :param column: 1-based column, when known.
+    :param expected: what would have been valid there, phrased as a fix.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        message: str,
+        *,
+        line: int | None = None,
+        column: int | None = None,
+        expected: str | None = None,
+    ) -> None:
+        self.path, self.line, self.column, self.expected = str(path), line, column, expected
+        where = self.path + (f":{line}" if line else "") + (f":{column}" if column else "")
+        super().__init__(f"{where}: {message}" + (f" (expected {expected})" if expected else ""))
+
+
+class PlanSyntaxError(ValueError):
+    """A plan line that is not ``(action arg ...)``; names the source and the line."""
+
+    def __init__(self, source: str, line: int, text: str, expected: str) -> None:
+        self.source, self.line, self.text, self.expected = source, line, text, expected
+        super().__init__(
+            f"{source}:{line}: cannot read {text!r} as a plan step (expected {expected})"
+        )
+
+
+@dataclass(frozen=True)
+class PlanStep:
+    """One plan line: an action name and its object arguments, lower case as PDDL reads them."""
+
+    action: str
+    args: tuple[str, ...] = ()
+
+    def __str__(self) -> str:
+        return "(" + " ".join((self.action, *self.args)) + ")"
+
+
+def load_problem(
+    domain: str | os.PathLike[str], problem: str | os.PathLike[str]
+) -> up_model.Problem:
+    """Parse ``domain`` and ``problem`` with unified-planning and check the requirements.
+
+    :raises FileNotFoundError: a file is missing.
+    :raises PDDLError: a file does not parse, or uses a requirement the planner lacks.
+    """
+    domain_path, problem_path = Path(domain), Path(problem)
+    domain_text = _read(domain_path)
+    problem_text = _read(problem_path)
+    _check_declared_requirements(domain_path, domain_text)
+    get_environment().credits_stream = None
+    try:
+        parsed = PDDLReader().parse_problem_string(domain_text, problem_text)
+    except (ParseBaseException, SyntaxError, UPException, KeyError, AssertionError) as error:
+        raise _located(error, domain_path, domain_text, problem_path) from None
+    _check_used_features(domain_path, parsed)
+    return parsed
+
+
+def _read(path: Path) -> str:
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such PDDL file")
+    return path.read_text(encoding="utf-8-sig")
+
+
+def _check_declared_requirements(path: Path, text: str) -> None:
+    """Reject a declared requirement outside :data:`SUPPORTED_REQUIREMENTS`, naming its line."""
+    for section in _REQUIREMENTS_SECTION.finditer(text):
+        for requirement in section.group(1).lower().split():
+            if requirement not in SUPPORTED_REQUIREMENTS:
+                line = text.count("\n", 0, section.start()) + 1
+                raise PDDLError(
+                    path,
+                    f"requirement {requirement} is not supported by the planner",
+                    line=line,
+                    expected=f"only {' '.join(SUPPORTED_REQUIREMENTS)}",
+                )
+
+
+def _check_used_features(path: Path, problem: up_model.Problem) -> None:
+    """Catch features used without being declared (UP infers them from the parsed model)."""
+    unsupported = sorted(set(problem.kind.features) - _SUPPORTED_FEATURES)
+    if unsupported:
+        names = ", ".join(_FEATURE_REQUIREMENT.get(f, f.lower()) for f in unsupported)
+        raise PDDLError(
+            path,
+            f"uses {names}, which the planner does not support",
+            expected=f"a domain within {' '.join(SUPPORTED_REQUIREMENTS)}",
+        )
+
+
+def _located(
+    error: Exception, domain_path: Path, domain_text: str, problem_path: Path
+) -> PDDLError:
+    """Say which file ``error`` is in (re-parsing the domain alone tells) and where."""
+    try:
+        PDDLReader().parse_problem_string(domain_text)
+        path = problem_path
+    except (ParseBaseException, SyntaxError, UPException, KeyError, AssertionError):
+        path = domain_path
+    message = str(error).split("\n")[0]
+    if isinstance(error, ParseBaseException):
+        return PDDLError(
+            path,
+            f"syntax error near {error.line.strip()!r}",
+            line=error.lineno,
+            column=error.col,
+            expected=error.msg.removeprefix("Expected ").split(", found")[0],
+        )
+    position = _UP_POSITION.search(str(error))
+    line, column = (int(position[1]), int(position[2])) if position else (None, None)
+    expected = None
+    if "Not able to handle" in message:
+        expected = "a predicate declared in the domain's :predicates, with its arity"
+    elif "Undefined name" in message or "invalid expression" in message:
+        expected = "an action parameter, a domain constant or an object of the problem"
+    return PDDLError(
+        path, message.split(" found at line")[0], line=line, column=column, expected=expected
+    )
+
+
+def parse_plan_text(text: str, source: str = "<plan>") -> list[PlanStep]:
+    """Read a plan: one ``(action arg ...)`` per line; blank lines and ``;`` comments skipped.
+
+    :raises PlanSyntaxError: a line is not of that form, naming ``source`` and the line.
+    """
+    steps: list[PlanStep] = []
+    for number, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split(";", 1)[0].strip()
+        if not line:
+            continue
+        match = _PLAN_LINE.match(line)
+        if match is None:
+            raise PlanSyntaxError(source, number, raw.strip(), "'(action-name arg ...)'")
+        steps.append(PlanStep(match[1].lower(), tuple(match[2].lower().split())))
+    return steps
+
+
+def read_plan(path: str | os.PathLike[str]) -> list[PlanStep]:
+    """Read a plan file (see :func:`parse_plan_text`)."""
+    return parse_plan_text(Path(path).read_text(encoding="utf-8"), source=str(path))
+
+
+def format_plan(steps: Iterable[PlanStep]) -> str:
+    """The plan as text, one step per line, with a trailing newline when non-empty."""
+    return "".join(f"{step}\n" for step in steps)
+
+
+def write_plan(path: str | os.PathLike[str], steps: Iterable[PlanStep]) -> Path:
+    """Write a plan file atomically."""
+    return atomic_write(path, format_plan(steps))
+
+
+def to_sequential_plan(problem: up_model.Problem, steps: Sequence[PlanStep]) -> SequentialPlan:
+    """unified-planning's plan object for ``steps`` (for its validator and writers).
+
+    :raises ValueError: a step names an action or object the problem lacks.
+    """
+    instances = []
+    for number, step in enumerate(steps, start=1):
+        if not problem.has_action(step.action):
+            raise ValueError(f"step {number} {step}: the problem has no action {step.action!r}")
+        try:
+            objects = [problem.object(name) for name in step.args]
+        except UPException as error:
+            raise ValueError(f"step {number} {step}: {error}") from None
+        instances.append(ActionInstance(problem.action(step.action), objects))
+    return SequentialPlan(instances)
+
+
+def from_sequential_plan(plan: SequentialPlan) -> list[PlanStep]:
+    """Our steps for a unified-planning plan (e.g. one Fast Downward returned)."""
+    return [
+        PlanStep(instance.action.name, tuple(str(arg) for arg in instance.actual_parameters))
+        for instance in plan.actions
+    ]
