@@ -287,6 +287,11 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         self._write_buffer = pymunk.batch.Buffer()  # wraps our array: never read into it
         self._robot_row = len(humans)
 
+    def human_states(self) -> tuple[np.ndarray, np.ndarray]:
+        """Privileged: every human's position and velocity now, (H, 2) each (m, m/s)."""
+        bodies = self._read_bodies()[: self._robot_row]
+        return bodies[:, :2].copy(), bodies[:, 2:].copy()
+
     def robot_position(self) -> np.ndarray:
         """The robot's position (x, y), m."""
         return np.array([self.state.x[0], self.state.y[0]])
