@@ -51,7 +51,7 @@ import pymunk.batch
 from gymnasium import spaces
 
 from ..config import from_dict, to_dict
-from .episodes import Episode, EpisodeSet, load_split, resize_humans, world
+from .episodes import Episode, EpisodeSet, HumanScript, load_split, resize_humans, world
 from .layout import WALL_RADIUS, Layout
 from .navgrid import DistanceField
 from .pedestrians import Crowd, SocialForceParams
@@ -126,6 +126,12 @@ def _merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
 def _distance_field(layout_id: str, layout_seed: int, goal: tuple[float, float]) -> DistanceField:
     """Geodesic distance to a goal, cached: an episode replayed often costs one wavefront."""
     return world(layout_id, layout_seed)[1].distance_field(goal)
+
+
+@lru_cache(maxsize=256)
+def _resized_humans(episode: Episode, num_humans: int) -> tuple[HumanScript, ...]:
+    """`resize_humans`, cached: drawing new walkers and crossers costs tens of milliseconds."""
+    return resize_humans(episode, num_humans)
 
 
 class CrowdNavEnv(gym.Env[Any, np.int64]):
@@ -229,7 +235,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
     def _build_world(self, episode: Episode) -> None:
         humans = list(episode.humans)
         if self.config.num_humans is not None:
-            humans = list(resize_humans(episode, self.config.num_humans))
+            humans = list(_resized_humans(episode, self.config.num_humans))
         attentive = np.array([h.attentive for h in humans], dtype=bool)
         if self.config.inattentive_fraction is not None:
             draws = np.random.default_rng([episode.seed, 1]).random(len(humans))
@@ -253,7 +259,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         space.damping = 1.0  # no drag: a body keeps exactly the velocity it is given
         for x1, y1, x2, y2 in self.layout.segments:
             wall = pymunk.Segment(space.static_body, (x1, y1), (x2, y2), WALL_RADIUS)
-            wall.collision_type, wall.friction, wall.elasticity = _WALL, 0.0, 0.0
+            wall.collision_type = _WALL  # friction and elasticity default to 0
             space.add(wall)
         self._human_index: dict[pymunk.Shape, int] = {}
         bodies = []
@@ -261,7 +267,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
             body = pymunk.Body(70.0, math.inf)
             body.position = human.start
             disc = pymunk.Circle(body, human.radius)
-            disc.collision_type, disc.friction, disc.elasticity = _HUMAN, 0.0, 0.0
+            disc.collision_type = _HUMAN
             space.add(body, disc)
             self._human_index[disc] = i
             bodies.append(body)
@@ -270,7 +276,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         self.robot.angle = episode.start[2]
         bodies.append(self.robot)
         disc = pymunk.Circle(self.robot, self.limits.radius)
-        disc.collision_type, disc.friction, disc.elasticity = _ROBOT, 0.0, 0.0
+        disc.collision_type = _ROBOT
         space.add(self.robot, disc)
         space.on_collision(_ROBOT, _HUMAN, begin=self._on_robot_human)
         space.on_collision(_ROBOT, _WALL, begin=self._on_wall_begin, separate=self._on_wall_end)

@@ -1,6 +1,7 @@
-"""A vectorised social-force crowd model (Helbing & Molnár 1995; Helbing et al. 2000), for N robots.
+"""A social-force crowd model (Helbing & Molnár 1995; Helbing et al. 2000), for N robots.
 
-Pure numpy, no env: the CrowdNav world feeds it the positions it reads back from pymunk, and
+One numba kernel over humans and bodies (numpy spent its time dispatching small array
+operations), no env: the CrowdNav world feeds it the positions it reads back from pymunk, and
 tests or env-free users let it integrate positions itself. Every human ``i`` (position ``x_i``,
 velocity ``v_i``, radius ``r_i``, preferred speed ``u_i``) feels, per unit mass (m/s²):
 
@@ -38,6 +39,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
+import numba as nb
 import numpy as np
 import numpy.typing as npt
 
@@ -47,7 +49,6 @@ FloatArray = npt.NDArray[np.float64]
 
 _EPS = 1e-9  # m; floor of distances we divide by (coincident bodies get no direction)
 _NO_SLOWDOWN = 1e9  # 1/m; a walker's "slowdown" factor, so min(1, d · it) = 1 for any d > 0
-_RIGHT = np.array([[1.0], [-1.0]])  # e[::-1] * _RIGHT = (e_y, −e_x), the right of heading e
 
 
 @dataclass(frozen=True)
@@ -213,91 +214,54 @@ class Crowd:
             for start, w in zip(self.start, routes, strict=True)
         ]
         self._period = np.array([len(c) for c in cycles], dtype=np.int64)
-        self._route = np.zeros((2, len(cycles), int(self._period.max(initial=1))))  # (2, H, P)
+        self._route = np.zeros((len(cycles), int(self._period.max(initial=1)), 2))  # (H, P, 2)
         for i, c in enumerate(cycles):
-            self._route[:, i, : len(c)] = c.T
-        self._index = np.arange(len(cycles))
-        self._advance(np.zeros(len(cycles), dtype=np.int64) + (self._period > 1))
+            self._route[i, : len(c)] = c
+        self._phase = (self._period > 1).astype(np.int64)
+        self._target = self._route[np.arange(len(cycles)), self._phase]  # (H, 2)
         walking = self.waypoint_counts > 0
         # A standing human never "arrives" (its threshold is negative) and slows near its spot.
         self._arrival = np.where(walking, self.params.arrival_radius, -1.0)
         self._inv_slowdown = np.where(walking, _NO_SLOWDOWN, 1.0 / self.params.stand_slowdown)
 
     def _build_constants(self) -> None:
-        """Precompute what does not depend on the robots: wall geometry, group averaging."""
+        """Pack what the kernel reads: per-human and per-wall columns, the model's constants."""
         p = self.params
         seg = self.segments
-        self._seg_a = seg[:, :2].T.copy()  # (2, S) starts
-        self._seg_d = (seg[:, 2:] - seg[:, :2]).T.copy()  # (2, S) start-to-end vectors
-        length2 = (self._seg_d**2).sum(axis=0)
+        d = seg[:, 2:] - seg[:, :2]
+        length2 = (d**2).sum(axis=1, keepdims=True)
         # d / |d|², so (p − a) · dn is the closest point's fraction along the segment (posts: 0).
-        self._seg_dn = self._seg_d * np.divide(
-            1.0, length2, out=np.zeros_like(length2), where=length2 > 0
-        )
-        self._vmax = p.max_speed_factor * self.speed
+        dn = d * np.divide(1.0, length2, out=np.zeros_like(length2), where=length2 > 0)
+        self._walls = np.concatenate((seg[:, :2], d, dn), axis=1)  # (S, 6): a, d, dn
+        columns = (self.speed, self.radius, p.max_speed_factor * self.speed, self._arrival)
+        self._humans = np.stack((*columns, self._inv_slowdown, self.attentive), axis=1)
         grouped = self.group >= 0
-        same = (self.group[:, None] == self.group[None, :]) & grouped[:, None]
-        self._group_mean: FloatArray | None = None
-        self._grouped = grouped.astype(np.float64)
-        if grouped.any() and p.group_cohesion > 0:
-            self._group_mean = (same / np.maximum(same.sum(axis=1, keepdims=True), 1)).T
-        self._workspace: _Workspace | None = None
-
-    def _workspace_for(self, radii: FloatArray, n_robots: int) -> _Workspace:
-        """The pair constants and buffers for these robots, rebuilt only when their radii change."""
-        key = (n_robots, radii.tobytes())
-        ws = self._workspace
-        if ws is not None and ws.key == key:
-            return ws
-        if radii.shape not in ((), (n_robots,)) or not (radii >= 0).all():
-            raise ValueError(f"robot_radius must be one radius ≥ 0 or ({n_robots},) of them")
-        robot_radius = np.broadcast_to(radii, (n_robots,))
-        p = self.params
-        r = self.radius[:, None]
-        h, n_robots, n_walls = len(r), len(robot_radius), len(self.segments)
-        # Pair constant C = log A + (r_i + r_j) / B, so that repulsion = exp(C − d / B).
-        humans = _log(p.human_strength) + (r + self.radius) / p.human_range
-        np.fill_diagonal(humans, -np.inf)
-        robots = _log(p.robot_strength) + (r + robot_radius) / p.robot_range
-        robots[~self.attentive] = -np.inf
-        walls = np.broadcast_to(
-            _log(p.wall_strength) + (r + self.wall_radius) / p.wall_range, (h, n_walls)
+        dense = np.unique(self.group[grouped], return_inverse=True)[1]
+        self._group_index = np.full(len(self.group), -1, np.int64)  # groups as 0 … G−1
+        self._group_index[grouped] = dense
+        self._model = np.array(
+            [
+                p.tau,
+                _log(p.human_strength),
+                1.0 / p.human_range,
+                _log(p.robot_strength),
+                1.0 / p.robot_range,
+                _log(p.wall_strength),
+                1.0 / p.wall_range,
+                # w = λ + (1 − λ)(1 + cos φ)/2 = c0 + c1 (n·e), as n·e = −cos φ.
+                (1.0 + p.anisotropy) / 2.0,
+                -(1.0 - p.anisotropy) / 2.0,
+                p.sidestep,
+                p.robot_lookahead,
+                p.group_cohesion,
+                self.wall_radius,
+            ]
         )
-        kinds = np.repeat([0, 1, 2], [h, n_robots, n_walls])  # humans | robots | walls
-        bodies = kinds < 2
-        # Per-column constants are stored full-size (H, K): same-shape ufuncs are the fastest.
-        full = (h, len(kinds))
-        ws = _Workspace(
-            key=key,
-            pair=np.ascontiguousarray(np.concatenate((humans, robots, walls), axis=1)),
-            inv_range=np.broadcast_to(
-                np.array([1.0 / p.human_range, 1.0 / p.robot_range, 1.0 / p.wall_range])[kinds],
-                full,
-            ).copy(),
-            # w = λ + (1 − λ)(1 + cos φ)/2 = c0 + c1 (n·e), as n·e = −cos φ; walls: w = 1.
-            c0=np.broadcast_to(np.where(bodies, (1.0 + p.anisotropy) / 2.0, 1.0), full).copy(),
-            c1=np.broadcast_to(np.where(bodies, -(1.0 - p.anisotropy) / 2.0, 0.0), full).copy(),
-            # sidestep · max(0, cos φ) = −sidestep · min(0, n·e); walls: none.
-            side=np.where(bodies, -p.sidestep, 0.0),
-            offsets=np.empty((2, *full)),
-        )
-        self._workspace = ws
-        return ws
 
     @property
     def targets(self) -> FloatArray:
         """``(H, 2)`` the point each human is heading for (its spot, for a standing human)."""
-        return self._target.T.copy()
-
-    def _advance(self, phase: npt.NDArray[np.int64]) -> None:
-        """Set each human's place on its route cycle and cache its target ``(2, H)``."""
-        self._phase = phase
-        self._target = self._route[:, self._index, phase]
-
-    def _goal(self, P: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Vector ``(2, H)`` and distance ``(H,)`` from each human to its target."""
-        to_goal = self._target - P
-        return to_goal, np.sqrt(to_goal[0] * to_goal[0] + to_goal[1] * to_goal[1])
+        return self._target.copy()
 
     def desired_velocities(
         self,
@@ -323,59 +287,30 @@ class Crowd:
         :param dt: the time step (s).
         """
         h = len(self.radius)
-        P = np.ascontiguousarray(_checked(pos, "pos", h).T)  # (2, H): rows x and y
-        V = _checked(vel, "vel", h).T
         robots = _checked(robots_pos, "robots_pos", None)
         n_robots = len(robots)
-        robots_v = _checked(robots_vel, "robots_vel", n_robots)
-        ws = self._workspace_for(np.asarray(robot_radius, dtype=np.float64), n_robots)
-        p = self.params
-
-        to_goal, dist = self._goal(P)
-        arrived = dist < self._arrival
-        if arrived.any():
-            self._advance((self._phase + arrived) % self._period)
-            self.legs_completed += arrived
-            to_goal, dist = self._goal(P)
-        e = to_goal / np.maximum(dist, _EPS)
-        force = (e * (self.speed * np.minimum(1.0, dist * self._inv_slowdown)) - V) / p.tau
-
-        # Offsets x_i − y_k (2, H, K) to each human from every body: humans | robots | walls,
-        # where a wall's y_k is its closest point (computed from the segment's start, in place).
-        seen = (robots + p.robot_lookahead * robots_v).T
-        offsets = ws.offsets
-        np.subtract(
-            P[:, :, None], np.concatenate((P, seen, self._seg_a), axis=1)[:, None], out=offsets
+        radii = np.asarray(robot_radius, dtype=np.float64)
+        if radii.ndim == 0:
+            radii = np.full(n_robots, radii)
+        if radii.shape != (n_robots,):
+            raise ValueError(f"robot_radius must be one radius ≥ 0 or ({n_robots},) of them")
+        return _social_velocities(
+            _checked(pos, "pos", h),
+            _checked(vel, "vel", h),
+            robots,
+            _checked(robots_vel, "robots_vel", n_robots),
+            radii,
+            float(dt),
+            self._humans,
+            self._group_index,
+            self._walls,
+            self._model,
+            self._route,
+            self._period,
+            self._phase,
+            self.legs_completed,
+            self._target,
         )
-        walls = offsets[:, :, h + n_robots :]
-        t = np.einsum("cis,cs->is", walls, self._seg_dn)
-        np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
-        walls -= np.einsum("is,cs->cis", t, self._seg_d)
-
-        d = np.einsum("cik,cik->ik", offsets, offsets)
-        np.maximum(d, _EPS * _EPS, out=d)
-        np.sqrt(d, out=d)
-        inv_d = 1.0 / d
-        magnitude = d * ws.inv_range
-        np.subtract(ws.pair, magnitude, out=magnitude)
-        np.exp(magnitude, out=magnitude)
-        along = np.einsum("cik,ci->ik", offsets, e)
-        along *= inv_d  # n_ik · e_i = −cos φ_ik
-        weight = ws.c1 * along
-        weight += ws.c0
-        weight *= magnitude
-        weight *= inv_d
-        np.minimum(along, 0.0, out=along)
-        along *= magnitude
-        force += np.einsum("cik,ik->ci", offsets, weight)
-        force += e[::-1] * _RIGHT * (along @ ws.side)  # the right of e is (e_y, −e_x)
-        if self._group_mean is not None:
-            force += p.group_cohesion * (P @ self._group_mean - P * self._grouped)
-
-        new = V + dt * force
-        speed = np.sqrt(new[0] * new[0] + new[1] * new[1])
-        new *= np.minimum(1.0, self._vmax / np.maximum(speed, _EPS))
-        return np.ascontiguousarray(new.T)
 
     def step(
         self,
@@ -399,19 +334,6 @@ class Crowd:
         self.positions = self.positions + dt * self.velocities
 
 
-@dataclass
-class _Workspace:
-    """Per-column constants of the repulsion (humans | robots | walls) and the offsets buffer."""
-
-    key: tuple[int, bytes]  # the robot count and radii it was built for
-    pair: FloatArray  # (H, K) log A + (r_i + r_k) / B; −inf where a pair does not interact
-    inv_range: FloatArray  # (H, K) 1 / B
-    c0: FloatArray  # (H, K) anisotropy weight w = c0 + c1 (n · e)
-    c1: FloatArray  # (H, K)
-    side: FloatArray  # (K,) sidestep factor on min(0, n · e)
-    offsets: FloatArray  # (2, H, K) buffer of x_i − y_k
-
-
 def _checked(value: npt.ArrayLike, name: str, rows: int | None) -> FloatArray:
     """A ``(rows, 2)`` float64 array (any row count if ``rows`` is None), cheaply checked."""
     array = np.asarray(value, dtype=np.float64)
@@ -419,3 +341,132 @@ def _checked(value: npt.ArrayLike, name: str, rows: int | None) -> FloatArray:
         wanted = f"({'R' if rows is None else rows}, 2)"
         raise ValueError(f"{name} must have shape {wanted}, got {array.shape}")
     return array
+
+
+_F1 = nb.types.Array(nb.float64, 1, "A", readonly=True)
+_F2 = nb.types.Array(nb.float64, 2, "A", readonly=True)
+_F3 = nb.types.Array(nb.float64, 3, "A", readonly=True)
+_I1 = nb.types.Array(nb.int64, 1, "A", readonly=True)
+_I1_OUT = nb.types.Array(nb.int64, 1, "C")
+_F2_OUT = nb.types.Array(nb.float64, 2, "C")
+
+
+@nb.njit(cache=True)
+def _body_push(ox, oy, ex, ey, inv_d, magnitude, c0, c1):
+    """Anisotropic repulsion ``magnitude · w · n`` from a human or robot at offset ``o``, and
+    ``min(0, n·e) · magnitude``, the sidestep's share (it points along the right of ``e``)."""
+    along = (ox * ex + oy * ey) * inv_d  # n · e = −cos φ
+    weight = (c1 * along + c0) * magnitude * inv_d
+    return ox * weight, oy * weight, min(along, 0.0) * magnitude
+
+
+@nb.njit(
+    (_F2, _F2, _F2, _F2, _F1, nb.float64, _F2, _I1, _F2, _F1, _F3, _I1, _I1_OUT, _I1_OUT, _F2_OUT),
+    cache=True,
+)
+def _social_velocities(
+    pos,
+    vel,
+    robots,
+    robots_vel,
+    robots_radius,
+    dt,
+    humans,
+    group,
+    walls,
+    model,
+    route,
+    period,
+    phase,
+    legs,
+    target,
+):
+    """`Crowd.desired_velocities`: advance arrived walkers (``phase``, ``legs``, ``target`` in
+    place), then sum every force per human; each human pair is evaluated once for both."""
+    (
+        tau,
+        log_ah,
+        inv_bh,
+        log_ar,
+        inv_br,
+        log_aw,
+        inv_bw,
+        c0,
+        c1,
+        sidestep,
+        lookahead,
+        cohesion,
+        wall_r,
+    ) = model
+    h_count = pos.shape[0]
+    for k in range(robots.shape[0]):
+        if not robots_radius[k] >= 0.0:
+            raise ValueError("robot_radius must be one radius ≥ 0 or (R,) of them")
+    e = np.empty((h_count, 2))
+    force = np.empty((h_count, 2))
+    side = np.zeros(h_count)
+    centroid = np.zeros((group.max() + 1 if h_count else 0, 3))  # Σx, Σy, count per group
+    for i in range(h_count):
+        speed, arrival, inv_slowdown = humans[i, 0], humans[i, 3], humans[i, 4]
+        x, y = pos[i, 0], pos[i, 1]
+        gx, gy = target[i, 0] - x, target[i, 1] - y
+        dist = math.sqrt(gx * gx + gy * gy)
+        if dist < arrival:
+            phase[i] = (phase[i] + 1) % period[i]
+            legs[i] += 1
+            target[i, 0], target[i, 1] = route[i, phase[i], 0], route[i, phase[i], 1]
+            gx, gy = target[i, 0] - x, target[i, 1] - y
+            dist = math.sqrt(gx * gx + gy * gy)
+        e[i, 0], e[i, 1] = gx / max(dist, _EPS), gy / max(dist, _EPS)
+        u = speed * min(1.0, dist * inv_slowdown)
+        force[i, 0] = (e[i, 0] * u - vel[i, 0]) / tau
+        force[i, 1] = (e[i, 1] * u - vel[i, 1]) / tau
+        if group[i] >= 0:
+            centroid[group[i], 0] += x
+            centroid[group[i], 1] += y
+            centroid[group[i], 2] += 1.0
+
+    for i in range(h_count):  # human pairs: same distance and magnitude both ways
+        for j in range(i + 1, h_count):
+            ox, oy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
+            d = math.sqrt(max(ox * ox + oy * oy, _EPS * _EPS))
+            magnitude = math.exp(log_ah + (humans[i, 1] + humans[j, 1] - d) * inv_bh)
+            fx, fy, s = _body_push(ox, oy, e[i, 0], e[i, 1], 1.0 / d, magnitude, c0, c1)
+            force[i, 0] += fx
+            force[i, 1] += fy
+            side[i] += s
+            fx, fy, s = _body_push(-ox, -oy, e[j, 0], e[j, 1], 1.0 / d, magnitude, c0, c1)
+            force[j, 0] += fx
+            force[j, 1] += fy
+            side[j] += s
+
+    out = np.empty((h_count, 2))
+    for i in range(h_count):
+        radius, vmax, attentive = humans[i, 1], humans[i, 2], humans[i, 5]
+        x, y = pos[i, 0], pos[i, 1]
+        fx, fy = force[i, 0], force[i, 1]
+        for k in range(robots.shape[0] if attentive else 0):  # seen `lookahead` s ahead
+            ox = x - (robots[k, 0] + lookahead * robots_vel[k, 0])
+            oy = y - (robots[k, 1] + lookahead * robots_vel[k, 1])
+            d = math.sqrt(max(ox * ox + oy * oy, _EPS * _EPS))
+            magnitude = math.exp(log_ar + (radius + robots_radius[k] - d) * inv_br)
+            px, py, s = _body_push(ox, oy, e[i, 0], e[i, 1], 1.0 / d, magnitude, c0, c1)
+            fx, fy = fx + px, fy + py
+            side[i] += s
+        for w in range(walls.shape[0]):  # isotropic, from the closest point of the segment
+            ox, oy = x - walls[w, 0], y - walls[w, 1]
+            t = min(max(ox * walls[w, 4] + oy * walls[w, 5], 0.0), 1.0)
+            ox, oy = ox - t * walls[w, 2], oy - t * walls[w, 3]
+            d = math.sqrt(max(ox * ox + oy * oy, _EPS * _EPS))
+            weight = math.exp(log_aw + (radius + wall_r - d) * inv_bw) / d
+            fx, fy = fx + ox * weight, fy + oy * weight
+        push = -sidestep * side[i]  # towards the right of e, (e_y, −e_x)
+        fx, fy = fx + e[i, 1] * push, fy - e[i, 0] * push
+        g = group[i]
+        if g >= 0 and cohesion > 0.0:
+            fx += cohesion * (centroid[g, 0] / centroid[g, 2] - x)
+            fy += cohesion * (centroid[g, 1] / centroid[g, 2] - y)
+        vx, vy = vel[i, 0] + dt * fx, vel[i, 1] + dt * fy
+        scale = min(1.0, vmax / max(math.sqrt(vx * vx + vy * vy), _EPS))
+        out[i, 0], out[i, 1] = vx * scale, vy * scale
+    return out

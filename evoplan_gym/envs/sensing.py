@@ -1,22 +1,26 @@
 """Range rays and STL signals of disc robots among wall segments and disc-shaped humans.
 
-One vectorised computation serves the env's step (one pose) and its predictive model (every pose
-of every candidate rollout at once), so what the shield predicts is computed by the same code as
-what the env then reports. Everything here is plain numpy over arrays of poses; it knows nothing of
-pymunk or Gymnasium, and handles any number of robots.
+One computation serves the env's step (one pose) and its predictive model (every pose of every
+candidate rollout at once), so what the shield predicts is computed by the same code as what the
+env then reports. The hot paths are numba kernels, plain loops over poses, segments, humans and
+rays (a few microseconds where numpy spent most of its time dispatching small array operations);
+the module knows nothing of pymunk or Gymnasium, and handles any number of robots.
 
 Geometry conventions: clearances are body surface to body surface (the robot disc, a segment's
 half-thickness, a human's disc); a clearance with nothing in range is the sensor range, a time to
 collision with nothing closing is the ttc cap, so every signal is finite. The four sectors are the
-±45° wedges around forward, left, rear and right of the robot's heading; a wall counts in a sector
-by the part of it inside the wedge (exact), a human by the bearing of its centre.
+±45° wedges around forward, left, rear and right of the robot's heading, each closed on its
+clockwise edge (front is [-45°, 45°)); a wall counts in a sector by the part of it inside the
+wedge (exact), a human by the bearing of its centre.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from functools import cached_property
+from functools import lru_cache
 
+import numba as nb
 import numpy as np
 
 from .robot import DiffDriveLimits
@@ -41,22 +45,214 @@ SIGNAL_NAMES = (
     "ped_ttc",
     "crowd_count",
 )
-_SECTOR_IDS = np.arange(4)[None, :, None]
-_NOT_IN_SECTOR = 1e9
+#: The rows of `_world_signals`' output, in this order.
+_WORLD_SIGNALS = SIGNAL_NAMES[len(KINEMATIC_SIGNALS) :]
+
+# One compiled signature per kernel: read-only any-layout arrays accept every caller's views
+# (strided slices of pymunk's buffer, broadcasts) without copies or extra specialisations.
+_F1 = nb.types.Array(nb.float64, 1, "A", readonly=True)
+_F2 = nb.types.Array(nb.float64, 2, "A", readonly=True)
+_F3 = nb.types.Array(nb.float64, 3, "A", readonly=True)
 
 
-def _sector_minima(dist: np.ndarray, bearing: np.ndarray, cap: float) -> np.ndarray:
-    """Minimum of `dist` (M, C) overall and per sector of `bearing` (rad from heading): (M, 5).
+@nb.njit(cache=True)
+def _sector(x: float, y: float, cm: float, cp: float) -> int:
+    """Sector of the offset (x, y) seen at heading (cos, sin): 0 front, 1 left, 2 rear, 3 right.
 
-    Columns: overall, front, left, rear, right; empty ones read `cap`. One masked reduction for
-    all four sectors instead of one per sector.
+    `cm`, `cp` are cos − sin and cos + sin; `u`, `w` are the offset's components along the +45°
+    and −45° boundaries (times √2), so no arctan is needed. The origin counts as front.
     """
-    sector = np.floor((bearing + np.pi / 4) * (2 / np.pi)).astype(np.int64) % 4
-    penalised = dist[:, None, :] + (sector[:, None, :] != _SECTOR_IDS) * _NOT_IN_SECTOR
-    out = np.empty((len(dist), 5))
-    out[:, 0] = dist.min(axis=1, initial=cap)
-    out[:, 1:] = penalised.min(axis=2, initial=cap)
-    return np.minimum(out, cap)
+    u = x * cm + y * cp
+    w = x * cp - y * cm
+    if w > 0.0:
+        return 0 if u >= 0.0 else 3
+    if u > 0.0:
+        return 1
+    if w < 0.0:
+        return 2
+    return 3 if u < 0.0 else 0
+
+
+@nb.njit((_F2, _F1, _F1, _F3, _F3, _F1, _F2, _F1), cache=True)
+def _world_signals(pos, yaw, speed, humans_pos, humans_vel, humans_radius, geometry, constants):
+    """Rows of `_WORLD_SIGNALS` (12, M) for each pose; see `StaticScene.signals`.
+
+    Walls per sector are exact: the nearest point of a segment inside a wedge is its foot point,
+    one of its end points, or where it crosses a wedge boundary. A segment whose foot point is
+    out of range adds nothing to the clearances (they are capped), so only its ttc is computed.
+    """
+    m_count, h_count = humans_pos.shape[0], humans_pos.shape[1]
+    if not (
+        pos.shape == (m_count, 2)
+        and yaw.shape == speed.shape == (m_count,)
+        and humans_vel.shape == humans_pos.shape
+        and humans_pos.shape[2] == 2
+        and humans_radius.shape == (h_count,)
+    ):
+        raise ValueError(
+            "signals needs pos (M, 2), yaw and speed (M,), humans_pos and humans_vel (M, H, 2)"
+            " and humans_radius (H,)"
+        )
+    robot_radius, _, offset, cap, ttc_cap, crowd_radius = constants
+    far2 = (cap + offset) ** 2
+    out = np.empty((12, m_count))
+    walls, humans, boundary = np.empty(5), np.empty(5), np.empty(4)
+    for m in range(m_count):
+        px, py, v = pos[m, 0], pos[m, 1], speed[m]
+        cos, sin = math.cos(yaw[m]), math.sin(yaw[m])
+        cm, cp = cos - sin, cos + sin
+        # Boundaries -45° and +45°; those at +135° and -135° are the same lines backwards.
+        b0x, b0y = math.cos(yaw[m] - 0.25 * np.pi), math.sin(yaw[m] - 0.25 * np.pi)
+        b1x, b1y = math.cos(yaw[m] + 0.25 * np.pi), math.sin(yaw[m] + 0.25 * np.pi)
+        walls[:] = cap
+        boundary[:] = np.inf
+        s_min = np.inf  # along the heading, to the first capsule of radius `offset` it enters
+        for s in range(geometry.shape[1]):
+            rx, ry = geometry[0, s] - px, geometry[1, s] - py
+            dx, dy, length, inv_length2 = (
+                geometry[2, s],
+                geometry[3, s],
+                geometry[4, s],
+                geometry[5, s],
+            )
+            ex, ey = geometry[6, s], geometry[7, s]
+            along, side = -(rx * ex + ry * ey), -(rx * -ey + ry * ex)
+            u_along, u_side = cos * ex + sin * ey, cos * -ey + sin * ex
+            if u_side != 0.0:  # the flat sides
+                s_side = (math.copysign(offset, side) - side) / u_side
+                foot = along + s_side * u_along
+                if s_side >= 0.0 and 0.0 <= foot <= length:
+                    s_min = min(s_min, s_side)
+            side2 = side * side - offset * offset
+            for cap_along in (along, along - length):  # the round caps
+                wu = cap_along * u_along + side * u_side
+                disc = wu * wu - cap_along * cap_along - side2
+                if disc >= 0.0:
+                    hit = -wu - math.sqrt(disc)
+                    if hit >= 0.0:
+                        s_min = min(s_min, hit)
+
+            t = min(max(-(rx * dx + ry * dy) * inv_length2, 0.0), 1.0)
+            fx, fy = rx + t * dx, ry + t * dy
+            if fx * fx + fy * fy >= far2:
+                continue
+            for cx, cy in ((fx, fy), (rx, ry), (rx + dx, ry + dy)):
+                d = math.sqrt(cx * cx + cy * cy) - offset
+                k = 1 + _sector(cx, cy, cm, cp)
+                walls[0] = min(walls[0], d)
+                walls[k] = min(walls[k], d)
+            numerator = rx * dy - ry * dx
+            for k, ux, uy in ((0, b0x, b0y), (1, b1x, b1y)):
+                denom = ux * dy - uy * dx
+                if denom != 0.0:
+                    hit, u = numerator / denom, (rx * uy - ry * ux) / denom
+                    if 0.0 <= u <= 1.0:
+                        if hit >= 0.0:
+                            boundary[k] = min(boundary[k], hit)
+                        if hit <= 0.0:
+                            boundary[k + 2] = min(boundary[k + 2], -hit)
+        for k in range(4):  # sector k lies between boundaries k and k + 1
+            edge = min(boundary[k], boundary[(k + 1) % 4]) - offset
+            walls[k + 1] = min(walls[k + 1], edge)
+        wall_ttc = min(s_min / v, ttc_cap) if v > 1e-9 else ttc_cap
+        if walls[0] <= 0.0:
+            wall_ttc = 0.0
+
+        humans[:] = cap
+        ped_ttc, approach, count = ttc_cap, 0.0, 0
+        for h in range(h_count):
+            hx, hy = humans_pos[m, h, 0] - px, humans_pos[m, h, 1] - py
+            centre = math.sqrt(hx * hx + hy * hy)
+            reach = humans_radius[h] + robot_radius
+            clear = centre - reach
+            k = 1 + _sector(hx, hy, cm, cp)
+            humans[0] = min(humans[0], clear)
+            humans[k] = min(humans[k], clear)
+            # Motion relative to the robot; closing = -(d|rel|/dt) * |rel|.
+            rvx, rvy = humans_vel[m, h, 0] - v * cos, humans_vel[m, h, 1] - v * sin
+            closing = -(hx * rvx + hy * rvy)
+            if clear < cap:
+                approach = max(approach, closing / max(centre, 1e-9))
+            count += clear < crowd_radius
+            gap2 = centre * centre - reach * reach
+            if gap2 <= 0.0:
+                ped_ttc = 0.0
+            elif closing > 0.0:
+                rel_speed2 = rvx * rvx + rvy * rvy
+                disc = closing * closing - rel_speed2 * gap2
+                if disc >= 0.0:
+                    ped_ttc = min(ped_ttc, (closing - math.sqrt(disc)) / rel_speed2)
+
+        out[0, m] = min(walls[0], humans[0])
+        out[1, m] = min(walls[1], humans[1])
+        out[2, m] = min(walls[2], humans[2])
+        out[3, m] = min(walls[4], humans[4])
+        out[4, m] = min(walls[3], humans[3])
+        out[5, m] = walls[1]
+        out[6, m] = min(wall_ttc, ped_ttc)
+        out[7, m] = approach
+        out[8, m] = humans[0]
+        out[9, m] = humans[1]
+        out[10, m] = ped_ttc
+        out[11, m] = count
+    return out
+
+
+@nb.njit((_F1, nb.float64, _F2, _F1, _F2, _F1, _F1), cache=True)
+def _range_rays(pos, yaw, humans_pos, humans_radius, geometry, ray_angles, constants):
+    """Rows (walls, humans) of readings (2, R); see `StaticScene.rays`.
+
+    Segments and humans that cannot come within range of the robot's surface are skipped.
+    """
+    if not (
+        pos.shape == (2,)
+        and humans_pos.shape[1] == 2
+        and humans_radius.shape == (humans_pos.shape[0],)
+    ):
+        raise ValueError("rays needs pos (2,), humans_pos (H, 2) and humans_radius (H,)")
+    robot_radius, wall_radius, offset, cap, _, _ = constants
+    px, py = pos[0], pos[1]
+    n = ray_angles.shape[0]
+    ux, uy = np.empty(n), np.empty(n)
+    for r in range(n):
+        ux[r], uy[r] = math.cos(yaw + ray_angles[r]), math.sin(yaw + ray_angles[r])
+    out = np.full((2, n), np.inf)
+    far2 = (cap + offset) ** 2
+    for s in range(geometry.shape[1]):
+        rx, ry, dx, dy = geometry[0, s] - px, geometry[1, s] - py, geometry[2, s], geometry[3, s]
+        inv_length2 = geometry[5, s]
+        t = min(max(-(rx * dx + ry * dy) * inv_length2, 0.0), 1.0)
+        if (rx + t * dx) ** 2 + (ry + t * dy) ** 2 >= far2:
+            continue
+        numerator = rx * dy - ry * dx
+        for r in range(n):
+            denom = ux[r] * dy - uy[r] * dx  # cross(u, d)
+            if denom != 0.0:
+                hit, u = numerator / denom, (rx * uy[r] - ry * ux[r]) / denom
+                if hit >= 0.0 and 0.0 <= u <= 1.0:
+                    out[0, r] = min(out[0, r], hit)
+    for h in range(humans_pos.shape[0]):
+        hx, hy = humans_pos[h, 0] - px, humans_pos[h, 1] - py
+        centre2, radius = hx * hx + hy * hy, humans_radius[h]
+        if centre2 >= (cap + robot_radius + radius) ** 2:
+            continue
+        for r in range(n):
+            proj = ux[r] * hx + uy[r] * hy
+            half = radius * radius - (centre2 - proj * proj)
+            if half >= 0.0 and proj > 0.0:
+                out[1, r] = min(out[1, r], proj - math.sqrt(half))
+    for r in range(n):
+        out[0, r] = min(max(out[0, r] - wall_radius - robot_radius, 0.0), cap)
+        out[1, r] = min(max(out[1, r] - robot_radius, 0.0), cap)
+    return out
+
+
+@lru_cache(maxsize=8)
+def _ray_angles(num_rays: int) -> np.ndarray:
+    """Shared read-only ray directions: scenes are built per reset, the angles never change."""
+    angles = np.arange(num_rays) * (2 * np.pi / num_rays)
+    angles.setflags(write=False)
+    return angles
 
 
 @dataclass(frozen=True)
@@ -99,7 +295,12 @@ class StaticScene:
     """Wall and furniture segments with what every query needs precomputed once."""
 
     def __init__(
-        self, segments: np.ndarray, *, wall_radius: float, robot_radius: float, sensing: SensorConfig
+        self,
+        segments: np.ndarray,
+        *,
+        wall_radius: float,
+        robot_radius: float,
+        sensing: SensorConfig,
     ) -> None:
         segments = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
         self.sensing = sensing
@@ -107,22 +308,29 @@ class StaticScene:
         self.wall_radius = float(wall_radius)
         self.segments = segments
         self.offset = self.wall_radius + self.robot_radius
-        self.ax, self.ay = segments[:, 0], segments[:, 1]
-        self.dx, self.dy = segments[:, 2] - self.ax, segments[:, 3] - self.ay
-        self.length = np.hypot(self.dx, self.dy)
-        if np.any(self.length <= 0):
+        # Rows ax, ay, dx, dy, length, 1 / length², ex, ey (unit direction), a column a segment.
+        geometry = np.empty((8, len(segments)))
+        geometry[:2] = segments[:, :2].T
+        np.subtract(segments[:, 2:].T, geometry[:2], out=geometry[2:4])
+        np.hypot(geometry[2], geometry[3], out=geometry[4])
+        if not geometry[4].min(initial=np.inf) > 0:
             raise ValueError("every wall segment must have two distinct end points")
-        self.inv_length2 = 1.0 / self.length**2
-        self.ex, self.ey = self.dx / self.length, self.dy / self.length
-        self.nx, self.ny = -self.ey, self.ex
-        # Sector boundaries at -45°, +45°, +135°, -135° from the heading (front, left, rear, right).
-        self._boundary_angles = np.array([-0.25, 0.25, 0.75, -0.75]) * np.pi
-
-    @cached_property
-    def ray_angles(self) -> np.ndarray:
+        np.divide(1.0, geometry[4] ** 2, out=geometry[5])
+        np.divide(geometry[2:4], geometry[4], out=geometry[6:8])
+        self._geometry = geometry
+        self.ax, self.ay, self.dx, self.dy, self.length = geometry[:5]
+        self._constants = np.array(
+            [
+                self.robot_radius,
+                self.wall_radius,
+                self.offset,
+                sensing.sensor_range,
+                sensing.ttc_cap,
+                sensing.crowd_radius,
+            ]
+        )
+        self.ray_angles = _ray_angles(sensing.num_rays)
         """Ray directions relative to the heading, counter-clockwise from straight ahead."""
-        n = self.sensing.num_rays
-        return np.arange(n) * (2 * np.pi / n)
 
     # ----------------------------------------------------------------- signals of the world
     def signals(
@@ -139,102 +347,10 @@ class StaticScene:
         Each pose sees its own copy of the humans (the predictor moves them per future tick).
         Returns every name of `SIGNAL_NAMES` except the kinematic ones, each of shape (M,).
         """
-        cfg = self.sensing
-        cap = cfg.sensor_range
-        px, py = pos[:, 0:1], pos[:, 1:2]
-        yaw_col = yaw[:, None]
-        cos, sin = np.cos(yaw_col), np.sin(yaw_col)
-        rx, ry = self.ax - px, self.ay - py  # (M, S): segment starts seen from the robot
-        walls = self._wall_clearances(rx, ry, yaw_col)
-        touching = walls[:, 0] <= 0
-
-        hx, hy = humans_pos[..., 0] - px, humans_pos[..., 1] - py  # (M, H)
-        centre = np.hypot(hx, hy)
-        reach = humans_radius + self.robot_radius
-        clear = centre - reach
-        humans = _sector_minima(clear, np.arctan2(hy, hx) - yaw_col, cap)  # (M, 5)
-        best = np.minimum(walls, humans)
-
-        # Motion of each human relative to the robot.
-        rvx = humans_vel[..., 0] - speed[:, None] * cos
-        rvy = humans_vel[..., 1] - speed[:, None] * sin
-        closing = -(hx * rvx + hy * rvy)  # -(d|rel|/dt) * |rel|
-        rate = (closing / np.maximum(centre, 1e-9)) * (clear < cap)
-        rel_speed2 = rvx * rvx + rvy * rvy
-        gap2 = centre * centre - reach * reach
-        disc = closing * closing - rel_speed2 * gap2
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (closing - np.sqrt(disc)) / rel_speed2
-        t = np.where((closing > 0) & (disc >= 0), t, cfg.ttc_cap)
-        t[gap2 <= 0] = 0.0
-        ped_ttc = np.minimum(t.min(axis=1, initial=cfg.ttc_cap), cfg.ttc_cap)
-        wall_ttc = self._wall_ttc(rx, ry, cos, sin, speed)
-        wall_ttc[touching] = 0.0
-        return {
-            "min_clearance": best[:, 0],
-            "front_clearance": best[:, 1],
-            "left_clearance": best[:, 2],
-            "right_clearance": best[:, 4],
-            "rear_clearance": best[:, 3],
-            "front_obstacle_clearance": walls[:, 1],
-            "ttc": np.minimum(wall_ttc, ped_ttc),
-            "ped_approach_rate": np.maximum(rate.max(axis=1, initial=0.0), 0.0),
-            "ped_clearance": humans[:, 0],
-            "front_ped_clearance": humans[:, 1],
-            "ped_ttc": ped_ttc,
-            "crowd_count": np.count_nonzero(clear < cfg.crowd_radius, axis=1).astype(np.float64),
-        }
-
-    def _wall_clearances(self, rx: np.ndarray, ry: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-        """Nearest segment surface overall and per sector (front, left, rear, right): (M, 5).
-
-        Exact: the nearest point of a segment inside a wedge is its foot point, one of its end
-        points, or where it crosses a wedge boundary, so these candidates are all that is needed.
-        """
-        cap = self.sensing.sensor_range
-        dx, dy = self.dx, self.dy
-        t = np.minimum(np.maximum(-(rx * dx + ry * dy) * self.inv_length2, 0.0), 1.0)
-        cx = np.concatenate([rx + t * dx, rx, rx + dx], axis=1)  # foot, start, end points
-        cy = np.concatenate([ry + t * dy, ry, ry + dy], axis=1)
-        dist = np.hypot(cx, cy) - self.offset
-        out = _sector_minima(dist, np.arctan2(cy, cx) - yaw, cap)
-        # The four wedge boundaries (-45°, +45°, +135°, -135°) cast as rays against every segment.
-        angles = yaw + self._boundary_angles  # (M, 4)
-        ux, uy = np.cos(angles)[:, :, None], np.sin(angles)[:, :, None]
-        denom = ux * dy - uy * dx  # (M, 4, S)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = (rx * dy - ry * dx)[:, None, :] / denom
-            u = (rx[:, None, :] * uy - ry[:, None, :] * ux) / denom
-        hit = (s >= 0) & (u >= 0) & (u <= 1)
-        boundary = np.where(hit, s, np.inf).min(axis=2) - self.offset  # (M, 4)
-        # front = boundaries 0, 1; left = 1, 2; rear = 2, 3; right = 3, 0.
-        by_sector = np.minimum(boundary, boundary[:, [1, 2, 3, 0]])
-        out[:, 1:] = np.minimum(out[:, 1:], by_sector)
-        return np.minimum(out, cap)
-
-    def _wall_ttc(
-        self, rx: np.ndarray, ry: np.ndarray, cos: np.ndarray, sin: np.ndarray, speed: np.ndarray
-    ) -> np.ndarray:
-        """Time until the robot disc, going straight on at its speed, touches a segment: (M,).
-
-        The disc meets a segment when its centre enters the capsule of radius robot + wall
-        around it: two flat sides and two round caps.
-        """
-        reach = self.offset
-        along, side = -(rx * self.ex + ry * self.ey), -(rx * self.nx + ry * self.ny)
-        u_along, u_side = cos * self.ex + sin * self.ey, cos * self.nx + sin * self.ny
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s_side = (np.copysign(reach, side) - side) / u_side
-            foot = along + s_side * u_along
-            s_min = np.where((s_side >= 0) & (foot >= 0) & (foot <= self.length), s_side, np.inf)
-            side2 = side * side - reach * reach
-            for cap_along in (along, along - self.length):
-                wu = cap_along * u_along + side * u_side
-                disc = wu * wu - cap_along * cap_along - side2
-                s = -wu - np.sqrt(disc)
-                s_min = np.minimum(s_min, np.where((disc >= 0) & (s >= 0), s, np.inf))
-            t = s_min.min(axis=1) / speed
-        return np.where(speed > 1e-9, np.minimum(t, self.sensing.ttc_cap), self.sensing.ttc_cap)
+        rows = _world_signals(
+            pos, yaw, speed, humans_pos, humans_vel, humans_radius, self._geometry, self._constants
+        )
+        return dict(zip(_WORLD_SIGNALS, rows, strict=True))
 
     # ----------------------------------------------------------------- range rays
     def rays(
@@ -248,24 +364,7 @@ class StaticScene:
 
         Readings are clipped to [0, sensor_range]; a ray that hits nothing reads the range.
         """
-        cap = self.sensing.sensor_range
-        angles = yaw + self.ray_angles
-        ux, uy = np.cos(angles), np.sin(angles)  # (R,)
-        rx, ry = self.ax - pos[0], self.ay - pos[1]  # (S,)
-        denom = ux[:, None] * self.dy - uy[:, None] * self.dx  # cross(u, d), (R, S)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = (rx * self.dy - ry * self.dx) / denom
-            t = (rx * uy[:, None] - ry * ux[:, None]) / denom
-        hit = (s >= 0) & (t >= 0) & (t <= 1)
-        walls = np.where(hit, s, np.inf).min(axis=1, initial=np.inf) - self.wall_radius
-        hrel = humans_pos - pos  # (H, 2)
-        proj = ux[:, None] * hrel[:, 0] + uy[:, None] * hrel[:, 1]  # (R, H)
-        miss2 = (hrel**2).sum(axis=1) - proj**2
-        half = humans_radius**2 - miss2
-        s_h = proj - np.sqrt(np.maximum(half, 0.0))
-        humans = np.where((half >= 0) & (proj > 0), s_h, np.inf).min(axis=1, initial=np.inf)
-        offset = self.robot_radius
-        return (
-            np.clip(walls - offset, 0.0, cap),
-            np.clip(humans - offset, 0.0, cap),
+        walls, humans = _range_rays(
+            pos, yaw, humans_pos, humans_radius, self._geometry, self.ray_angles, self._constants
         )
+        return walls, humans
