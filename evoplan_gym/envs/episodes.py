@@ -223,7 +223,8 @@ class _HumanSampler:
     ) -> None:
         self.rng, self.grid, self.start, self.goal, self.path = rng, grid, start, goal, path
         self.occupied = occupied
-        centres = grid.cell_centres(*np.nonzero(grid.free))
+        # Rounded as stored, so a check on the shipped values repeats the one made here.
+        centres = np.round(grid.cell_centres(*np.nonzero(grid.free)), 2)
         ok = (np.linalg.norm(centres - start, axis=1) >= _HUMAN_START_AWAY) & (
             np.linalg.norm(centres - goal, axis=1) >= _HUMAN_GOAL_AWAY
         )
@@ -260,24 +261,42 @@ class _HumanSampler:
         return points[1:]
 
     def _human(
-        self, kind: HumanKind, start: npt.ArrayLike, waypoints: Any, speed: float, **extra: Any
+        self,
+        kind: HumanKind,
+        start: npt.ArrayLike,
+        waypoints: Sequence[npt.ArrayLike],
+        speed: float,
+        *,
+        group: int = -1,
+        start_delay_s: float = 0.0,
     ) -> HumanScript:
+        """The script, rounded as stored; draws attentiveness and radius."""
+        attentive = bool(self.rng.random() >= _INATTENTIVE_PROBABILITY)
         return HumanScript(
             kind=kind,
             start=_point(start),
             waypoints=tuple(_point(w) for w in waypoints),
             speed=_cm(speed),
-            attentive=bool(self.rng.random() >= _INATTENTIVE_PROBABILITY),
-            group=extra.pop("group", -1),
+            attentive=attentive,
+            group=group,
             radius=_cm(self.rng.uniform(0.2, 0.3)),
-            **extra,
+            start_delay_s=start_delay_s,
         )
 
+    def make(self, kind: HumanKind, group_id: int) -> list[HumanScript]:
+        """The humans of one draw of ``kind`` (several for a group), or [] when it found no room."""
+        if kind == "group":
+            return self.group(group_id)
+        single = {"standing": self.standing, "slow": self.slow, "walking": self.walking}
+        return single.get(kind, self.crossing)()
+
     def standing(self) -> list[HumanScript]:
+        """One human standing in a roomy spot (never in a doorway)."""
         spot = self._spot(self.idle_cells)
         return [] if spot is None else [self._human("standing", spot, (), 0.0)]
 
     def slow(self) -> list[HumanScript]:
+        """One human strolling between close roomy spots."""
         spot = self._spot(self.idle_cells)
         if spot is None:
             return []
@@ -286,6 +305,7 @@ class _HumanSampler:
         return [self._human("slow", spot, legs, speed)] if legs else []
 
     def walking(self) -> list[HumanScript]:
+        """One walker with 1-3 waypoints anywhere the robot can go."""
         spot = self._spot(self.walk_cells)
         if spot is None:
             return []
@@ -406,7 +426,7 @@ def generate_humans(
         kind = _KINDS[int(rng.choice(len(_KINDS), p=_KIND_WEIGHTS))]
         made: list[HumanScript] = []
         for _ in range(_ATTEMPTS):
-            made = sampler.group(next_group) if kind == "group" else getattr(sampler, kind)()
+            made = sampler.make(kind, next_group)
             if made:
                 break
         if not made:
@@ -475,13 +495,13 @@ def generate_episode(
     cells = np.argwhere(roomy)
     lo, hi = _GEODESIC_RANGE
     while True:
-        start = navgrid.cell_centres(*cells[rng.integers(len(cells))])
+        start = np.round(navgrid.cell_centres(*cells[rng.integers(len(cells))]), 2)
         field = navgrid.distance_field(start)
         d = field.distances[roomy]
         choices = np.flatnonzero((d >= lo + 0.01) & (d <= hi - 0.01))
         if choices.size:
             break
-    goal = navgrid.cell_centres(*cells[choices[rng.integers(choices.size)]])
+    goal = np.round(navgrid.cell_centres(*cells[choices[rng.integers(choices.size)]]), 2)
     path = field.path(goal)[::-1]
     yaw = round(float(rng.uniform(-math.pi, math.pi)), 3)
     humans = generate_humans(rng, layout, navgrid, start, goal, count, path=path)
@@ -574,7 +594,10 @@ def _canonical_sha256(layouts: dict[str, Any], episodes: list[dict[str, Any]]) -
 def _encode(split: Split, episodes: list[Episode]) -> bytes:
     """The data file's bytes: compact JSON, gzip without a timestamp (reproducible)."""
     layouts = {
-        layout_id: {"seed": seed, "geometry_sha256": world(layout_id, seed)[0].geometry_hash()}
+        layout_id: {
+            "seed": seed,
+            "geometry_sha256": generate_layout(seed, layout_id).geometry_hash(),
+        }
         for layout_id, seed in SPLITS[split].layout_seeds()
     }
     rows = [_episode_row(e) for e in episodes]
@@ -600,7 +623,7 @@ def _encode(split: Split, episodes: list[Episode]) -> bytes:
         "sha256": _canonical_sha256(layouts, rows),
     }
     text = json.dumps(document, separators=(",", ":"))
-    return gzip.compress(text.encode(), compresslevel=9, mtime=0)
+    return gzip.compress(text.encode(), compresslevel=6, mtime=0)
 
 
 def data_path(split: Split) -> Path:
