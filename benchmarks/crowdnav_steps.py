@@ -44,18 +44,24 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     env.reset(seed=args.seed)
     actions = rng.choice(4, size=args.steps, p=[0.1, 0.6, 0.15, 0.15])
-    start = time.perf_counter()
+    stepping = resetting = 0.0
+    resets = 0
     for action in actions:
+        start = time.perf_counter()
         _, _, terminated, truncated, _ = env.step(int(action))
+        stepping += time.perf_counter() - start
         if terminated or truncated:
+            start = time.perf_counter()
             env.reset()
-    elapsed = time.perf_counter() - start
-    env_us = elapsed / args.steps * 1e6
+            resetting += time.perf_counter() - start
+            resets += 1
+    env_us = stepping / args.steps * 1e6
+    with_resets_us = (stepping + resetting) / args.steps * 1e6
 
     env.reset(seed=args.seed)
     space, substeps, dt = base.space, base.limits.substeps, base.limits.dt
     physics_us = per_call_us(lambda: space.step(dt), 2000) * substeps
-    bodies = base._read_bodies()
+    bodies = base.bodies
     humans = bodies[:-1]
     social_us = per_call_us(
         lambda: base.crowd.desired_velocities(
@@ -76,8 +82,10 @@ def main() -> None:
         f"CrowdNav-v0, {args.humans} humans, {base.config.sensing.num_rays} rays, "
         f"{len(base.layout.segments)} wall segments, {substeps} sub-steps of {dt * 1e3:.1f} ms"
     )
+    print(f"  env.step:          {1e6 / env_us:8.0f} steps/s   ({env_us:6.1f} us/step)")
     print(
-        f"  env:               {1e6 / env_us:8.0f} steps/s   ({env_us:6.1f} us/step, with resets)"
+        f"  with resets:       {1e6 / with_resets_us:8.0f} steps/s   ({resets} resets, "
+        f"{resetting / max(resets, 1) * 1e3:.1f} ms each)"
     )
     print(
         f"  bare pymunk:       {1e6 / physics_us:8.0f} steps/s   ({physics_us:6.1f} us = "

@@ -153,7 +153,7 @@ def test_num_humans_override_is_deterministic() -> None:
     a, b = make(num_humans=30), make(num_humans=30)
     a.reset(seed=4)
     b.reset(seed=4)
-    assert np.array_equal(a._read_bodies(), b._read_bodies())
+    assert np.array_equal(a.bodies, b.bodies)
 
 
 def test_bad_config_is_rejected_by_name() -> None:

@@ -21,15 +21,15 @@ def pymunk_rollout(actions: list[int], limits: DiffDriveLimits = LIMITS) -> list
     body.position = (1.0, 2.0)
     body.angle = 0.3
     space.add(body, pymunk.Circle(body, limits.radius))
-    speed, yaw_rate = np.zeros(1), np.zeros(1)
+    speed, yaw_rate = 0.0, 0.0
     ends = []
     for action in actions:
-        speeds, yaw_rates = step_profile(limits, speed, yaw_rate, np.array([action]))
-        for v, w in zip(speeds[0].tolist(), yaw_rates[0].tolist(), strict=True):
+        speeds, yaw_rates = step_profile(limits, speed, yaw_rate, action)
+        for v, w in zip(speeds.tolist(), yaw_rates.tolist(), strict=True):
             body.velocity = (v * math.cos(body.angle), v * math.sin(body.angle))
             body.angular_velocity = w
             space.step(limits.dt)
-        speed, yaw_rate = speeds[:, -1], yaw_rates[:, -1]
+        speed, yaw_rate = speeds[-1], yaw_rates[-1]
         ends.append((body.position.x, body.position.y, body.angle))
     return ends
 

@@ -289,14 +289,17 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
             raise RuntimeError("pymunk.batch returned bodies out of insertion order")
         self._rows = len(ids)
         self._bulk = np.zeros((self._rows, 4))  # x, y, vx, vy per row
+        # Humans' rows then the robot's: a view, refreshed in place by _read_bodies.
+        self.bodies = self._bulk[: len(humans) + 1]
         self._velocities = np.zeros((self._rows, 2))
         self._write_buffer = pymunk.batch.Buffer()  # wraps our array: never read into it
         self._robot_row = len(humans)
+        self._read_bodies()
 
     def human_states(self) -> tuple[np.ndarray, np.ndarray]:
         """Privileged: every human's position and velocity now, (H, 2) each (m, m/s)."""
-        bodies = self._read_bodies()[: self._robot_row]
-        return bodies[:, :2].copy(), bodies[:, 2:].copy()
+        humans = self.bodies[:-1]
+        return humans[:, :2].copy(), humans[:, 2:].copy()
 
     def robot_position(self) -> np.ndarray:
         """The robot's position (x, y), m."""
@@ -319,12 +322,12 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         self._touching_walls = max(0, self._touching_walls - 1)
 
     # ------------------------------------------------------------------ stepping
-    def _read_bodies(self) -> np.ndarray:
+    def _read_bodies(self) -> None:
+        """Refresh `self.bodies` from pymunk in one bulk call (after building and each step)."""
         self._buffer.clear()
         fields = pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.VELOCITY
         pymunk.batch.get_space_bodies(self.space, fields, self._buffer)
         self._bulk[:] = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 4)
-        return self._bulk[: self._robot_row + 1]
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         if self.episode is None:
@@ -336,10 +339,9 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         action = int(action)
         limits = self.limits
         state = self.state
-        speeds, yaw_rates = step_profile(limits, state.speed, state.yaw_rate, np.array([action]))
-        speeds, yaw_rates = speeds[0], yaw_rates[0]
+        speeds, yaw_rates = step_profile(limits, state.speed[0], state.yaw_rate[0], action)
 
-        bodies = self._read_bodies()
+        bodies = self.bodies
         humans = bodies[:-1]
         if self.config.human_motion == "social_force" and len(humans):
             robot_vel = bodies[-1:, 2:]
@@ -374,6 +376,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
             if self._contact is not None:
                 break
 
+        self._read_bodies()
         end_speed = float(speeds[-1])
         if self._wall_touched:  # blocked: report what the robot really did, not its wheel command
             measured = robot.velocity.x * math.cos(heading) + robot.velocity.y * math.sin(heading)
@@ -423,7 +426,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
 
     def _humans_ahead(self) -> np.ndarray:
         """Which humans are within ±30° of the heading and 1.5 m (surface to surface) now."""
-        bodies = self._read_bodies()
+        bodies = self.bodies
         rel = bodies[:-1, :2] - self.robot_position()
         clearance = np.hypot(rel[:, 0], rel[:, 1]) - self.humans_radius - self.limits.radius
         bearing = np.arctan2(rel[:, 1], rel[:, 0]) - self.state.yaw[0]
@@ -469,7 +472,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
     def _signals(
         self, accel: np.ndarray, jerk: np.ndarray, cmd_yaw_rate: np.ndarray
     ) -> dict[str, float]:
-        bodies = self._read_bodies()
+        bodies = self.bodies
         state = self.state
         world = self.scene.signals(
             np.array([[state.x[0], state.y[0]]]),
@@ -554,7 +557,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         """
         roll = self.predict_robot(actions)
         n, k = roll["x"].shape
-        humans = self._read_bodies()[:-1]
+        humans = self.bodies[:-1]
         times = np.arange(1, k + 1) * self.limits.step_s
         future = humans[None, :, :2] + times[:, None, None] * humans[None, :, 2:]  # (K, H, 2)
         m = n * k
@@ -586,7 +589,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
             return None
         from .render import render_topdown
 
-        bodies = self._read_bodies()
+        bodies = self.bodies
         state = self.state
         pos = self.robot_position()
         walls, _ = self.scene.rays(pos, float(state.yaw[0]), bodies[:-1, :2], self.humans_radius)
@@ -627,6 +630,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         if "space" in state:
             self._buffer = pymunk.batch.Buffer()
             self._write_buffer = pymunk.batch.Buffer()
+            self.bodies = self._bulk[: self._robot_row + 1]  # pickling copied the view
 
     def close(self) -> None:
         if self._window is not None:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 import numpy.typing as npt
 
@@ -219,6 +220,26 @@ def _extend(dist: np.ndarray, parent: np.ndarray, band: np.ndarray, steps: int, 
         parent[targets[improve]] = sources[improve, best[improve]]
 
 
+@nb.njit(cache=True)
+def _bilinear(distances: np.ndarray, resolution: float, points: np.ndarray, out: np.ndarray) -> None:
+    """Bilinear interpolation of `distances` over the reachable (finite) corners only."""
+    ny, nx = distances.shape
+    for p in range(len(points)):
+        u = points[p, 0] / resolution - 0.5
+        v = points[p, 1] / resolution - 0.5
+        x0, y0 = math.floor(u), math.floor(v)
+        fx, fy = u - x0, v - y0
+        total = weight = 0.0
+        for dy in range(2):
+            for dx in range(2):
+                cy, cx = int(y0) + dy, int(x0) + dx
+                if 0 <= cx < nx and 0 <= cy < ny and math.isfinite(distances[cy, cx]):
+                    w = (fx if dx else 1.0 - fx) * (fy if dy else 1.0 - fy)
+                    total += w * distances[cy, cx]
+                    weight += w
+        out[p] = total / weight if weight > 1e-12 else math.inf
+
+
 @dataclass(frozen=True, eq=False)
 class DistanceField:
     """Geodesic distance to ``goal`` over a :class:`NavGrid`, from :meth:`NavGrid.distance_field`.
@@ -247,27 +268,14 @@ class DistanceField:
 
     def distance_at(self, xy: npt.ArrayLike) -> np.ndarray:
         """Geodesic distance, m, at points ``(..., 2)``: bilinear between the four nearest cell
-        centres, using the reachable ones only; ``inf`` where none is reachable or outside."""
+        centres, using the reachable ones only; ``inf`` where none is reachable or outside.
+
+        Compiled, because an env asks it every step for its progress reward."""
         p = np.asarray(xy, dtype=np.float64)
-        u = p[..., 0] / self.grid.resolution - 0.5
-        v = p[..., 1] / self.grid.resolution - 0.5
-        x0, y0 = np.floor(u).astype(np.intp), np.floor(v).astype(np.intp)
-        fx, fy = u - x0, v - y0
-        ny, nx = self.grid.shape
-        total = np.zeros(p.shape[:-1])
-        weight = np.zeros(p.shape[:-1])
-        for dy, dx in ((0, 0), (0, 1), (1, 0), (1, 1)):
-            cy, cx = y0 + dy, x0 + dx
-            inside = (cx >= 0) & (cx < nx) & (cy >= 0) & (cy < ny)
-            d = np.where(
-                inside, self.distances[np.clip(cy, 0, ny - 1), np.clip(cx, 0, nx - 1)], np.inf
-            )
-            w = (fx if dx else 1.0 - fx) * (fy if dy else 1.0 - fy)
-            w = np.where(np.isfinite(d), w, 0.0)
-            total += w * np.where(np.isfinite(d), d, 0.0)
-            weight += w
-        with np.errstate(invalid="ignore", divide="ignore"):
-            return np.where(weight > 1e-12, total / weight, np.inf)
+        flat = np.ascontiguousarray(p.reshape(-1, 2))
+        out = np.empty(len(flat))
+        _bilinear(self.distances, float(self.grid.resolution), flat, out)
+        return out.reshape(p.shape[:-1])
 
     def direction_at(self, xy: npt.ArrayLike, *, lookahead: float = 0.5) -> np.ndarray:
         """Unit vectors ``(..., 2)`` from each point towards the geodesic path ``lookahead`` m

@@ -15,6 +15,7 @@ import enum
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 __all__ = ["Action", "DiffDriveLimits", "RobotState", "rollout", "step_profile"]
@@ -52,6 +53,19 @@ class DiffDriveLimits:
             raise ValueError(f"robot.substeps must be an int >= 1, got {self.substeps!r}")
 
     @property
+    def kernel_limits(self) -> tuple[float, ...]:
+        """(cruise, turn rate, accel, decel, yaw accel, dt, step): what the kernels read."""
+        return (
+            float(self.cruise_speed),
+            float(self.turn_rate),
+            float(self.max_accel),
+            float(self.max_decel),
+            float(self.max_yaw_accel),
+            self.dt,
+            float(self.step_s),
+        )
+
+    @property
     def dt(self) -> float:
         """Physics sub-step, s."""
         return self.step_s / self.substeps
@@ -59,9 +73,8 @@ class DiffDriveLimits:
     def commands(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Target forward speed and yaw rate of each action (any shape), as float arrays."""
         actions = np.asarray(actions)
-        speed = np.where(actions == Action.FORWARD, self.cruise_speed, 0.0)
-        turns = [actions == Action.LEFT, actions == Action.RIGHT]
-        yaw_rate = np.select(turns, [self.turn_rate, -self.turn_rate], 0.0)
+        speed = np.array([0.0, self.cruise_speed, 0.0, 0.0])[actions]
+        yaw_rate = np.array([0.0, 0.0, self.turn_rate, -self.turn_rate])[actions]
         return speed, yaw_rate
 
 
@@ -94,27 +107,56 @@ class RobotState:
         )
 
 
-def step_profile(
-    limits: DiffDriveLimits, speed: np.ndarray, yaw_rate: np.ndarray, actions: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Speed and yaw rate at each sub-step of one env step, shape (..., substeps).
+@nb.njit(cache=True)
+def _profile(
+    speed: float, yaw_rate: float, action: int, limits: tuple[float, ...], out: np.ndarray
+) -> None:
+    """Speed and yaw rate after each sub-step into `out` (2, substeps): the rate-limited ramp."""
+    cruise, turn, accel, decel, yaw_accel, dt, _ = limits
+    target_speed = cruise if action == 1 else 0.0
+    target_yaw_rate = turn if action == 2 else (-turn if action == 3 else 0.0)
+    for i in range(out.shape[1]):
+        ramp = (i + 1) * dt
+        out[0, i] = speed + min(max(target_speed - speed, -decel * ramp), accel * ramp)
+        out[1, i] = yaw_rate + min(max(target_yaw_rate - yaw_rate, -yaw_accel * ramp), yaw_accel * ramp)
 
-    Closed form of the rate-limited ramp: after i sub-steps the speed has moved towards the target
-    by at most i · dt · limit, so the whole profile is one clip, not a loop.
-    """
-    target_speed, target_yaw_rate = limits.commands(actions)
-    ramp = np.arange(1, limits.substeps + 1) * limits.dt
-    speed = np.asarray(speed, dtype=np.float64)[..., None]
-    yaw_rate = np.asarray(yaw_rate, dtype=np.float64)[..., None]
-    speeds = speed + np.clip(
-        target_speed[..., None] - speed, -limits.max_decel * ramp, limits.max_accel * ramp
-    )
-    yaw_rates = yaw_rate + np.clip(
-        target_yaw_rate[..., None] - yaw_rate,
-        -limits.max_yaw_accel * ramp,
-        limits.max_yaw_accel * ramp,
-    )
-    return speeds, yaw_rates
+
+@nb.njit(cache=True)
+def _rollout(
+    start: np.ndarray, actions: np.ndarray, limits: tuple[float, ...], substeps: int, out: np.ndarray
+) -> None:
+    """Integrate every robot's sequence sub-step by sub-step, as pymunk does; see `rollout`."""
+    step_s = limits[6]
+    profile = np.empty((2, substeps))
+    for n in range(actions.shape[0]):
+        x, y, yaw, speed, yaw_rate, accel = start[:, n]
+        dt = limits[5]
+        for k in range(actions.shape[1]):
+            _profile(speed, yaw_rate, actions[n, k], limits, profile)
+            for i in range(substeps):
+                # velocity set along the heading at the sub-step's start, then p += v * dt
+                x = x + (profile[0, i] * np.cos(yaw)) * dt
+                y = y + (profile[0, i] * np.sin(yaw)) * dt
+                yaw = yaw + profile[1, i] * dt
+            new_speed = profile[0, substeps - 1]
+            new_accel = (new_speed - speed) / step_s
+            out[0, n, k], out[1, n, k], out[2, n, k] = x, y, yaw
+            out[3, n, k], out[4, n, k] = new_speed, profile[1, substeps - 1]
+            out[5, n, k], out[6, n, k] = new_accel, (new_accel - accel) / step_s
+            speed, yaw_rate, accel = new_speed, profile[1, substeps - 1], new_accel
+
+
+def step_profile(
+    limits: DiffDriveLimits, speed: float, yaw_rate: float, action: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Speed and yaw rate at each sub-step of one env step, (substeps,) each: what the env sets
+    on the pymunk body before each `Space.step`."""
+    out = np.empty((2, limits.substeps))
+    _profile(float(speed), float(yaw_rate), int(action), limits.kernel_limits, out)
+    return out[0], out[1]
+
+
+_ROLLOUT_KEYS = ("x", "y", "yaw", "speed", "yaw_rate", "accel", "jerk")
 
 
 def rollout(
@@ -124,43 +166,13 @@ def rollout(
 
     Returns arrays of shape (N, K): ``x``, ``y``, ``yaw``, ``speed``, ``yaw_rate``, ``accel``
     (signed, m/s²), ``jerk`` (signed, m/s³) and ``cmd_yaw_rate`` (the action's target). Positions
-    are accumulated in the same order as pymunk does, sub-step by sub-step.
+    are accumulated in the same order as pymunk does, sub-step by sub-step, so with nothing in
+    contact the env's stepped robot lands on exactly these numbers.
     """
-    actions = np.asarray(actions)
-    n, k = actions.shape
-    s = limits.substeps
-    speeds = np.empty((n, k, s))
-    yaw_rates = np.empty((n, k, s))
-    speed, yaw_rate = state.speed, state.yaw_rate
-    for step in range(k):
-        profile = step_profile(limits, speed, yaw_rate, actions[:, step])
-        speeds[:, step], yaw_rates[:, step] = profile
-        speed, yaw_rate = speeds[:, step, -1], yaw_rates[:, step, -1]
-    dt = limits.dt
-    flat_yaw_rate = yaw_rates.reshape(n, k * s)
-    # yaw before each sub-step: yaw0, yaw0 + w1 dt, ... (sequential sums, as the physics adds them).
-    yaws = np.cumsum(np.concatenate([state.yaw[:, None], flat_yaw_rate * dt], axis=1), axis=1)
-    flat_speed = speeds.reshape(n, k * s)
-    heading = yaws[:, :-1]
-    xs = np.cumsum(
-        np.concatenate([state.x[:, None], (flat_speed * np.cos(heading)) * dt], axis=1), axis=1
-    )
-    ys = np.cumsum(
-        np.concatenate([state.y[:, None], (flat_speed * np.sin(heading)) * dt], axis=1), axis=1
-    )
-    end = np.arange(1, k + 1) * s
-    end_speed = speeds[:, :, -1]
-    previous_speed = np.concatenate([state.speed[:, None], end_speed[:, :-1]], axis=1)
-    accel = (end_speed - previous_speed) / limits.step_s
-    previous_accel = np.concatenate([state.accel[:, None], accel[:, :-1]], axis=1)
-    _, cmd_yaw_rate = limits.commands(actions)
-    return {
-        "x": xs[:, end],
-        "y": ys[:, end],
-        "yaw": yaws[:, end],
-        "speed": end_speed,
-        "yaw_rate": yaw_rates[:, :, -1],
-        "accel": accel,
-        "jerk": (accel - previous_accel) / limits.step_s,
-        "cmd_yaw_rate": cmd_yaw_rate,
-    }
+    actions = np.asarray(actions, dtype=np.int64)
+    start = np.stack([state.x, state.y, state.yaw, state.speed, state.yaw_rate, state.accel])
+    out = np.empty((7, *actions.shape))
+    _rollout(start.astype(np.float64), actions, limits.kernel_limits, limits.substeps, out)
+    result = dict(zip(_ROLLOUT_KEYS, out, strict=True))
+    result["cmd_yaw_rate"] = limits.commands(actions)[1]
+    return result
