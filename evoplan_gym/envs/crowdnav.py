@@ -40,6 +40,7 @@ world frame (m, rad, m/s) for users who want raw positions.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any, Literal
@@ -332,11 +333,15 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         if self.episode is None:
             raise RuntimeError("call reset() before step()")
-        if not self.action_space.contains(action):
+        try:
+            index = operator.index(action)  # ints, numpy integers and 0-d integer arrays
+        except TypeError:
+            index = -1
+        if not 0 <= index < 4:
             raise ValueError(
                 f"action must be an int in 0..3 (STOP/FORWARD/LEFT/RIGHT), got {action!r}"
             )
-        action = int(action)
+        action = index
         limits = self.limits
         state = self.state
         speeds, yaw_rates = step_profile(limits, state.speed[0], state.yaw_rate[0], action)
@@ -402,7 +407,8 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         geodesic = float(self.distance_field.distance_at(self.robot_position()))
         progress = self._geodesic - geodesic if math.isfinite(geodesic) else 0.0
         self._geodesic = geodesic if math.isfinite(geodesic) else self._geodesic
-        reached = float(np.hypot(*(self.robot_position() - self.goal))) <= self.config.goal_radius
+        to_goal = math.hypot(position.x - self.goal[0], position.y - self.goal[1])
+        reached = to_goal <= self.config.goal_radius
         collided = self._contact is not None
         weights = self.config.reward
         rewards = {
