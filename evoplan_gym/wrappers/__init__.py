@@ -1,0 +1,28 @@
+"""Gymnasium wrappers: the STL safety shield and the STL monitor.
+
+- :class:`ShieldWrapper`: veto actions whose predicted rollout violates a formula; substitute by
+  MPC (optionally a beam search) with a policy prior ``alpha``.
+- :class:`StopOnVetoWrapper`: the STOP-on-veto baseline (same veto, substitutes ``safe_action``).
+- :class:`STLMonitor`: record signals, robustness and the binding clause (``info["stl"]``).
+
+SB3 glue (the prior from the main process, which action enters the buffer) lives in
+:mod:`evoplan_gym.wrappers.shielded_policy`, imported on its own so this package stays light.
+"""
+
+from evoplan_gym.wrappers.monitor import STLMonitor
+from evoplan_gym.wrappers.shield import (
+    PriorFn,
+    ShieldDecision,
+    ShieldWrapper,
+    StopOnVetoWrapper,
+    prior_bonus,
+)
+
+__all__ = [
+    "PriorFn",
+    "STLMonitor",
+    "ShieldDecision",
+    "ShieldWrapper",
+    "StopOnVetoWrapper",
+    "prior_bonus",
+]
