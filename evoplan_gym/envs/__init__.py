@@ -12,7 +12,10 @@ import gymnasium as gym
 
 __all__ = ["register_envs"]
 
-_ENVS = {"evoplan/CrowdNav-v0": "evoplan_gym.envs.crowdnav:CrowdNavEnv"}
+_ENVS = {
+    "evoplan/CrowdNav-v0": "evoplan_gym.envs.crowdnav:CrowdNavEnv",
+    "evoplan/Driving-v0": "evoplan_gym.envs.driving:DrivingEnv",
+}
 
 
 def register_envs() -> None:

@@ -48,7 +48,7 @@ class LightTiming:
 
     green_s: float = 12.0
     yellow_s: float = 3.0
-    all_red_s: float = 2.0
+    all_red_s: float = 3.0
 
     def __post_init__(self) -> None:
         if min(self.green_s, self.yellow_s) <= 0 or self.all_red_s < 0:
@@ -76,8 +76,8 @@ class LightTiming:
         :param offset: the intersection's cycle offset (s).
         :param axis: 0 for arms 0/2 (east-west), 1 for arms 1/3.
         """
-        phase = np.mod(np.asarray(t, float) + offset - np.asarray(axis) * self.half_cycle_s,
-                       self.cycle_s)
+        shifted = np.asarray(t, np.float64) + np.asarray(offset, np.float64)
+        phase = np.mod(shifted - np.asarray(axis, np.float64) * self.half_cycle_s, self.cycle_s)
         green_end = self.green_s
         yellow_end = green_end + self.yellow_s
         state = np.where(phase < green_end, GREEN, np.where(phase < yellow_end, YELLOW, RED))
@@ -117,7 +117,11 @@ class SignalAwareIDMVehicle(IDMVehicle):
         rear_vehicle: Any = None,
     ) -> float:
         """IDM, except that a yellow line is ignored when stopping would take a hard brake."""
-        if isinstance(front_vehicle, StopLineObstacle) and front_vehicle.yellow:
+        if (
+            ego_vehicle is not None
+            and isinstance(front_vehicle, StopLineObstacle)
+            and front_vehicle.yellow
+        ):
             gap = ego_vehicle.lane_distance_to(front_vehicle) - ego_vehicle.LENGTH / 2
             if ego_vehicle.speed**2 > 2.0 * _YELLOW_COMMIT_DECEL * max(gap, 0.01):
                 front_vehicle = None

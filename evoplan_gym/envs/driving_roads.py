@@ -8,7 +8,8 @@ lane 1 at the kerb, so a vehicle can cut in from the next lane.
 
 Node names: intersection ``k`` has, on each arm ``d`` (0 east, 1 south, 2 west, 3 north in
 highway-env's y-down frame), an entry node ``"k:in{d}"`` at its stop line and an exit node
-``"k:out{d}"``. Connectors inside the box go from ``in{d}`` straight on or right; links join one
+``"k:out{d}"``. Connectors inside the box go from ``in{d}`` straight on (two lanes) or right (one
+lane, from the kerb lane, so that no turn crosses a straight path); links join one
 intersection's exit to its neighbour's entry, and boundary arms start at ``"k:src{d}"`` and end at
 ``"k:sink{d}"``. Left turns are not built: without protected phases an IDM vehicle turning left
 would not yield to oncoming traffic.
@@ -19,34 +20,44 @@ lanes, so a vehicle's lane lookup costs about the same on a grid as on one inter
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 from highway_env.road.lane import AbstractLane, CircularLane, LineType, StraightLane
-from highway_env.road.road import LaneIndex, RoadNetwork
+from highway_env.road.road import LaneIndex, Road, RoadNetwork
+from highway_env.vehicle.objects import RoadObject
 
 __all__ = [
     "ARM_SPEED_LIMIT",
     "BOX_HALF_SIZE",
+    "KERB_LANE",
     "LANE_OFFSETS",
     "LANE_WIDTH",
     "TURN_SPEED_LIMIT",
     "IndexedRoadNetwork",
     "Intersection",
+    "NearbyRoad",
     "RoadLayout",
     "build_grid",
     "build_single",
+    "exits",
+    "lane_route",
     "turn_to",
 ]
 
 LANE_WIDTH = 4.0  # m
 LANE_OFFSETS = (2.0, 6.0)  # m, lane centres right of the road's centre line (lane 0, lane 1)
+KERB_LANE = 1  # the lane right turns are made from
 BOX_HALF_SIZE = 12.0  # m, from an intersection's centre to its stop lines
 ARM_SPEED_LIMIT = 12.0  # m/s (43 km/h) on arms, links and straight connectors
 TURN_SPEED_LIMIT = 7.0  # m/s on right-turn connectors
 _CELL = 10.0  # m, side of a spatial-hash cell
+NEIGHBOUR_RANGE = 90.0  # m, beyond which IDM's interaction term is below 0.3 m/s² at 12 m/s
 _ARMS = 4
 
 
@@ -97,46 +108,133 @@ class IndexedRoadNetwork(RoadNetwork):
     """A :class:`RoadNetwork` whose closest-lane lookup scans only the lanes near the position.
 
     highway-env calls ``get_closest_lane_index`` for every vehicle on every tick and scans every
-    lane; here lanes are hashed once into ``_CELL``-metre cells (with a margin wider than a lane),
-    so a query looks at the handful of lanes in one cell. Far from every lane it falls back to the
-    full scan, so the answer is always highway-env's.
+    lane in Python. Here lanes are hashed once into ``_CELL``-metre cells (with a margin wider
+    than a lane), and a query evaluates highway-env's distance (lateral offset, distance past
+    either end, heading error) for the few lanes of its cell in one vectorised pass. Far from
+    every lane it falls back to highway-env's full scan.
     """
 
     def __init__(self) -> None:
         super().__init__()
-        self._cells: dict[tuple[int, int], list[tuple[LaneIndex, AbstractLane]]] = {}
+        self._cells: dict[tuple[int, int], npt.NDArray[np.int64]] = {}
 
     def build_index(self) -> None:
-        """Hash every lane into the cells it passes within a lane width of (call after adding)."""
-        cells: dict[tuple[int, int], list[tuple[LaneIndex, AbstractLane]]] = defaultdict(list)
+        """Tabulate every lane's geometry and hash it into cells (call after adding lanes)."""
+        self._indexes: list[LaneIndex] = []
+        rows = []  # kind, x0, y0, a, b, length, c, d (see _distances)
+        cells: dict[tuple[int, int], list[int]] = defaultdict(list)
         reach = LANE_WIDTH + AbstractLane.VEHICLE_LENGTH
         for _from, targets in self.graph.items():
             for _to, lanes in targets.items():
                 for _id, lane in enumerate(lanes):
+                    row = len(self._indexes)
+                    self._indexes.append((_from, _to, _id))
+                    if isinstance(lane, StraightLane):
+                        x0, y0 = lane.start
+                        dx, dy = lane.direction
+                        rows.append((0.0, x0, y0, dx, dy, lane.length, lane.heading, 0.0))
+                    elif isinstance(lane, CircularLane):
+                        x0, y0 = lane.center
+                        rows.append(
+                            (
+                                1.0,
+                                x0,
+                                y0,
+                                lane.radius,
+                                lane.start_phase,
+                                lane.length,
+                                float(lane.direction),
+                                0.0,
+                            )
+                        )
+                    else:
+                        raise TypeError(f"unsupported lane type {type(lane).__name__}")
                     keys: set[tuple[int, int]] = set()
-                    ds = np.arange(-reach, lane.length + reach + 1.0, 1.0)
-                    for s in ds:
+                    for s in np.arange(-reach, lane.length + reach + 1.0, 1.0):
                         for lateral in (-reach, 0.0, reach):
                             x, y = lane.position(float(s), lateral)
                             keys.add((math.floor(x / _CELL), math.floor(y / _CELL)))
                     for key in keys:
-                        cells[key].append(((_from, _to, _id), lane))
-        self._cells = dict(cells)
+                        cells[key].append(row)
+        self._table = np.array(rows, dtype=np.float64).reshape(-1, 8)
+        self._cells = {key: np.array(sorted(v), dtype=np.int64) for key, v in cells.items()}
+
+    def _distances(
+        self, rows: npt.NDArray[np.int64], position: np.ndarray, heading: float
+    ) -> npt.NDArray[np.float64]:
+        """highway-env's ``distance_with_heading`` of lanes ``rows``, vectorised."""
+        t = self._table[rows]
+        x, y = float(position[0]) - t[:, 1], float(position[1]) - t[:, 2]
+        straight = t[:, 0] == 0.0
+        # Straight: (a, b) is the direction, c the heading.
+        s_straight = x * t[:, 3] + y * t[:, 4]
+        r_straight = -x * t[:, 4] + y * t[:, 3]
+        # Circular: a is the radius, b the start phase, c the direction (+1 clockwise).
+        phi = t[:, 4] + _wrap(np.arctan2(y, x) - t[:, 4])
+        s_arc = t[:, 6] * (phi - t[:, 4]) * t[:, 3]
+        r_arc = t[:, 6] * (t[:, 3] - np.hypot(x, y))
+        lane_heading = np.where(straight, t[:, 6], phi + np.pi / 2 * t[:, 6])
+        s = np.where(straight, s_straight, s_arc)
+        r = np.where(straight, r_straight, r_arc)
+        length = t[:, 5]
+        distance = np.abs(r) + np.maximum(s - length, 0.0) + np.maximum(-s, 0.0)
+        return distance + np.abs(_wrap(heading - lane_heading))
 
     def get_closest_lane_index(
         self, position: np.ndarray, heading: float | None = None
     ) -> LaneIndex:
         """highway-env's closest lane (distance plus heading error), from the lanes nearby."""
         key = (math.floor(position[0] / _CELL), math.floor(position[1] / _CELL))
-        candidates = self._cells.get(key)
-        if not candidates:
+        rows = self._cells.get(key)
+        if rows is None or heading is None:
             return super().get_closest_lane_index(position, heading)
-        best, best_distance = candidates[0][0], math.inf
-        for index, lane in candidates:
-            distance = lane.distance_with_heading(position, heading)
-            if distance < best_distance:
-                best, best_distance = index, distance
-        return best
+        return self._indexes[int(rows[np.argmin(self._distances(rows, position, heading))])]
+
+
+def _wrap(angle: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """Angles wrapped to [-pi, pi), as highway-env's ``wrap_to_pi``."""
+    return np.mod(angle + np.pi, 2 * np.pi) - np.pi
+
+
+class NearbyRoad(Road):
+    """A highway-env :class:`Road` whose neighbour search only looks at objects within range.
+
+    highway-env's ``neighbour_vehicles`` projects every vehicle and obstacle onto up to four
+    lanes for every vehicle, several times per tick (IDM, then MOBIL per side lane). Positions
+    are fixed while vehicles decide, so :meth:`act` records them once and each search is handed
+    the objects within :data:`NEIGHBOUR_RANGE` of the asking vehicle; the search itself is
+    highway-env's.
+    """
+
+    vehicles: list[RoadObject]
+    objects: list[RoadObject]
+    _snapshot: tuple[list[RoadObject], npt.NDArray[np.float64]] | None = None
+
+    def act(self) -> None:
+        """Record every object's position, then let every vehicle decide."""
+        everything: list[RoadObject] = [*self.vehicles, *self.objects]
+        positions = np.array([o.position for o in everything], dtype=np.float64).reshape(-1, 2)
+        self._snapshot = (everything, positions)
+        try:
+            super().act()
+        finally:
+            self._snapshot = None
+
+    def neighbour_vehicles(
+        self, vehicle: RoadObject, lane_index: LaneIndex | None = None
+    ) -> tuple[RoadObject | None, RoadObject | None]:
+        """highway-env's preceding and following vehicle, among the objects within range."""
+        if self._snapshot is None or vehicle is None:
+            return super().neighbour_vehicles(vehicle, lane_index)
+        everything, positions = self._snapshot
+        d2 = np.sum((positions - vehicle.position) ** 2, axis=1)
+        near = [everything[i] for i in np.flatnonzero(d2 < NEIGHBOUR_RANGE**2)]
+        vehicles, objects = self.vehicles, self.objects
+        self.vehicles, self.objects = near, []
+        try:
+            return super().neighbour_vehicles(vehicle, lane_index)
+        finally:
+            self.vehicles, self.objects = vehicles, objects
 
 
 def _add_road(
@@ -179,26 +277,45 @@ def _add_connectors(net: RoadNetwork, node: Intersection) -> None:
             center - outward * h,
             ARM_SPEED_LIMIT,
         )
-        # Right turn: an arc about the box corner between this arm and the one on the right.
+        # Right turn, from the kerb lane only (a right turn from lane 0 would cross lane 1): an
+        # arc about the box corner between this arm and the one on the right.
         corner = center + outward * h + right * h
-        for offset in LANE_OFFSETS:
-            radius = h - offset
-            start_point = center + outward * h + right * offset
-            start_phase = math.atan2(*(start_point - corner)[::-1])
-            net.add_lane(
-                entry,
-                f"{node.index}:out{turn_to(arm, 'right')}",
-                CircularLane(
-                    corner,
-                    radius,
-                    start_phase,
-                    start_phase + math.pi / 2,
-                    clockwise=True,
-                    width=LANE_WIDTH,
-                    line_types=(n, n),
-                    speed_limit=TURN_SPEED_LIMIT,
-                ),
-            )
+        offset = LANE_OFFSETS[-1]
+        start_phase = math.atan2(*(center + outward * h + right * offset - corner)[::-1])
+        net.add_lane(
+            entry,
+            f"{node.index}:out{turn_to(arm, 'right')}",
+            CircularLane(
+                corner,
+                h - offset,
+                start_phase,
+                start_phase + math.pi / 2,
+                clockwise=True,
+                width=LANE_WIDTH,
+                line_types=(n, n),
+                speed_limit=TURN_SPEED_LIMIT,
+            ),
+        )
+
+
+def lane_route(network: RoadNetwork, nodes: Sequence[str], lane: int) -> list[LaneIndex]:
+    """The lanes driven along a node path starting in ``lane``, keeping it where the road has
+    two lanes; a right turn (one lane, from the kerb) leaves the vehicle in the kerb lane."""
+    lanes: list[LaneIndex] = []
+    for _from, _to in itertools.pairwise(nodes):
+        if len(network.graph[_from][_to]) == 1:
+            lanes.append((_from, _to, 0))
+            lane = KERB_LANE
+        else:
+            lanes.append((_from, _to, lane))
+    return lanes
+
+
+def exits(lane: int) -> tuple[str, ...]:
+    """The turns allowed at an intersection from ``lane``: straight, and right from the kerb."""
+    if lane == KERB_LANE:
+        return ("straight", "right")
+    return ("straight",)
 
 
 def _build(rows: int, cols: int, block: float, arm_length: float) -> RoadLayout:
@@ -222,13 +339,32 @@ def _build(rows: int, cols: int, block: float, arm_length: float) -> RoadLayout:
             edge = center + outward * h
             if neighbour is None:
                 far = center + outward * (h + arm_length)
-                _add_road(net, f"{node.index}:src{arm}", f"{node.index}:in{arm}", far, edge, ARM_SPEED_LIMIT)
-                _add_road(net, f"{node.index}:out{arm}", f"{node.index}:sink{arm}", edge, far, ARM_SPEED_LIMIT)
+                _add_road(
+                    net,
+                    f"{node.index}:src{arm}",
+                    f"{node.index}:in{arm}",
+                    far,
+                    edge,
+                    ARM_SPEED_LIMIT,
+                )
+                _add_road(
+                    net,
+                    f"{node.index}:out{arm}",
+                    f"{node.index}:sink{arm}",
+                    edge,
+                    far,
+                    ARM_SPEED_LIMIT,
+                )
             else:
                 other = np.array(nodes[neighbour].center) - outward * h
                 back = (arm + 2) % _ARMS
                 _add_road(
-                    net, f"{node.index}:out{arm}", f"{neighbour}:in{back}", edge, other, ARM_SPEED_LIMIT
+                    net,
+                    f"{node.index}:out{arm}",
+                    f"{neighbour}:in{back}",
+                    edge,
+                    other,
+                    ARM_SPEED_LIMIT,
                 )
     net.build_index()
     return RoadLayout(net, tuple(nodes), arm_length)

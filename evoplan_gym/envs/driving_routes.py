@@ -22,7 +22,7 @@ from typing import Literal
 import numpy as np
 
 from .driving_lights import LightTiming
-from .driving_roads import RoadLayout, build_grid, build_single, turn_to
+from .driving_roads import KERB_LANE, RoadLayout, build_grid, build_single, exits, turn_to
 
 __all__ = [
     "CRUISE_SPEED",
@@ -58,7 +58,8 @@ class Route:
     route_id: int
     split: str
     nodes: tuple[str, ...]  # src, in, out, (in, out, ...), sink
-    lane: int  # the ego's lane id on every road (0 centre, 1 kerb)
+    lane: int  # the ego's lane on its first road (0 centre, 1 kerb); kept, but right turns
+    # are made from and lead into the kerb lane
     start_m: float  # m, the ego's start along the first road
     light_offsets: tuple[float, ...]  # s, one per intersection of the layout
     event: ScenarioEvent
@@ -88,19 +89,23 @@ def build_layout(layout: str) -> RoadLayout:
     raise ValueError(f"layout must be 'grid' or 'single', got {layout!r}")
 
 
-def _path(layout: RoadLayout, rng: np.random.Generator) -> tuple[str, ...]:
-    """A node path from a boundary entry, straight on or right at each intersection, to a sink."""
+def _path(layout: RoadLayout, lane: int, rng: np.random.Generator) -> tuple[str, ...]:
+    """A node path from a boundary entry to a sink, through 1 to 3 intersections, taking the
+    turns ``lane`` allows (:func:`~.driving_roads.exits`)."""
+    entries = [
+        (node.index, arm)
+        for node in layout.intersections
+        for arm, neighbour in enumerate(node.neighbours)
+        if neighbour is None
+    ]
     while True:
-        entries = [
-            (node.index, arm)
-            for node in layout.intersections
-            for arm, neighbour in enumerate(node.neighbours)
-            if neighbour is None
-        ]
         k, arm = entries[int(rng.integers(len(entries)))]
-        nodes = [f"{k}:src{arm}"]
+        nodes, current = [f"{k}:src{arm}"], lane
         for _ in range(_MAX_INTERSECTIONS):
-            exit_arm = turn_to(arm, "straight" if rng.random() < 0.6 else "right")
+            turns = exits(current)
+            turn = turns[int(rng.integers(len(turns)))]
+            exit_arm = turn_to(arm, turn)
+            current = KERB_LANE if turn == "right" else current
             nodes += [f"{k}:in{arm}", f"{k}:out{exit_arm}"]
             neighbour = layout.intersections[k].neighbours[exit_arm]
             if neighbour is None:
@@ -134,13 +139,13 @@ def route_set(layout_name: str, split: str, timing: LightTiming) -> tuple[Route,
     routes = []
     for route_id in range(NUM_ROUTES):
         kind = EVENT_KINDS[route_id % len(EVENT_KINDS)]
-        nodes = _path(layout, rng)
+        lane = int(rng.integers(2))
+        nodes = _path(layout, lane, rng)
         start = float(rng.uniform(5.0, 25.0))
-        offsets = tuple(float(x) for x in rng.uniform(0.0, timing.cycle_s, len(layout.intersections)))
-        trigger = float(rng.uniform(15.0, 35.0))
-        route = Route(
-            route_id, split, nodes, int(rng.integers(2)), start, offsets, ScenarioEvent(kind, trigger)
-        )
+        cycle = timing.cycle_s
+        offsets = tuple(float(x) for x in rng.uniform(0.0, cycle, len(layout.intersections)))
+        event = ScenarioEvent(kind, float(rng.uniform(15.0, 35.0)))
+        route = Route(route_id, split, nodes, lane, start, offsets, event)
         if kind in ("red_on_arrival", "cross_traffic"):
             eta = _first_stop_distance(route, layout) / CRUISE_SPEED
             route = with_red_on_arrival(route, layout, timing, 0, eta)
