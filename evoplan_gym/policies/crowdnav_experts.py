@@ -89,11 +89,12 @@ class CrowdNavExpert:
        aside or let someone pass), then follow it; stand still — as action sequences;
     4. **scores them**: a manoeuvre is *safe* when its clearance to every predicted human stays
        above that human's berth (small for standing people, larger for walkers, larger still for
-       inattentive ones, who will not yield; relaxed with look-ahead time, as the prediction
-       grows uncertain and the plan is redone every step) and it keeps off the walls. It takes
-       the safe one that ends closest to the goal along the path field, staying with last step's
-       choice unless another gains clearly more (hysteresis: no dithering), or, when none is
-       safe, the one with the largest worst-case margin (the best escape).
+       inattentive ones, who will not yield; a moving human's berth shrinks with look-ahead
+       time, as the prediction grows uncertain and the plan is redone every step) and it does
+       no more than graze a wall. It takes the safe one that ends closest to the goal along the
+       path field (a graze costs), carrying on with last step's plan — a candidate of its own —
+       unless another gains clearly more (hysteresis: no dithering, and a wait once begun ends),
+       or, when none is safe, the one with the largest worst-case margin (the best escape).
 
     It acts only through the four discrete actions and is deterministic. It knows where everyone
     is and will be, so its success rate is a ceiling, not a baseline.
@@ -104,7 +105,7 @@ class CrowdNavExpert:
 
     _STANDING_BERTH = 0.08  # m, to a standing human
     _INATTENTIVE_EXTRA = 0.15  # m, added to the berth of humans who ignore the robot
-    _RELAX = 0.04  # m per step of look-ahead by which every berth shrinks
+    _RELAX = 0.04  # m per step of look-ahead by which a moving human's berth shrinks
     _GRAZE = 0.08  # m of overlap with a wall that is still safe (the physics just blocks)
     _GRAZE_COST = 5.0  # m of progress one metre of wall overlap costs
     _BLOCK = 0.3  # m, extra radius of the disc blocked round a standing human in the path field
