@@ -225,11 +225,11 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         self._new_wall_contacts = 0
         self._wall_touched = False
         self._metrics = {"wall_contacts": 0, "path_length": 0.0, "min_clearance": math.inf}
-        self._zone_ticks = np.zeros(3, dtype=np.int64)
+        self._zone_ticks = [0, 0, 0]
         self._p_int = 0.0
         self._geodesic = float(self.distance_field.distance_at(self.robot_position()))
         signals = self._signals(np.zeros(1), np.zeros(1), np.zeros(1))
-        self._ahead_history = [self._humans_ahead(), self._humans_ahead()]
+        self._ticks = [self._tick(), self._tick()]
         self._account_tick(signals)
         return self._observation(), {"signals": signals, "episode_id": episode.episode_id}
 
@@ -389,19 +389,15 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         accel = (end_speed - float(state.speed[0])) / limits.step_s
         jerk = (accel - float(state.accel[0])) / limits.step_s
         position = robot.position
-        self.state = RobotState(
-            np.array([position.x]),
-            np.array([position.y]),
-            np.array([robot.angle]),
-            np.array([end_speed]),
-            np.array([float(yaw_rates[-1])]),
-            np.array([accel]),
+        rows = np.array(
+            [[position.x], [position.y], [robot.angle], [end_speed], [yaw_rates[-1]], [accel]]
         )
+        self.state = RobotState(*rows)
         self.steps += 1
         self.last_action = action
         self._metrics["path_length"] += float(abs(position - start))
         _, cmd_yaw_rate = limits.commands(np.array([action]))
-        signals = self._signals(np.array([accel]), np.array([jerk]), cmd_yaw_rate)
+        signals = self._signals(rows[5], np.array([jerk]), cmd_yaw_rate)
         self._account_tick(signals)
 
         geodesic = float(self.distance_field.distance_at(self.robot_position()))
@@ -423,21 +419,24 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         info: dict[str, Any] = {"signals": signals, "rewards": rewards}
         if collided:
             info["collision_cause"] = self._collision_cause()
-        self._ahead_history = [self._ahead_history[1], self._humans_ahead()]
+        self._ticks = [self._ticks[1], self._tick()]
         if terminated or truncated:
             info["episode_metrics"] = self._episode_metrics(reached, info.get("collision_cause"))
         if self.render_mode == "human":
             self.render()
         return self._observation(), float(sum(rewards.values())), terminated, truncated, info
 
-    def _humans_ahead(self) -> np.ndarray:
-        """Which humans are within ±30° of the heading and 1.5 m (surface to surface) now."""
-        bodies = self.bodies
-        rel = bodies[:-1, :2] - self.robot_position()
-        clearance = np.hypot(rel[:, 0], rel[:, 1]) - self.humans_radius - self.limits.radius
-        bearing = np.arctan2(rel[:, 1], rel[:, 0]) - self.state.yaw[0]
-        bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
-        return (clearance <= 1.5) & (np.abs(bearing) <= np.radians(30.0))
+    def _tick(self) -> tuple[float, float, float, np.ndarray]:
+        """What the collision-cause rule needs of a tick: robot pose and human positions."""
+        return (self.state.x[0], self.state.y[0], self.state.yaw[0], self.bodies[:-1, :2].copy())
+
+    def _was_ahead(self, human: int, tick: tuple[float, float, float, np.ndarray]) -> bool:
+        """Was `human` within ±30° of the heading and 1.5 m (surface to surface) at `tick`?"""
+        x, y, yaw, humans = tick
+        dx, dy = humans[human, 0] - x, humans[human, 1] - y
+        clearance = math.hypot(dx, dy) - self.humans_radius[human] - self.limits.radius
+        bearing = (math.atan2(dy, dx) - yaw + math.pi) % (2 * math.pi) - math.pi
+        return clearance <= 1.5 and abs(bearing) <= math.radians(30.0)
 
     def _collision_cause(self) -> str:
         """The paper's decomposition, first match wins (see the issue's definition)."""
@@ -446,7 +445,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         if speed < 0.05:
             return "human_into_static"
         if self.last_action == Action.FORWARD and all(
-            ahead[human] for ahead in self._ahead_history
+            self._was_ahead(human, tick) for tick in self._ticks
         ):
             return "avoidable"
         return "trajectory_crossing"
@@ -454,12 +453,13 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
     def _account_tick(self, signals: dict[str, float]) -> None:
         clearance = signals["ped_clearance"]
         self._metrics["min_clearance"] = min(self._metrics["min_clearance"], clearance)
-        self._zone_ticks += np.array([clearance < zone for zone in _HALL_ZONES])
+        for i, zone in enumerate(_HALL_ZONES):
+            self._zone_ticks[i] += clearance < zone
         self._p_int += max(0.0, 1.2 - clearance)
 
     def _episode_metrics(self, success: bool, cause: str | None) -> dict[str, Any]:
         ticks = self.steps + 1
-        intimate, personal, social = (self._zone_ticks / ticks).tolist()
+        intimate, personal, social = (count / ticks for count in self._zone_ticks)
         return {
             "success": bool(success),
             "collision": cause is not None,
@@ -500,20 +500,16 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         distance = float(np.hypot(*to_goal))
         bearing = math.atan2(to_goal[1], to_goal[0]) - state.yaw[0]
         walls, peds = self.scene.rays(pos, float(state.yaw[0]), bodies[:-1, :2], self.humans_radius)
-        scale = cfg.sensing.sensor_range
-        vector = np.concatenate(
-            [
-                [
-                    min(distance / cfg.goal_distance_scale, 1.0),
-                    math.cos(bearing),
-                    math.sin(bearing),
-                    min(state.speed[0] / self.limits.cruise_speed, 1.0),
-                    np.clip(state.yaw_rate[0] / self.limits.turn_rate, -1.0, 1.0),
-                ],
-                walls / scale,
-                peds / scale,
-            ]
-        ).astype(np.float32)
+        rays = len(walls)
+        vector = np.empty(5 + 2 * rays, dtype=np.float32)
+        vector[0] = min(distance / cfg.goal_distance_scale, 1.0)
+        vector[1] = math.cos(bearing)
+        vector[2] = math.sin(bearing)
+        vector[3] = min(state.speed[0] / self.limits.cruise_speed, 1.0)
+        vector[4] = min(max(state.yaw_rate[0] / self.limits.turn_rate, -1.0), 1.0)
+        vector[5 : 5 + rays] = walls
+        vector[5 + rays :] = peds
+        vector[5:] /= cfg.sensing.sensor_range
         if cfg.observation == "vector":
             return vector
         count = len(self.humans_radius)
