@@ -6,9 +6,10 @@ every light at every future time is exact: the env's predictor reads it rather t
 
 NPC vehicles (highway-env's IDM) obey the lights through highway-env's own neighbour search:
 while an approach is red or yellow, a non-collidable :class:`StopLineObstacle` stands on each of
-its lanes' stop line, and :class:`SignalAwareIDMVehicle` keeps a short jam distance to it, so it
-stops with its front bumper just behind the line; on yellow it drives on if it could not stop
-comfortably.
+its lanes' stop line (registered with :class:`~.driving_roads.NearbyRoad`'s neighbour search
+only, so collision checks never loop over it), and :class:`SignalAwareIDMVehicle` keeps a short
+jam distance to it, so it stops with its front bumper just behind the line; on yellow it drives
+on if it could not stop comfortably.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ from highway_env.road.road import Road
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
+
+from .driving_roads import NearbyRoad
 
 __all__ = [
     "GREEN",
@@ -143,6 +146,7 @@ class StopLine:
 
     intersection: int
     arm: int
+    road: tuple[str, str]  # the road (from, to) whose lanes end at this stop line
     points: tuple[tuple[float, float], ...]
     heading: float
 
@@ -163,29 +167,39 @@ class TrafficLights:
         self.stop_lines = tuple(stop_lines)
         self._line_offsets = self.offsets[[line.intersection for line in self.stop_lines]]
         self._line_axes = np.array([line.arm % 2 for line in self.stop_lines])
-        self._obstacles: list[list[StopLineObstacle]] = [[] for _ in self.stop_lines]
         self._states = np.full(len(self.stop_lines), -1, dtype=np.int64)
+        self._next_change = -np.inf  # s, no light changes before this time
 
     def state(self, intersection: int, arm: int, t: float) -> tuple[int, float]:
-        """State and time left (s) of the light facing entry arm ``arm`` of ``intersection``."""
-        states, left = self.timing.state(t, self.offsets[intersection], arm % 2)
-        return int(states), float(left)
+        """State and time left (s) of the light facing entry arm ``arm`` of ``intersection``.
 
-    def update(self, road: Road, t: float) -> None:
+        Scalar arithmetic, the same as :meth:`LightTiming.state` (called every tick).
+        """
+        timing = self.timing
+        offset = float(self.offsets[intersection])
+        phase = (t + offset - (arm % 2) * timing.half_cycle_s) % timing.cycle_s
+        yellow_end = timing.green_s + timing.yellow_s
+        if phase < timing.green_s:
+            return GREEN, timing.green_s - phase
+        if phase < yellow_end:
+            return YELLOW, yellow_end - phase
+        return RED, timing.cycle_s - phase
+
+    def update(self, road: NearbyRoad, t: float) -> None:
         """Put the stop-line obstacles of red and yellow approaches on ``road`` at time ``t``."""
-        states, _ = self.timing.state(t, self._line_offsets, self._line_axes)
+        if t < self._next_change:
+            return
+        states, left = self.timing.state(t, self._line_offsets, self._line_axes)
+        self._next_change = t + float(left.min())
         for i in np.flatnonzero(states != self._states):
-            for obstacle in self._obstacles[i]:
-                road.objects.remove(obstacle)
             line = self.stop_lines[i]
             if states[i] == GREEN:
-                self._obstacles[i] = []
+                road.stop_obstacles.pop(line.road, None)
             else:
                 yellow = bool(states[i] == YELLOW)
-                self._obstacles[i] = [
+                road.stop_obstacles[line.road] = [
                     StopLineObstacle(road, point, line.heading, yellow) for point in line.points
                 ]
-                road.objects.extend(self._obstacles[i])
         self._states = states
 
     def draw(self, surface: WorldSurface, t: float) -> None:

@@ -25,6 +25,7 @@ import math
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -197,18 +198,25 @@ def _wrap(angle: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
 
 
 class NearbyRoad(Road):
-    """A highway-env :class:`Road` whose neighbour search only looks at objects within range.
+    """A highway-env :class:`Road` whose neighbour search only looks at what can matter.
 
-    highway-env's ``neighbour_vehicles`` projects every vehicle and obstacle onto up to four
-    lanes for every vehicle, several times per tick (IDM, then MOBIL per side lane). Positions
-    are fixed while vehicles decide, so :meth:`act` records them once and each search is handed
-    the objects within :data:`NEIGHBOUR_RANGE` of the asking vehicle; the search itself is
-    highway-env's.
+    highway-env's ``neighbour_vehicles`` projects every vehicle and obstacle onto the lane for
+    every vehicle, several times per tick. Positions are fixed while vehicles decide, so
+    :meth:`act` records them once, and each search is handed the vehicles within
+    :data:`NEIGHBOUR_RANGE` of the asking vehicle plus the stop-line obstacles of the lane's own
+    road (:attr:`stop_obstacles`, kept out of :attr:`objects` so collision checks and rendering
+    never see them); the search itself is highway-env's.
     """
 
     vehicles: list[RoadObject]
     objects: list[RoadObject]
     _snapshot: tuple[list[RoadObject], npt.NDArray[np.float64]] | None = None
+    #: Virtual obstacles per road ``(from, to)``, seen only by the neighbour search.
+    stop_obstacles: dict[tuple[str, str], list[RoadObject]]
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.stop_obstacles = {}
 
     def act(self) -> None:
         """Record every object's position, then let every vehicle decide."""
@@ -224,11 +232,13 @@ class NearbyRoad(Road):
         self, vehicle: RoadObject, lane_index: LaneIndex | None = None
     ) -> tuple[RoadObject | None, RoadObject | None]:
         """highway-env's preceding and following vehicle, among the objects within range."""
-        if self._snapshot is None or vehicle is None:
+        lane_index = lane_index or vehicle.lane_index
+        if self._snapshot is None or vehicle is None or not lane_index:
             return super().neighbour_vehicles(vehicle, lane_index)
         everything, positions = self._snapshot
         d2 = np.sum((positions - vehicle.position) ** 2, axis=1)
         near = [everything[i] for i in np.flatnonzero(d2 < NEIGHBOUR_RANGE**2)]
+        near += self.stop_obstacles.get(lane_index[:2], [])
         vehicles, objects = self.vehicles, self.objects
         self.vehicles, self.objects = near, []
         try:
