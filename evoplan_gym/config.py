@@ -189,6 +189,25 @@ def from_dict(schema: type[T], mapping: Mapping[str, Any], *, path: str = "") ->
     return _convert(schema, mapping, path)
 
 
+def with_overrides(
+    schema: type[T], overrides: Mapping[str, Any] | None, *, path: str = "config"
+) -> T:
+    """`schema`'s defaults with `overrides` applied, validated: the ``gym.make(id, config=...)``
+    convention. Nested dicts merge key by key, so ``{"robot": {"radius": 0.3}}`` keeps the other
+    robot settings; an unknown key fails with its dotted path under `path`."""
+    return from_dict(schema, _merge_dicts(to_dict(schema()), dict(overrides or {})), path=path)
+
+
+def _merge_dicts(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+    merged = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = _merge_dicts(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
 def to_dict(instance: object) -> dict[str, Any]:
     """Turn a config dataclass into plain YAML-safe data that :func:`from_dict` reads back.
 

@@ -51,7 +51,7 @@ import pymunk
 import pymunk.batch
 from gymnasium import spaces
 
-from ..config import from_dict, to_dict
+from ..config import to_dict, with_overrides
 from .episodes import Episode, EpisodeSet, HumanScript, load_split, resize_humans, world
 from .layout import WALL_RADIUS, Layout
 from .navgrid import DistanceField
@@ -112,17 +112,6 @@ class CrowdNavConfig:
             raise ValueError("goal_radius and goal_distance_scale must be > 0")
 
 
-def _merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
-    """`base` with `override`'s keys replaced, nested dicts merged key by key."""
-    merged = dict(base)
-    for key, value in override.items():
-        if isinstance(value, dict) and isinstance(merged.get(key), dict):
-            merged[key] = _merge(merged[key], value)
-        else:
-            merged[key] = value
-    return merged
-
-
 @lru_cache(maxsize=64)
 def _distance_field(layout_id: str, layout_seed: int, goal: tuple[float, float]) -> DistanceField:
     """Geodesic distance to a goal, cached: an episode replayed often costs one wavefront."""
@@ -148,8 +137,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
     signal_names = SIGNAL_NAMES
 
     def __init__(self, config: dict[str, Any] | None = None, render_mode: str | None = None):
-        merged = _merge(self.default_config(), dict(config or {}))
-        self.config: CrowdNavConfig = from_dict(CrowdNavConfig, merged, path="config")
+        self.config: CrowdNavConfig = with_overrides(CrowdNavConfig, config)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"

@@ -62,7 +62,7 @@ from highway_env.road.road import LaneIndex, Road
 from highway_env.vehicle.controller import ControlledVehicle
 from highway_env.vehicle.kinematics import Vehicle
 
-from ..config import from_dict, to_dict
+from ..config import to_dict, with_overrides
 from .driving_lights import GREEN, RED, YELLOW, LightTiming, SignalAwareIDMVehicle, TrafficLights
 from .driving_lights import StopLine as LightStopLine
 from .driving_roads import (
@@ -212,17 +212,6 @@ class DrivingConfig:
             raise ValueError(f"max_vehicles must be >= 0, got {self.max_vehicles}")
 
 
-def _merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
-    """``base`` with ``override``'s keys replaced, nested dicts merged key by key."""
-    merged = dict(base)
-    for key, value in override.items():
-        if isinstance(value, dict) and isinstance(merged.get(key), dict):
-            merged[key] = _merge(merged[key], value)
-        else:
-            merged[key] = value
-    return merged
-
-
 class EgoVehicle(ControlledVehicle):
     """highway-env's route-following vehicle with a clipped P-controller on a latched target.
 
@@ -324,8 +313,7 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
     signal_names = SIGNAL_NAMES
 
     def __init__(self, config: dict[str, Any] | None = None, render_mode: str | None = None):
-        merged = _merge(self.default_config(), dict(config or {}))
-        self.config: DrivingConfig = from_dict(DrivingConfig, merged, path="config")
+        self.config: DrivingConfig = with_overrides(DrivingConfig, config)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
