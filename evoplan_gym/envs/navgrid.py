@@ -221,7 +221,9 @@ def _extend(dist: np.ndarray, parent: np.ndarray, band: np.ndarray, steps: int, 
 
 
 @nb.njit(cache=True)
-def _bilinear(distances: np.ndarray, resolution: float, points: np.ndarray, out: np.ndarray) -> None:
+def _bilinear(
+    distances: np.ndarray, resolution: float, points: np.ndarray, out: np.ndarray
+) -> None:
     """Bilinear interpolation of `distances` over the reachable (finite) corners only."""
     ny, nx = distances.shape
     for p in range(len(points)):

@@ -80,7 +80,7 @@ class DiffDriveLimits:
 
 @dataclass
 class RobotState:
-    """Kinematic state of N robots, arrays of shape (N,); `accel` is the last step's signed dv/dt."""
+    """Kinematic state of N robots, arrays (N,); `accel` is the last step's signed dv/dt."""
 
     x: np.ndarray
     y: np.ndarray
@@ -118,12 +118,18 @@ def _profile(
     for i in range(out.shape[1]):
         ramp = (i + 1) * dt
         out[0, i] = speed + min(max(target_speed - speed, -decel * ramp), accel * ramp)
-        out[1, i] = yaw_rate + min(max(target_yaw_rate - yaw_rate, -yaw_accel * ramp), yaw_accel * ramp)
+        out[1, i] = yaw_rate + min(
+            max(target_yaw_rate - yaw_rate, -yaw_accel * ramp), yaw_accel * ramp
+        )
 
 
 @nb.njit(cache=True)
 def _rollout(
-    start: np.ndarray, actions: np.ndarray, limits: tuple[float, ...], substeps: int, out: np.ndarray
+    start: np.ndarray,
+    actions: np.ndarray,
+    limits: tuple[float, ...],
+    substeps: int,
+    out: np.ndarray,
 ) -> None:
     """Integrate every robot's sequence sub-step by sub-step, as pymunk does; see `rollout`."""
     step_s = limits[6]
