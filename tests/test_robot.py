@@ -46,16 +46,23 @@ def test_rollout_reproduces_pymunk_bit_for_bit() -> None:
 
 
 def test_forward_cruises_at_the_limit_and_stop_brakes_at_the_deceleration_limit() -> None:
-    actions = np.array([[Action.FORWARD] * 4 + [Action.STOP] * 3])
+    actions = np.array([[Action.FORWARD] * 8 + [Action.STOP] * 8])
     roll = rollout(LIMITS, RobotState.at_rest(np.zeros((1, 3))), actions)
     speed = roll["speed"][0]
-    assert speed[0] == pytest.approx(LIMITS.max_accel * LIMITS.step_s)  # 0.5 m/s after one step
-    assert speed[1:4] == pytest.approx([1.0, 1.0, 1.0])
-    assert speed[4] == pytest.approx(1.0 - LIMITS.max_decel * LIMITS.step_s)
-    assert speed[5:] == pytest.approx([0.0, 0.0])
-    assert np.all(np.abs(roll["accel"][0]) <= LIMITS.max_decel + 1e-12)
+    up = np.minimum(LIMITS.max_accel * LIMITS.step_s * np.arange(1, 9), LIMITS.cruise_speed)
+    down = np.maximum(LIMITS.cruise_speed - LIMITS.max_decel * LIMITS.step_s * np.arange(1, 9), 0)
+    np.testing.assert_allclose(speed, np.concatenate([up, down]), atol=1e-12)
+    assert speed[7] == pytest.approx(1.0) and speed[-1] == 0.0
     # ~0.25 m a step at cruise
-    assert roll["x"][0, 3] - roll["x"][0, 2] == pytest.approx(0.25)
+    assert roll["x"][0, 7] - roll["x"][0, 6] == pytest.approx(0.25)
+
+
+def test_no_action_sequence_leaves_the_papers_kinematic_envelope() -> None:
+    """accel <= 3.213 m/s² and jerk <= 5.862 m/s³ (the mined SCAND formula) by construction."""
+    rng = np.random.default_rng(2)
+    roll = rollout(LIMITS, RobotState.at_rest(np.zeros((64, 3))), rng.integers(0, 4, (64, 40)))
+    assert np.abs(roll["accel"]).max() <= 3.213
+    assert np.abs(roll["jerk"]).max() <= 5.862
 
 
 def test_turns_are_about_fifteen_degrees_a_step_in_place() -> None:

@@ -39,8 +39,11 @@ class DiffDriveLimits:
     substeps: int = 5  # fixed physics sub-steps per env step
     cruise_speed: float = 1.0  # m/s, FORWARD's target (~0.25 m a step)
     turn_rate: float = math.radians(15.0) / 0.25  # rad/s, LEFT/RIGHT's target (~15° a step)
-    max_accel: float = 2.0  # m/s², speeding up
-    max_decel: float = 3.0  # m/s², slowing down (STOP brakes at this limit)
+    # Comfort limits: |accel| <= 0.7 m/s² keeps every step-to-step change of acceleration, hence
+    # jerk, within 2 * 0.7 / 0.25 = 5.6 m/s³, inside the kinematic envelope the paper mined from
+    # SCAND (accel <= 3.2 m/s², jerk <= 5.9 m/s³), so braking never scores worse than a collision.
+    max_accel: float = 0.7  # m/s², speeding up
+    max_decel: float = 0.7  # m/s², slowing down (STOP brakes at this limit)
     max_yaw_accel: float = 12.0  # rad/s², change of yaw rate
 
     def __post_init__(self) -> None:
