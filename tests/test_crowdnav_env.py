@@ -18,6 +18,7 @@ from evoplan_gym.envs.episodes import HumanScript
 from evoplan_gym.envs.robot import Action
 from evoplan_gym.envs.sensing import SIGNAL_NAMES
 from evoplan_gym.predictor import check_signal_predictor, find_signal_predictor
+from tests.crowdnav_scenarios import person
 
 ENV_ID = "evoplan/CrowdNav-v0"
 METRIC_KEYS = {
@@ -229,18 +230,6 @@ def ahead(env: CrowdNavEnv, forward: float, left: float = 0.0) -> tuple[float, f
     )
 
 
-def human(start, waypoints=(), speed=0.0) -> HumanScript:  # type: ignore[no-untyped-def]
-    return HumanScript(
-        kind="walking" if waypoints else "standing",
-        start=start,
-        waypoints=tuple(waypoints),
-        speed=speed,
-        attentive=False,
-        group=-1,
-        radius=0.25,
-    )
-
-
 def drive(env: CrowdNavEnv, action: int, steps: int = 40) -> dict:
     for _ in range(steps):
         _, _, terminated, truncated, info = env.step(action)
@@ -249,10 +238,10 @@ def drive(env: CrowdNavEnv, action: int, steps: int = 40) -> dict:
     raise AssertionError("no episode end")
 
 
-def test_cause_avoidable_walking_into_a_standing_human() -> None:
+def test_cause_avoidable_walking_into_a_standing_person() -> None:
     env = make(split="val_unseen")
     open_start(env)
-    scripted(env, human(ahead(env, 1.6)))
+    scripted(env, person(ahead(env, 1.6)))
     info = drive(env, Action.FORWARD)
     assert info["episode_metrics"]["collision_cause"] == "avoidable"
     assert info["episode_metrics"]["collision"] is True
@@ -261,7 +250,7 @@ def test_cause_avoidable_walking_into_a_standing_human() -> None:
 def test_cause_human_into_static_robot() -> None:
     env = make(split="val_unseen")
     open_start(env)
-    scripted(env, human(ahead(env, 3.0), [ahead(env, -3.0)], speed=1.2))
+    scripted(env, person(ahead(env, 3.0), [ahead(env, -3.0)], speed=1.2))
     info = drive(env, Action.STOP)
     assert info["episode_metrics"]["collision_cause"] == "human_into_static"
 
@@ -269,7 +258,7 @@ def test_cause_human_into_static_robot() -> None:
 def test_cause_trajectory_crossing_from_the_side() -> None:
     env = make(split="val_unseen")
     open_start(env)
-    scripted(env, human(ahead(env, 1.4, 2.2), [ahead(env, 1.4, -3.0)], speed=1.3))
+    scripted(env, person(ahead(env, 1.4, 2.2), [ahead(env, 1.4, -3.0)], speed=1.3))
     info = drive(env, Action.FORWARD)
     assert info["episode_metrics"]["collision_cause"] == "trajectory_crossing"
     assert set(COLLISION_CAUSES) >= {info["episode_metrics"]["collision_cause"]}
