@@ -9,6 +9,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from crowdnav_scenarios import person
 from gymnasium.utils.env_checker import check_env
 
 import evoplan_gym  # noqa: F401
@@ -18,7 +19,6 @@ from evoplan_gym.envs.episodes import HumanScript
 from evoplan_gym.envs.robot import Action
 from evoplan_gym.envs.sensing import SIGNAL_NAMES
 from evoplan_gym.predictor import check_signal_predictor, find_signal_predictor
-from tests.crowdnav_scenarios import person
 
 ENV_ID = "evoplan/CrowdNav-v0"
 METRIC_KEYS = {

@@ -7,11 +7,11 @@ import dataclasses
 
 import numpy as np
 import pytest
+from crowdnav_scenarios import on_line, open_corridor, person
 
 from evoplan_gym.envs.crowdnav import CrowdNavEnv
 from evoplan_gym.envs.episodes import HumanScript
 from evoplan_gym.policies.crowdnav_experts import CrowdNavExpert, ForwardGreedyPolicy
-from tests.crowdnav_scenarios import on_line, open_corridor, person
 
 
 def play(policy_class: type, *humans: HumanScript) -> tuple[dict, list[int], np.ndarray]:

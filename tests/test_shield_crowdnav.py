@@ -5,11 +5,11 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from crowdnav_scenarios import on_line, open_corridor, person
 
 from evoplan_gym.envs.crowdnav import CrowdNavEnv
 from evoplan_gym.envs.robot import Action
 from evoplan_gym.wrappers import ShieldWrapper, StopOnVetoWrapper
-from tests.crowdnav_scenarios import on_line, open_corridor, person
 
 PAPER = "configs/formulas/paper_scand.stl"
 GATE = {"min_clearance": 1.0, "front_ped_clearance": 1.0, "front_obstacle_clearance": 1.0}
