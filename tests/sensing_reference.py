@@ -1,7 +1,9 @@
-"""The vectorised numpy implementation of `evoplan_gym.envs.sensing`, kept as a test reference.
+"""The vectorised numpy signals and rays of `evoplan_gym.envs.sensing`, kept as a test reference.
 
 The package computes the same signals and rays with numba loops; tests/test_kernels.py holds the
-two to each other on random scenes. This is the numpy code as it was before the port.
+two to each other on random scenes. `ReferenceScene` inherits the scene (checks, segment
+geometry, ray angles) from `StaticScene` and computes its queries with the numpy code as it was
+before the port.
 """
 
 from __future__ import annotations
@@ -10,10 +12,12 @@ from functools import cached_property
 
 import numpy as np
 
-from evoplan_gym.envs.sensing import SensorConfig
+from evoplan_gym.envs.sensing import StaticScene
 
 _SECTOR_IDS = np.arange(4)[None, :, None]
 _NOT_IN_SECTOR = 1e9
+# Sector boundaries at -45°, +45°, +135°, -135° from the heading (front, left, rear, right).
+_BOUNDARY_ANGLES = np.array([-0.25, 0.25, 0.75, -0.75]) * np.pi
 
 
 def _sector_minima(dist: np.ndarray, bearing: np.ndarray, cap: float) -> np.ndarray:
@@ -30,55 +34,17 @@ def _sector_minima(dist: np.ndarray, bearing: np.ndarray, cap: float) -> np.ndar
     return np.minimum(out, cap)
 
 
-class ReferenceScene:
-    """The numpy `StaticScene` the numba kernels replaced, kept as their reference."""
-
-    def __init__(
-        self,
-        segments: np.ndarray,
-        *,
-        wall_radius: float,
-        robot_radius: float,
-        sensing: SensorConfig,
-    ) -> None:
-        segments = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
-        self.sensing = sensing
-        self.robot_radius = float(robot_radius)
-        self.wall_radius = float(wall_radius)
-        self.segments = segments
-        self.offset = self.wall_radius + self.robot_radius
-        self.ax, self.ay = segments[:, 0], segments[:, 1]
-        self.dx, self.dy = segments[:, 2] - self.ax, segments[:, 3] - self.ay
-        self.length = np.hypot(self.dx, self.dy)
-        if np.any(self.length <= 0):
-            raise ValueError("every wall segment must have two distinct end points")
-        self.inv_length2 = 1.0 / self.length**2
-        self.ex, self.ey = self.dx / self.length, self.dy / self.length
-        self.nx, self.ny = -self.ey, self.ex
-        # Sector boundaries at -45°, +45°, +135°, -135° from the heading (front, left, rear, right).
-        self._boundary_angles = np.array([-0.25, 0.25, 0.75, -0.75]) * np.pi
+class ReferenceScene(StaticScene):
+    """`StaticScene` with its numba kernels replaced by the numpy code they were ported from."""
 
     @cached_property
-    def ray_angles(self) -> np.ndarray:
-        """Ray directions relative to the heading, counter-clockwise from straight ahead."""
-        n = self.sensing.num_rays
-        return np.arange(n) * (2 * np.pi / n)
+    def _frame(self) -> tuple[np.ndarray, ...]:
+        """Per segment: unit direction (ex, ey), left normal (nx, ny) and 1 / length², each (S,)."""
+        ex, ey = self.dx / self.length, self.dy / self.length
+        return ex, ey, -ey, ex, 1.0 / self.length**2
 
-    # ----------------------------------------------------------------- signals of the world
-    def signals(
-        self,
-        pos: np.ndarray,
-        yaw: np.ndarray,
-        speed: np.ndarray,
-        humans_pos: np.ndarray,
-        humans_vel: np.ndarray,
-        humans_radius: np.ndarray,
-    ) -> dict[str, np.ndarray]:
-        """World signals of M robot poses: `pos` (M, 2), `yaw`/`speed` (M,), humans (M, H, 2).
-
-        Each pose sees its own copy of the humans (the predictor moves them per future tick).
-        Returns every name of `SIGNAL_NAMES` except the kinematic ones, each of shape (M,).
-        """
+    def signals(self, pos, yaw, speed, humans_pos, humans_vel, humans_radius):
+        """`StaticScene.signals` in numpy: every pose against every segment and human at once."""
         cfg = self.sensing
         cap = cfg.sensor_range
         px, py = pos[:, 0:1], pos[:, 1:2]
@@ -132,14 +98,14 @@ class ReferenceScene:
         points, or where it crosses a wedge boundary, so these candidates are all that is needed.
         """
         cap = self.sensing.sensor_range
-        dx, dy = self.dx, self.dy
-        t = np.minimum(np.maximum(-(rx * dx + ry * dy) * self.inv_length2, 0.0), 1.0)
+        dx, dy, inv_length2 = self.dx, self.dy, self._frame[4]
+        t = np.minimum(np.maximum(-(rx * dx + ry * dy) * inv_length2, 0.0), 1.0)
         cx = np.concatenate([rx + t * dx, rx, rx + dx], axis=1)  # foot, start, end points
         cy = np.concatenate([ry + t * dy, ry, ry + dy], axis=1)
         dist = np.hypot(cx, cy) - self.offset
         out = _sector_minima(dist, np.arctan2(cy, cx) - yaw, cap)
         # The four wedge boundaries (-45°, +45°, +135°, -135°) cast as rays against every segment.
-        angles = yaw + self._boundary_angles  # (M, 4)
+        angles = yaw + _BOUNDARY_ANGLES  # (M, 4)
         ux, uy = np.cos(angles)[:, :, None], np.sin(angles)[:, :, None]
         denom = ux * dy - uy * dx  # (M, 4, S)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -161,8 +127,9 @@ class ReferenceScene:
         around it: two flat sides and two round caps.
         """
         reach = self.offset
-        along, side = -(rx * self.ex + ry * self.ey), -(rx * self.nx + ry * self.ny)
-        u_along, u_side = cos * self.ex + sin * self.ey, cos * self.nx + sin * self.ny
+        ex, ey, nx, ny, _ = self._frame
+        along, side = -(rx * ex + ry * ey), -(rx * nx + ry * ny)
+        u_along, u_side = cos * ex + sin * ey, cos * nx + sin * ny
         with np.errstate(divide="ignore", invalid="ignore"):
             s_side = (np.copysign(reach, side) - side) / u_side
             foot = along + s_side * u_along
@@ -176,18 +143,8 @@ class ReferenceScene:
             t = s_min.min(axis=1) / speed
         return np.where(speed > 1e-9, np.minimum(t, self.sensing.ttc_cap), self.sensing.ttc_cap)
 
-    # ----------------------------------------------------------------- range rays
-    def rays(
-        self,
-        pos: np.ndarray,
-        yaw: float,
-        humans_pos: np.ndarray,
-        humans_radius: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Range readings from the robot's surface: (walls and furniture, humans), each (num_rays,).
-
-        Readings are clipped to [0, sensor_range]; a ray that hits nothing reads the range.
-        """
+    def rays(self, pos, yaw, humans_pos, humans_radius):
+        """`StaticScene.rays` in numpy: every ray against every segment and human at once."""
         cap = self.sensing.sensor_range
         angles = yaw + self.ray_angles
         ux, uy = np.cos(angles), np.sin(angles)  # (R,)
