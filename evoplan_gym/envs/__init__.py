@@ -4,6 +4,8 @@
 
 - ``evoplan/CrowdNav-v0``: :class:`~evoplan_gym.envs.crowdnav.CrowdNavEnv`, crowd navigation
   among social-force humans in seeded indoor layouts (pymunk).
+- ``evoplan/Driving-v0``: :class:`~evoplan_gym.envs.driving.DrivingEnv`, keyword driving
+  through signalised intersections (highway-env) with CARLA-leaderboard scoring.
 """
 
 from __future__ import annotations
