@@ -40,9 +40,13 @@ index      meaning
            ``SPEED_SCALE``; rows of absent vehicles are 0
 =========  ===================================================================================
 
+With ``pedestrians`` on, even routes have a zebra crossing whose walkers are scored, drawn and
+yielded to (:mod:`.driving_pedestrians`), and the signals gain ``ped_clearance``.
+
 Signals (``info["signals"]``, each the worst case over the decision's ticks; see
 :data:`SIGNAL_UNITS`): the env implements the :class:`~evoplan_gym.predictor.SignalPredictor`
-protocol, predicting them under constant-velocity other vehicles and exact light timing.
+protocol, predicting them under constant-velocity other vehicles, exact light timing and exact
+walker schedules, with the env's own signal definitions.
 """
 
 from __future__ import annotations
@@ -63,11 +67,22 @@ from highway_env.vehicle.controller import ControlledVehicle
 from highway_env.vehicle.kinematics import Vehicle
 
 from ..config import to_dict, with_overrides
-from .driving_lights import GREEN, RED, YELLOW, LightTiming, SignalAwareIDMVehicle, TrafficLights
+from .driving_lights import (
+    GREEN,
+    RED,
+    STOP_MARGIN,
+    YELLOW,
+    YELLOW_COMMIT_DECEL,
+    LightTiming,
+    SignalAwareIDMVehicle,
+    TrafficLights,
+)
 from .driving_lights import StopLine as LightStopLine
+from .driving_pedestrians import Crosswalk, clearance
 from .driving_roads import (
     KERB_LANE,
     LANE_WIDTH,
+    LaneTable,
     NearbyRoad,
     RoadLayout,
     exits,
@@ -109,24 +124,33 @@ SIGNAL_UNITS: dict[str, str] = {
     "speed_over_limit": "m/s, speed - lane speed limit, max (negative when under)",
     "lead_gap": "m, bumper to bumper to the vehicle ahead on the route, min (100 if none)",
     "lead_closing_rate": "m/s, ego speed - lead speed, max (0 if none)",
-    "ttc": "s, lead_gap / closing rate when closing, min (100 if not closing)",
+    "ttc": "s, lead_gap (0 if overlapping) / closing rate when closing, min (capped at 100)",
     "light_red_ahead": "1 if the next stop line's light is red, max",
     "dist_to_stop_line": "m, front bumper to the next stop line, min (200 if none)",
     "in_intersection": "1 inside an intersection box, max",
     "crossed_on_red": "1 if the front bumper crossed a stop line on red, max",
     "red_stop_margin": "m, dist_to_stop_line when the light ahead is red or yellow, else 200; min",
+    "ped_clearance": "m, ego's outline to the nearest walker's, min (50 if none); only with "
+    "pedestrians on",
 }
-SIGNAL_NAMES: tuple[str, ...] = tuple(SIGNAL_UNITS)
+#: The signals of an env without pedestrians; with them, ``ped_clearance`` is appended.
+SIGNAL_NAMES: tuple[str, ...] = tuple(name for name in SIGNAL_UNITS if name != "ped_clearance")
 _MAX = frozenset(
     {"speed", "speed_over_limit", "lead_closing_rate", "light_red_ahead", "in_intersection"}
     | {"crossed_on_red"}
 )
-_MIN = frozenset({"lane_speed_limit", "lead_gap", "ttc", "dist_to_stop_line", "red_stop_margin"})
+_MIN = frozenset(
+    {"lane_speed_limit", "lead_gap", "ttc", "dist_to_stop_line", "red_stop_margin"}
+    | {"ped_clearance"}
+)
 _ABS = frozenset({"accel", "jerk"})
 
 GAP_CAP = 100.0  # m
 TTC_CAP = 100.0  # s
 STOP_CAP = 200.0  # m
+PED_CAP = 50.0  # m
+_LEAD_LATERAL = 2.5  # m from a route lane's centre within which a vehicle is on it
+_LEAD_LANES = 3  # route lanes searched for the lead, from the ego's own on
 SPEED_SCALE = 20.0  # m/s
 NEARBY = 8
 NEARBY_RANGE = 60.0  # m
@@ -185,6 +209,7 @@ class DrivingConfig:
     split: Literal["train", "eval"] = "train"  # route pool (40 routes each)
     traffic_density: float = 1.0  # background vehicles per approach of the intersection ahead
     # of the ego (0–4; 1.0: 4 vehicles), kept around the ego as it drives
+    pedestrians: bool = False  # the routes' zebra crossings (even route ids) and their walkers
     simulation_frequency: int = 10  # Hz, simulator ticks per second
     decision_period: int = 10  # ticks per decision (env step)
     terminate_on_collision: bool = True
@@ -279,11 +304,86 @@ class _RouteGeometry:
         self.stop_sites = route.intersections  # (intersection, arm) per stop line
         self.stop_k = np.array([k for k, _ in self.stop_sites], dtype=np.int64)
         self.stop_axis = np.array([arm % 2 for _, arm in self.stop_sites], dtype=np.int64)
+        self.table = LaneTable([net.get_lane(index) for index in self.lanes])
 
     def lane_at(self, s: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
         """Index of the route lane at route distance ``s``."""
         index = np.searchsorted(self.starts, s, side="right") - 1
         return np.clip(index, 0, len(self.lanes) - 1)
+
+    def pose(
+        self, s: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Position (shape ``(..., 2)``) and heading on the route lanes' centre at ``s`` (m)."""
+        lane = self.lane_at(s)
+        return self.table.position(lane, s - self.starts[lane])
+
+
+@dataclass(frozen=True)
+class _TrafficFrames:
+    """Other vehicles seen from the route's lanes: arrays of shape ``(..., vehicles, lanes)``."""
+
+    on_lane: npt.NDArray[np.bool_]  # within a lane's ends (± half a car) and _LEAD_LATERAL
+    route_s: npt.NDArray[np.float64]  # m, route distance of the vehicle's projection
+    speed: npt.NDArray[np.float64]  # m/s, velocity along the lane
+
+    @classmethod
+    def of(
+        cls,
+        geometry: _RouteGeometry,
+        positions: npt.NDArray[np.float64],
+        headings: npt.NDArray[np.float64],
+        speeds: npt.NDArray[np.float64],
+        half_lengths: npt.NDArray[np.float64],
+    ) -> _TrafficFrames:
+        """Project vehicles at ``positions`` (shape ``(..., vehicles, 2)``) with ``speeds``
+        (shape ``(..., vehicles)``) onto the route lanes."""
+        s, lateral, lane_heading = geometry.table.local(positions)
+        half = half_lengths[:, None]
+        on_lane = (s >= -half) & (s <= geometry.table.lengths + half)
+        on_lane &= np.abs(lateral) < _LEAD_LATERAL
+        speed = speeds[..., None] * np.cos(headings[:, None] - lane_heading)
+        return cls(on_lane, geometry.starts + s, speed)
+
+    def at(self, tick: int) -> _TrafficFrames:
+        """The frames of one tick (of frames with a leading ticks axis)."""
+        return _TrafficFrames(self.on_lane[tick], self.route_s[tick], self.speed[tick])
+
+    def lead(
+        self, s: npt.NDArray[np.float64], lane: npt.NDArray[np.int64], ego_length: float
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Bumper gap (m, capped) to, and speed (m/s) of, the nearest vehicle ahead of each ego
+        at route distance ``s`` on route lane ``lane`` (shape ``(n,)``; frames of one tick).
+
+        A vehicle counts on the first of the ``_LEAD_LANES`` route lanes from the ego's that
+        holds it; no vehicle gives ``GAP_CAP`` and speed 0.
+        """
+        lanes = np.arange(self.on_lane.shape[-1])
+        window = (lanes >= lane[:, None]) & (lanes < lane[:, None] + _LEAD_LANES)
+        hits = self.on_lane[None] & window[:, None, :]  # (n, vehicles, lanes)
+        first = hits & (np.cumsum(hits, axis=2) == 1)
+        ahead = np.where(first, self.route_s, np.inf).min(axis=2, initial=np.inf)
+        ahead = np.where(ahead > s[:, None], ahead, np.inf)  # (n, vehicles)
+        rows = np.arange(len(s))
+        nearest = ahead.argmin(axis=1) if ahead.shape[1] else np.zeros(len(s), np.int64)
+        best = ahead[rows, nearest] if ahead.shape[1] else np.full(len(s), np.inf)
+        found = np.isfinite(best)
+        if not found.any():
+            return np.full(len(s), GAP_CAP), np.zeros(len(s))
+        speed = np.where(first, self.speed, 0.0).sum(axis=2)[rows, nearest]
+        gap = np.where(found, np.minimum(best - s - ego_length, GAP_CAP), GAP_CAP)
+        return gap, np.where(found, speed, 0.0)
+
+
+def _closing_and_ttc(
+    speed: npt.NDArray[np.float64],
+    gap: npt.NDArray[np.float64],
+    lead_speed: npt.NDArray[np.float64],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """``lead_closing_rate`` and ``ttc`` (see :data:`SIGNAL_UNITS`), for the env and the model."""
+    closing = np.where(gap < GAP_CAP, speed - lead_speed, 0.0)
+    ttc = np.where(closing > 1e-6, np.maximum(gap, 0.0) / np.maximum(closing, 1e-6), TTC_CAP)
+    return closing, np.minimum(ttc, TTC_CAP)
 
 
 def _stop_lines(layout: RoadLayout) -> list[LightStopLine]:
@@ -333,6 +433,8 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
         self._stop_lines = _stop_lines(self.layout)
         self._viewer: EnvViewer | None = None
         self.route: Route = self.routes[0]
+        if cfg.pedestrians:
+            self.signal_names = (*SIGNAL_NAMES, "ped_clearance")
 
     @staticmethod
     def default_config() -> dict[str, Any]:
@@ -386,9 +488,15 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
         self._route_lane = 0
         self.progress = 0.0
         self._spawn_traffic()
-        if self.lights is not None:
-            self.lights.update(self.road, self.time)
+        self.crosswalk = (
+            Crosswalk(self.layout, self.route.crossing)
+            if cfg.pedestrians and self.route.crossing is not None
+            else None
+        )
+        self._update_obstacles()
         self._accel = self._last_accel = 0.0
+        self._ped_contacts: set[int] = set()
+        self._walkers_hit: set[int] = set()
         self._score = RouteScore(self.geometry.length)
         self._min_speed = MinSpeedMonitor()
         self._contacts: set[int] = set()
@@ -592,8 +700,7 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
 
     def _tick(self) -> dict[str, float]:
         """One simulator tick: lights, events, highway-env's act/step, bookkeeping, signals."""
-        if self.lights is not None:
-            self.lights.update(self.road, self.time)
+        self._update_obstacles()
         self._update_event()
         front_before = self._front()
         self.road.act()
@@ -604,10 +711,17 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
         signals = self._tick_signals(front_before)
         if self.config.scoring:
             self._score_tick()
-        elif self.ego.crashed:
+        elif self.ego.crashed or self._walkers_hit:
             self._collided = True
         self._retire_npcs()
         return signals
+
+    def _update_obstacles(self) -> None:
+        """Stop lines of red and yellow lights, and yields to walkers, for the NPCs' IDM."""
+        if self.lights is not None:
+            self.lights.update(self.road, self.time)
+        if self.crosswalk is not None:
+            self.crosswalk.update(self.road, self.time)
 
     def _update_progress(self) -> None:
         """Route distance of the ego from its target lane (highway-env switches it at lane ends)."""
@@ -702,6 +816,11 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
             if not cfg.terminate_on_collision:
                 ego.crashed = False
         self._contacts = contacts
+        for _ in self._walkers_hit - self._ped_contacts:
+            score.record("collisions_pedestrian")
+        self._ped_contacts = self._walkers_hit
+        if self._walkers_hit:
+            self._collided = True
         speed = max(float(ego.speed), 0.0)
         outside = abs(self._lateral) > _OUTSIDE_LATERAL
         if outside:
@@ -744,26 +863,93 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
         state, left = self.lights.state(*geometry.stop_sites[j], self.time)
         return state, left, distance
 
+    def _others(self) -> list[Vehicle]:
+        """Every vehicle but the ego."""
+        return [v for v in self.road.vehicles if v is not self.ego]
+
+    def _traffic(self, others: list[Vehicle], elapsed: npt.NDArray[np.float64]) -> _TrafficFrames:
+        """``others`` seen from the route lanes after ``elapsed`` s (shape ``(ticks,)``, equal
+        steps of ``dt``): at constant velocity, except that a vehicle approaching a red light (or
+        a yellow it can stop for, as :class:`SignalAwareIDMVehicle` decides) holds at its stop
+        line until the light lets it go."""
+        positions = np.array([v.position for v in others], dtype=np.float64).reshape(-1, 2)
+        directions = np.array([v.direction for v in others], dtype=np.float64).reshape(-1, 2)
+        speeds = np.array([v.speed for v in others], dtype=np.float64)
+        travel = speeds * elapsed[:, None]  # (ticks, vehicles), m along the heading
+        moving = np.broadcast_to(speeds, travel.shape).copy()
+        held = self._held_at_lights(others, elapsed)
+        if held is not None:
+            index, held_travel, held_speed = held
+            travel[:, index], moving[:, index] = held_travel, held_speed
+        return self._frames(others, positions + travel[..., None] * directions, moving)
+
+    def _frames(
+        self,
+        others: list[Vehicle],
+        positions: npt.NDArray[np.float64],
+        speeds: npt.NDArray[np.float64],
+    ) -> _TrafficFrames:
+        """:meth:`_TrafficFrames.of` for ``others`` at ``positions`` with ``speeds``."""
+        return _TrafficFrames.of(
+            self.geometry,
+            positions,
+            np.array([v.heading for v in others], dtype=np.float64),
+            speeds,
+            np.array([v.LENGTH / 2 for v in others], dtype=np.float64),
+        )
+
+    def _held_at_lights(
+        self, others: list[Vehicle], elapsed: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64], npt.NDArray[np.float64]] | None:
+        """For the vehicles of ``others`` before a stop line: their indices, and their travel
+        (m) and speed (m/s) per tick when they stop for its light (``None`` if none are)."""
+        if self.lights is None:
+            return None
+        rows = []
+        for i, v in enumerate(others):
+            if ":in" not in v.lane_index[1]:
+                continue
+            lane = self.layout.network.get_lane(v.lane_index)
+            to_line = lane.length - lane.local_coordinates(v.position)[0] - v.LENGTH / 2
+            if to_line - STOP_MARGIN > 0.0:
+                rows.append((i, to_line - STOP_MARGIN, *self.layout.stop_line(v.lane_index[1])))
+        if not rows:
+            return None
+        table = np.array(rows, dtype=np.float64)
+        index, room = table[:, 0].astype(np.int64), table[:, 1]
+        offsets = self.lights.offsets[table[:, 2].astype(np.int64)]
+        states, _ = self.lights.timing.state(self.time + elapsed[:, None], offsets, table[:, 3] % 2)
+        speeds = np.array([others[i].speed for i in index], dtype=np.float64)
+        travel, moving = np.empty((2, len(elapsed), len(index)))
+        done, speed = np.zeros(len(index)), speeds
+        for tick, step in enumerate(np.diff(elapsed, prepend=0.0)):
+            left = room - done  # m to the stop point; negative once past it
+            stop = (left >= 0.0) & (
+                (states[tick] == RED)
+                | ((states[tick] == YELLOW) & (speed**2 <= 2.0 * YELLOW_COMMIT_DECEL * left))
+            )
+            done = np.where(stop, np.minimum(done + speeds * step, room), done + speeds * step)
+            speed = np.where(stop & (done >= room), 0.0, speeds)
+            travel[tick], moving[tick] = done, speed
+        return index, travel, moving
+
     def _lead(self) -> tuple[float, float]:
         """Bumper-to-bumper gap (m) to, and speed (m/s) of, the next vehicle on the route."""
-        geometry, net = self.geometry, self.layout.network
-        best_s, best_speed = math.inf, 0.0
-        lanes = range(self._route_lane, min(self._route_lane + 3, len(geometry.lanes)))
-        for v in self.road.vehicles:
-            if v is self.ego:
-                continue
-            for k in lanes:
-                lane = net.get_lane(geometry.lanes[k])
-                s, lateral = lane.local_coordinates(v.position)
-                if -v.LENGTH / 2 <= s <= lane.length + v.LENGTH / 2 and abs(lateral) < 2.5:
-                    route_s = float(geometry.starts[k] + s)
-                    if self.progress < route_s < best_s:
-                        best_s = route_s
-                        best_speed = float(v.speed * np.cos(v.heading - lane.heading_at(s)))
-                    break
-        if math.isinf(best_s):
-            return GAP_CAP, 0.0
-        return min(best_s - self.progress - self.ego.LENGTH, GAP_CAP), best_speed
+        others = self._others()
+        positions = np.array([v.position for v in others], dtype=np.float64).reshape(-1, 2)
+        frames = self._frames(others, positions, np.array([v.speed for v in others]))
+        ego_s, ego_lane = np.array([self.progress]), np.array([self._route_lane])
+        gap, speed = frames.lead(ego_s, ego_lane, self.ego.LENGTH)
+        return float(gap[0]), float(speed[0])
+
+    def _walker_clearance(self) -> npt.NDArray[np.float64]:
+        """Distance (m) from the ego's outline to each walker (inf if off the zebra)."""
+        assert self.crosswalk is not None
+        walkers, present = self.crosswalk.positions(self.time)
+        ego = self.ego
+        return clearance(
+            ego.position, np.array(ego.heading), ego.LENGTH / 2, ego.WIDTH / 2, walkers, present
+        )
 
     def _tick_signals(self, front_before: float) -> dict[str, float]:
         """The signals of the current tick (see :data:`SIGNAL_UNITS`)."""
@@ -771,7 +957,7 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
         speed = float(ego.speed)
         limit = float(self.geometry.limits[self._route_lane])
         gap, lead_speed = self._lead()
-        closing = speed - lead_speed if gap < GAP_CAP else 0.0
+        closing, ttc = _closing_and_ttc(np.array(speed), np.array(gap), np.array(lead_speed))
         state, _, distance = self._light_ahead_now = self._light_ahead()
         crossed = 0.0
         if self.lights is not None:
@@ -784,7 +970,7 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
                         self._score.record("red_light")
         jerk = (self._accel - self._last_accel) / self.dt
         self._last_accel = self._accel
-        return {
+        signals = {
             "speed": speed,
             "accel": self._accel,
             "jerk": jerk,
@@ -793,7 +979,7 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
             "speed_over_limit": speed - limit,
             "lead_gap": float(gap),
             "lead_closing_rate": float(closing),
-            "ttc": float(gap / closing) if closing > 1e-6 else TTC_CAP,
+            "ttc": float(ttc),
             "light_red_ahead": float(state == RED),
             "dist_to_stop_line": float(min(distance, STOP_CAP)),
             "in_intersection": float(self.geometry.connector[self._route_lane]),
@@ -802,6 +988,11 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
             if state in (RED, YELLOW)
             else STOP_CAP,
         }
+        if self.config.pedestrians:
+            walkers = self._walker_clearance() if self.crosswalk is not None else np.empty(0)
+            signals["ped_clearance"] = float(min(walkers.min(initial=PED_CAP), PED_CAP))
+            self._walkers_hit = {int(i) for i in np.flatnonzero(walkers <= 0.0)}
+        return signals
 
     # ------------------------------------------------------------------ observation
     def _observation(self) -> npt.NDArray[np.float32]:
@@ -836,23 +1027,28 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
     ) -> dict[str, npt.NDArray[np.float64]]:
         """Predicted per-decision signals of N keyword plans of K decisions (see the protocol).
 
-        The ego follows its route under the exact keyword latch and P-controller; the lead
-        vehicle keeps its speed along the route; lights follow their exact cycle. Nothing of the
-        env is changed and its RNG is not drawn.
+        The ego follows its route's lane centres under the exact keyword latch and P-controller;
+        every other vehicle keeps its velocity (a straight line: a cut-in drifting into the
+        ego's lane becomes the lead, a crossing car counts while it is on a route lane) but
+        holds at a red stop line as the NPCs do; lights and walkers follow their exact
+        schedules. Signals use the env's own definitions
+        (:class:`_TrafficFrames`, :func:`_closing_and_ttc`) tick by tick, for all N plans at
+        once, reduced as the env reduces them. Nothing of the env changes and its RNG is not
+        drawn.
         """
         actions = np.asarray(actions)
         n, horizon = actions.shape
-        cfg, ego_cfg = self.config, self.config.ego
-        dt = self.dt
+        cfg, ego_cfg, dt = self.config, self.config.ego, self.dt
+        ticks = horizon * cfg.decision_period
+        times = np.cumsum(np.concatenate([[self.time], np.full(ticks, dt)]))[1:]
+        traffic = self._traffic(self._others(), times - self.time)
+        walkers = self.crosswalk.positions(times) if self.crosswalk is not None else None
         v = np.full(n, float(self.ego.speed))
         s = np.full(n, self.progress)
         target = np.full(n, float(self.ego.target_speed))
         last_accel = np.full(n, self._accel)
-        gap0, lead_speed = self._lead()
-        has_lead = gap0 < GAP_CAP
         half = self.ego.LENGTH / 2
-        out = {name: np.empty((n, horizon)) for name in SIGNAL_NAMES}
-        t = self.time
+        out = {name: np.empty((n, horizon)) for name in self.signal_names}
         for k in range(horizon):
             a = actions[:, k]
             target = np.where(
@@ -868,24 +1064,48 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
                 a == Keyword.EMERGENCY_STOP, ego_cfg.emergency_brake, ego_cfg.comfort_brake
             )
             worst: dict[str, npt.NDArray[np.float64]] = {}
-            for _ in range(cfg.decision_period):
+            for tick in range(k * cfg.decision_period, (k + 1) * cfg.decision_period):
                 accel = np.clip(ego_cfg.gain * (target - v), -brake, ego_cfg.max_accel)
                 front_before = s + half
                 s = s + v * dt
                 v = v + accel * dt
-                t += dt
-                tick = self._model_signals(
-                    s, v, accel, last_accel, target, front_before, t, gap0, lead_speed, has_lead
+                signals = self._model_signals(
+                    s,
+                    v,
+                    accel,
+                    last_accel,
+                    target,
+                    front_before,
+                    float(times[tick]),
+                    traffic.at(tick),
                 )
+                if cfg.pedestrians:
+                    signals["ped_clearance"] = self._model_clearance(s, walkers, tick)
                 last_accel = accel
-                for name, value in tick.items():
+                for name, value in signals.items():
                     worst[name] = (
                         value if name not in worst else _worse_array(name, worst[name], value)
                     )
             worst["target_speed"] = target
-            for name in SIGNAL_NAMES:
+            for name in self.signal_names:
                 out[name][:, k] = worst[name]
         return out
+
+    def _model_clearance(
+        self,
+        s: npt.NDArray[np.float64],
+        walkers: tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]] | None,
+        tick: int,
+    ) -> npt.NDArray[np.float64]:
+        """``ped_clearance`` at ``tick`` of egos on the route's lane centres at distances ``s``,
+        from the walkers' positions and presence at every predicted tick (``None``: no zebra)."""
+        if walkers is None:
+            return np.full_like(s, PED_CAP)
+        xy, heading = self.geometry.pose(s)
+        ego = self.ego
+        points, present = walkers[0][tick], walkers[1][tick]
+        distance = clearance(xy, heading, ego.LENGTH / 2, ego.WIDTH / 2, points, present)
+        return np.minimum(distance.min(axis=-1, initial=PED_CAP), PED_CAP)
 
     def _model_signals(
         self,
@@ -896,24 +1116,15 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
         target: npt.NDArray[np.float64],
         front_before: npt.NDArray[np.float64],
         t: float,
-        gap0: float,
-        lead_speed: float,
-        has_lead: bool,
+        traffic: _TrafficFrames,
     ) -> dict[str, npt.NDArray[np.float64]]:
         """The model's signals of one tick, for every plan at once."""
         geometry = self.geometry
         front = s + self.ego.LENGTH / 2
         lane = geometry.lane_at(s)
         limit = geometry.limits[lane]
-        elapsed = t - self.time
-        if has_lead:
-            gap = np.minimum(gap0 + lead_speed * elapsed - (s - self.progress), GAP_CAP)
-            closing = v - lead_speed
-        else:
-            gap = np.full_like(s, GAP_CAP)
-            closing = np.zeros_like(s)
-        ttc = np.where(closing > 1e-6, gap / np.maximum(closing, 1e-6), TTC_CAP)
-        ttc = np.minimum(ttc, TTC_CAP)
+        gap, lead_speed = traffic.lead(s, lane, self.ego.LENGTH)
+        closing, ttc = _closing_and_ttc(v, gap, lead_speed)
         stops = geometry.stop_s
         j = np.searchsorted(stops, front, side="left")
         ahead = j < len(stops)
@@ -960,6 +1171,8 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
         self._viewer.display()
         if self.lights is not None:
             self.lights.draw(self._viewer.sim_surface, self.time)
+        if self.crosswalk is not None:
+            self.crosswalk.draw(self._viewer.sim_surface, self.time)
         if self.render_mode == "rgb_array":
             return self._viewer.get_image()
         self._viewer.screen.blit(self._viewer.sim_surface, (0, 0))

@@ -32,7 +32,9 @@ from .driving_roads import NearbyRoad
 __all__ = [
     "GREEN",
     "RED",
+    "STOP_MARGIN",
     "YELLOW",
+    "YELLOW_COMMIT_DECEL",
     "LightTiming",
     "SignalAwareIDMVehicle",
     "StopLineObstacle",
@@ -41,8 +43,8 @@ __all__ = [
 
 GREEN, YELLOW, RED = 0, 1, 2
 _COLOURS = {GREEN: (40, 200, 40), YELLOW: (230, 200, 0), RED: (230, 30, 30)}
-_STOP_MARGIN = 0.5  # m, where a stopped NPC's front bumper rests behind the stop line
-_YELLOW_COMMIT_DECEL = 4.0  # m/s², an NPC that would need more than this drives through yellow
+STOP_MARGIN = 0.5  # m, where a stopped NPC's front bumper rests behind the stop line
+YELLOW_COMMIT_DECEL = 4.0  # m/s², an NPC that would need more than this drives through yellow
 
 
 @dataclass(frozen=True)
@@ -126,7 +128,7 @@ class SignalAwareIDMVehicle(IDMVehicle):
             and front_vehicle.yellow
         ):
             gap = ego_vehicle.lane_distance_to(front_vehicle) - ego_vehicle.LENGTH / 2
-            if ego_vehicle.speed**2 > 2.0 * _YELLOW_COMMIT_DECEL * max(gap, 0.01):
+            if ego_vehicle.speed**2 > 2.0 * YELLOW_COMMIT_DECEL * max(gap, 0.01):
                 front_vehicle = None
         return float(super().acceleration(ego_vehicle, front_vehicle, rear_vehicle))
 
@@ -136,7 +138,7 @@ class SignalAwareIDMVehicle(IDMVehicle):
         """IDM's gap, with the jam distance to a stop line cut to half a car plus a margin."""
         gap = float(super().desired_gap(ego_vehicle, front_vehicle, projected))
         if isinstance(front_vehicle, StopLineObstacle):
-            gap -= self.DISTANCE_WANTED - (ego_vehicle.LENGTH / 2 + _STOP_MARGIN)
+            gap -= self.DISTANCE_WANTED - (ego_vehicle.LENGTH / 2 + STOP_MARGIN)
         return gap
 
 

@@ -42,6 +42,7 @@ __all__ = [
     "TURN_SPEED_LIMIT",
     "IndexedRoadNetwork",
     "Intersection",
+    "LaneTable",
     "NearbyRoad",
     "RoadLayout",
     "build_grid",
@@ -105,6 +106,62 @@ class RoadLayout:
         return int(k), int(arm[2:])
 
 
+class LaneTable:
+    """Straight and circular lanes as arrays, so lane-frame queries run for many points at once.
+
+    highway-env's ``local_coordinates`` and ``position`` work on one lane and one point; the lane
+    index and the predictor ask about many of both per tick.
+    """
+
+    def __init__(self, lanes: Sequence[AbstractLane]) -> None:
+        rows: list[tuple[float, ...]] = []  # kind, x0, y0, a, b, length, c (see local)
+        for lane in lanes:
+            if isinstance(lane, StraightLane):
+                x0, y0 = lane.start
+                dx, dy = lane.direction
+                rows.append((0.0, x0, y0, dx, dy, lane.length, lane.heading))
+            elif isinstance(lane, CircularLane):
+                x0, y0 = lane.center
+                row = (1.0, x0, y0, lane.radius, lane.start_phase, lane.length, lane.direction)
+                rows.append(tuple(float(x) for x in row))
+            else:
+                raise TypeError(f"unsupported lane type {type(lane).__name__}")
+        self._table = np.array(rows, dtype=np.float64).reshape(-1, 7)
+        self.lengths = self._table[:, 5]
+
+    def local(
+        self, points: npt.ArrayLike, rows: npt.NDArray[np.int64] | None = None
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Longitudinal and lateral coordinates of ``points`` (shape ``(..., 2)``) on every lane
+        (or lanes ``rows``), and the lane heading there: three arrays of shape ``(..., lanes)``,
+        as highway-env's ``local_coordinates`` and ``heading_at``."""
+        t = self._table if rows is None else self._table[rows]
+        p = np.asarray(points, dtype=np.float64)
+        x, y = p[..., 0, None] - t[:, 1], p[..., 1, None] - t[:, 2]
+        straight = t[:, 0] == 0.0
+        # Straight: (a, b) is the direction, c the heading.
+        s_straight = x * t[:, 3] + y * t[:, 4]
+        r_straight = -x * t[:, 4] + y * t[:, 3]
+        # Circular: a is the radius, b the start phase, c the direction (+1 clockwise).
+        phi = t[:, 4] + _wrap(np.arctan2(y, x) - t[:, 4])
+        s_arc = t[:, 6] * (phi - t[:, 4]) * t[:, 3]
+        r_arc = t[:, 6] * (t[:, 3] - np.hypot(x, y))
+        heading = np.where(straight, t[:, 6], phi + np.pi / 2 * t[:, 6])
+        return np.where(straight, s_straight, s_arc), np.where(straight, r_straight, r_arc), heading
+
+    def position(
+        self, rows: npt.NDArray[np.int64], s: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Centre-line point (shape ``(..., 2)``) and heading at ``s`` on lane ``rows[...]``."""
+        t = self._table[rows]
+        straight = t[..., 0] == 0.0
+        phi = t[..., 4] + t[..., 6] * s / np.where(straight, 1.0, t[..., 3])
+        x = np.where(straight, t[..., 1] + s * t[..., 3], t[..., 1] + t[..., 3] * np.cos(phi))
+        y = np.where(straight, t[..., 2] + s * t[..., 4], t[..., 2] + t[..., 3] * np.sin(phi))
+        heading = np.where(straight, t[..., 6], phi + np.pi / 2 * t[..., 6])
+        return np.stack([x, y], axis=-1), heading
+
+
 class IndexedRoadNetwork(RoadNetwork):
     """A :class:`RoadNetwork` whose closest-lane lookup scans only the lanes near the position.
 
@@ -122,34 +179,15 @@ class IndexedRoadNetwork(RoadNetwork):
     def build_index(self) -> None:
         """Tabulate every lane's geometry and hash it into cells (call after adding lanes)."""
         self._indexes: list[LaneIndex] = []
-        rows = []  # kind, x0, y0, a, b, length, c, d (see _distances)
         cells: dict[tuple[int, int], list[int]] = defaultdict(list)
         reach = LANE_WIDTH + AbstractLane.VEHICLE_LENGTH
+        lanes = []
         for _from, targets in self.graph.items():
-            for _to, lanes in targets.items():
-                for _id, lane in enumerate(lanes):
+            for _to, road_lanes in targets.items():
+                for _id, lane in enumerate(road_lanes):
                     row = len(self._indexes)
                     self._indexes.append((_from, _to, _id))
-                    if isinstance(lane, StraightLane):
-                        x0, y0 = lane.start
-                        dx, dy = lane.direction
-                        rows.append((0.0, x0, y0, dx, dy, lane.length, lane.heading, 0.0))
-                    elif isinstance(lane, CircularLane):
-                        x0, y0 = lane.center
-                        rows.append(
-                            (
-                                1.0,
-                                x0,
-                                y0,
-                                lane.radius,
-                                lane.start_phase,
-                                lane.length,
-                                float(lane.direction),
-                                0.0,
-                            )
-                        )
-                    else:
-                        raise TypeError(f"unsupported lane type {type(lane).__name__}")
+                    lanes.append(lane)
                     keys: set[tuple[int, int]] = set()
                     for s in np.arange(-reach, lane.length + reach + 1.0, 1.0):
                         for lateral in (-reach, 0.0, reach):
@@ -157,27 +195,15 @@ class IndexedRoadNetwork(RoadNetwork):
                             keys.add((math.floor(x / _CELL), math.floor(y / _CELL)))
                     for key in keys:
                         cells[key].append(row)
-        self._table = np.array(rows, dtype=np.float64).reshape(-1, 8)
+        self._table = LaneTable(lanes)
         self._cells = {key: np.array(sorted(v), dtype=np.int64) for key, v in cells.items()}
 
     def _distances(
         self, rows: npt.NDArray[np.int64], position: np.ndarray, heading: float
     ) -> npt.NDArray[np.float64]:
         """highway-env's ``distance_with_heading`` of lanes ``rows``, vectorised."""
-        t = self._table[rows]
-        x, y = float(position[0]) - t[:, 1], float(position[1]) - t[:, 2]
-        straight = t[:, 0] == 0.0
-        # Straight: (a, b) is the direction, c the heading.
-        s_straight = x * t[:, 3] + y * t[:, 4]
-        r_straight = -x * t[:, 4] + y * t[:, 3]
-        # Circular: a is the radius, b the start phase, c the direction (+1 clockwise).
-        phi = t[:, 4] + _wrap(np.arctan2(y, x) - t[:, 4])
-        s_arc = t[:, 6] * (phi - t[:, 4]) * t[:, 3]
-        r_arc = t[:, 6] * (t[:, 3] - np.hypot(x, y))
-        lane_heading = np.where(straight, t[:, 6], phi + np.pi / 2 * t[:, 6])
-        s = np.where(straight, s_straight, s_arc)
-        r = np.where(straight, r_straight, r_arc)
-        length = t[:, 5]
+        s, r, lane_heading = self._table.local(position, rows)
+        length = self._table.lengths[rows]
         distance = np.abs(r) + np.maximum(s - length, 0.0) + np.maximum(-s, 0.0)
         return distance + np.abs(_wrap(heading - lane_heading))
 
@@ -203,20 +229,23 @@ class NearbyRoad(Road):
     highway-env's ``neighbour_vehicles`` projects every vehicle and obstacle onto the lane for
     every vehicle, several times per tick. Positions are fixed while vehicles decide, so
     :meth:`act` records them once, and each search is handed the vehicles within
-    :data:`NEIGHBOUR_RANGE` of the asking vehicle plus the stop-line obstacles of the lane's own
-    road (:attr:`stop_obstacles`, kept out of :attr:`objects` so collision checks and rendering
-    never see them); the search itself is highway-env's.
+    :data:`NEIGHBOUR_RANGE` of the asking vehicle plus the virtual obstacles of the lane's own
+    road (:attr:`stop_obstacles`, :attr:`yield_obstacles`; kept out of :attr:`objects` so
+    collision checks and rendering never see them); the search itself is highway-env's.
     """
 
     vehicles: list[RoadObject]
     objects: list[RoadObject]
     _snapshot: tuple[list[RoadObject], npt.NDArray[np.float64]] | None = None
-    #: Virtual obstacles per road ``(from, to)``, seen only by the neighbour search.
+    #: Virtual obstacles per road ``(from, to)``, seen only by the neighbour search: red and
+    #: yellow stop lines (the lights') and pedestrian crossings being walked (the crosswalks').
     stop_obstacles: dict[tuple[str, str], list[RoadObject]]
+    yield_obstacles: dict[tuple[str, str], list[RoadObject]]
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.stop_obstacles = {}
+        self.yield_obstacles = {}
 
     def act(self) -> None:
         """Record every object's position, then let every vehicle decide."""
@@ -239,6 +268,7 @@ class NearbyRoad(Road):
         d2 = np.sum((positions - vehicle.position) ** 2, axis=1)
         near = [everything[i] for i in np.flatnonzero(d2 < NEIGHBOUR_RANGE**2)]
         near += self.stop_obstacles.get(lane_index[:2], [])
+        near += self.yield_obstacles.get(lane_index[:2], [])
         vehicles, objects = self.vehicles, self.objects
         self.vehicles, self.objects = near, []
         try:

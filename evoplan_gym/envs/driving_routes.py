@@ -9,6 +9,9 @@ with one scripted event, cycled over the route ids:
 - ``cross_traffic``: as ``red_on_arrival``, with a platoon crossing on green for the other axis,
   so running the red meets it.
 
+Every even route also has a pedestrian crossing on its first road
+(:mod:`.driving_pedestrians`), live only with the env's ``pedestrians`` config on.
+
 Routes are generated once from fixed seeds (train and eval differ), so they are data: the env
 reads them, and ``reset(options={"route_id": i})`` picks one.
 """
@@ -22,7 +25,16 @@ from typing import Literal
 import numpy as np
 
 from .driving_lights import LightTiming
-from .driving_roads import KERB_LANE, RoadLayout, build_grid, build_single, exits, turn_to
+from .driving_pedestrians import HALF_SPAN, Crossing
+from .driving_roads import (
+    KERB_LANE,
+    LANE_OFFSETS,
+    RoadLayout,
+    build_grid,
+    build_single,
+    exits,
+    turn_to,
+)
 
 __all__ = [
     "CRUISE_SPEED",
@@ -41,6 +53,7 @@ EventKind = Literal["lead_brake", "cut_in", "red_on_arrival", "cross_traffic"]
 EVENT_KINDS: tuple[EventKind, ...] = ("lead_brake", "cut_in", "red_on_arrival", "cross_traffic")
 _SPLIT_SEEDS = {"train": 1_000, "eval": 2_000}
 _MAX_INTERSECTIONS = 3
+_ZEBRA_BEFORE_STOP = 20.0  # m, from a crossing's centre to the first stop line
 
 
 @dataclass(frozen=True)
@@ -63,6 +76,7 @@ class Route:
     start_m: float  # m, the ego's start along the first road
     light_offsets: tuple[float, ...]  # s, one per intersection of the layout
     event: ScenarioEvent
+    crossing: Crossing | None = None  # a zebra on the first road (used with ``pedestrians``)
 
     @property
     def roads(self) -> tuple[tuple[str, str], ...]:
@@ -129,6 +143,15 @@ def _first_stop_distance(route: Route, layout: RoadLayout) -> float:
     return float(first.length - route.start_m)
 
 
+def _crossing(route: Route, layout: RoadLayout) -> Crossing:
+    """A zebra on the route's first road, its first walker timed to reach the ego's lane as the
+    ego arrives at cruise speed."""
+    distance = _first_stop_distance(route, layout) - _ZEBRA_BEFORE_STOP
+    walk_in = (HALF_SPAN + LANE_OFFSETS[route.lane]) / Crossing.speed  # far kerb to ego's lane
+    s = route.start_m + distance
+    return Crossing(route.roads[0], s, distance / CRUISE_SPEED - walk_in)
+
+
 @lru_cache(maxsize=8)
 def route_set(layout_name: str, split: str, timing: LightTiming) -> tuple[Route, ...]:
     """The 40 fixed routes of a layout and split (``"train"`` or ``"eval"``)."""
@@ -149,5 +172,7 @@ def route_set(layout_name: str, split: str, timing: LightTiming) -> tuple[Route,
         if kind in ("red_on_arrival", "cross_traffic"):
             eta = _first_stop_distance(route, layout) / CRUISE_SPEED
             route = with_red_on_arrival(route, layout, timing, 0, eta)
+        if route_id % 2 == 0:
+            route = replace(route, crossing=_crossing(route, layout))
         routes.append(route)
     return tuple(routes)

@@ -153,7 +153,8 @@ class ExpertDriver:
     Each decision it takes the most forward keyword (ACCELERATE, COAST, BRAKE, EMERGENCY_STOP)
     whose plan "that keyword, then BRAKE" keeps every rule over ``horizon`` decisions: no red
     light crossed, the speed limit kept, a gap of at least ``min_gap`` m plus ``headway_s``
-    seconds of travel, and a time to collision of at least ``min_ttc`` s.
+    seconds of travel, a time to collision of at least ``min_ttc`` s and, with pedestrians on,
+    at least ``min_ped_clearance`` m from every walker.
 
     :param env: the Driving-v0 env (wrapped or not) it drives.
     """
@@ -165,6 +166,7 @@ class ExpertDriver:
         min_gap: float = 3.0,
         min_ttc: float = 2.5,
         headway_s: float = 1.0,
+        min_ped_clearance: float = 1.0,
     ) -> None:
         base = env.unwrapped
         if not isinstance(base, DrivingEnv):
@@ -172,6 +174,7 @@ class ExpertDriver:
         self.env = base
         self.horizon, self.min_gap, self.min_ttc = horizon, min_gap, min_ttc
         self.headway_s = headway_s
+        self.min_ped_clearance = min_ped_clearance
         plans = np.full((len(Keyword), horizon), int(Keyword.BRAKE), dtype=np.int64)
         plans[:, 0] = np.arange(len(Keyword))
         self._plans = plans
@@ -191,6 +194,8 @@ class ExpertDriver:
             )
             & (predicted["ttc"].min(axis=1) >= self.min_ttc)
         )
+        if "ped_clearance" in predicted:  # pedestrians on: keep clear of walkers too
+            ok &= predicted["ped_clearance"].min(axis=1) >= self.min_ped_clearance
         candidates = np.flatnonzero(ok)
         return int(candidates[0]) if len(candidates) else int(Keyword.EMERGENCY_STOP)
 
