@@ -8,31 +8,11 @@ red-light runs at its default rates).
 from __future__ import annotations
 
 import argparse
-from collections import Counter
-from typing import Any
 
 import gymnasium as gym
 
 import evoplan_gym  # noqa: F401  (registers Driving-v0)
-from evoplan_gym.envs.driving_scoring import INFRACTIONS
-from evoplan_gym.policies.driving_drivers import ExpertDriver, LapseDriver
-
-
-def evaluate(env: gym.Env[Any, Any], driver: Any, routes: int) -> tuple[int, Counter[str], float]:
-    """Successes, summed infraction counts and mean Driving Score over routes 0..routes-1."""
-    successes, infractions, score = 0, Counter[str](), 0.0
-    for route_id in range(routes):
-        obs, info = env.reset(seed=route_id, options={"route_id": route_id})
-        driver.reset(seed=route_id)
-        done = False
-        while not done:
-            obs, _, terminated, truncated, info = env.step(driver(obs, info))
-            done = terminated or truncated
-        metrics = info["episode_metrics"]
-        successes += int(metrics["success"])
-        score += metrics["score_composed"]
-        infractions.update({name: int(metrics[name]) for name in INFRACTIONS})
-    return successes, infractions, score / routes
+from evoplan_gym.policies.driving_drivers import ExpertDriver, LapseDriver, drive_routes
 
 
 def main() -> None:
@@ -42,12 +22,13 @@ def main() -> None:
     args = parser.parse_args()
     env = gym.make("evoplan/Driving-v0", config={"layout": args.layout, "split": "eval"})
     for name, driver in (("expert", ExpertDriver(env)), ("lapse", LapseDriver())):
-        successes, infractions, score = evaluate(env, driver, args.routes)
+        results = drive_routes(env, driver, args.routes)
+        infractions = results.infractions
         counted = {k: v for k, v in infractions.items() if v}
         print(
-            f"{args.layout} {name}: success {successes}/{args.routes} "
-            f"({100 * successes / args.routes:.0f}%), mean Driving Score {score:.1f}, "
-            f"collisions {infractions['collisions_vehicle']}, red lights "
+            f"{args.layout} {name}: success {results.successes}/{args.routes} "
+            f"({100 * results.successes / args.routes:.0f}%), mean Driving Score "
+            f"{results.mean_score:.1f}, collisions {infractions['collisions_vehicle']}, red lights "
             f"{infractions['red_light']}, all infractions {counted}"
         )
 

@@ -19,7 +19,7 @@ from evoplan_gym.envs.driving_lights import RED
 from evoplan_gym.envs.driving_routes import ScenarioEvent, with_red_on_arrival
 from evoplan_gym.envs.driving_scoring import PENALTY_COEFFICIENTS, RouteScore
 from evoplan_gym.llm import LLMClient, LLMConfig, LLMNotConfiguredError
-from evoplan_gym.policies.driving_drivers import ExpertDriver, LapseDriver, LLMDriver
+from evoplan_gym.policies.driving_drivers import ExpertDriver, LapseDriver, LLMDriver, drive_routes
 from evoplan_gym.predictor import check_signal_predictor
 
 SINGLE = {"layout": "single", "split": "eval"}
@@ -243,3 +243,15 @@ def test_route_score_multiplies_coefficients():
     expected = PENALTY_COEFFICIENTS["red_light"] * PENALTY_COEFFICIENTS["collisions_vehicle"]
     assert metrics["score_penalty"] == pytest.approx(expected)
     assert metrics["score_composed"] == pytest.approx(50.0 * expected)
+
+
+def test_driver_bars_on_the_40_eval_routes() -> None:
+    """The issue's driver bars on the single-intersection layout (the grid's are measured by
+    benchmarks/driving_drivers.py): the expert finishes >= 90% of eval routes with no
+    infraction; the lapse driver at default rates has >= 10 collisions and >= 10 red-light runs."""
+    env = gym.make("evoplan/Driving-v0", config={"layout": "single", "split": "eval"})
+    expert = drive_routes(env, ExpertDriver(env), 40)
+    assert expert.successes >= 36
+    lapse = drive_routes(env, LapseDriver(), 40)
+    assert lapse.infractions["collisions_vehicle"] >= 10
+    assert lapse.infractions["red_light"] >= 10

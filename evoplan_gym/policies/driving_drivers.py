@@ -22,7 +22,8 @@ Example::
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from collections import Counter
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
@@ -30,9 +31,18 @@ import numpy as np
 import numpy.typing as npt
 
 from ..envs.driving import DrivingEnv, Keyword
+from ..envs.driving_scoring import INFRACTIONS
 from ..llm import JSONFailure, LLMClient, LLMNotConfiguredError
 
-__all__ = ["ExpertDriver", "LLMDriver", "LapseConfig", "LapseDriver", "rule_keyword"]
+__all__ = [
+    "ExpertDriver",
+    "LLMDriver",
+    "LapseConfig",
+    "LapseDriver",
+    "RouteResults",
+    "drive_routes",
+    "rule_keyword",
+]
 
 _COMFORT_BRAKE = 3.0  # m/s², the deceleration the rule driver plans its stops with
 _STOP_BUFFER = 1.5  # m, where the rule driver aims to stop before a line
@@ -254,3 +264,35 @@ class LLMDriver:
                 return int(Keyword[word])
         self.failures += 1
         return int(self.fallback)
+
+
+@dataclass
+class RouteResults:
+    """What a driver did over a set of routes: the figures the issue's driver bars are about."""
+
+    routes: int = 0
+    successes: int = 0
+    infractions: Counter[str] = field(default_factory=Counter)
+    total_score: float = 0.0
+
+    @property
+    def mean_score(self) -> float:
+        return self.total_score / max(self.routes, 1)
+
+
+def drive_routes(env: gym.Env[Any, Any], driver: Any, routes: int) -> RouteResults:
+    """Drive routes 0..routes-1 (each reset with its id as seed) and sum the leaderboard results."""
+    results = RouteResults()
+    for route_id in range(routes):
+        obs, info = env.reset(seed=route_id, options={"route_id": route_id})
+        driver.reset(seed=route_id)
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(driver(obs, info))
+            done = terminated or truncated
+        metrics = info["episode_metrics"]
+        results.routes += 1
+        results.successes += int(metrics["success"])
+        results.total_score += metrics["score_composed"]
+        results.infractions.update({name: int(metrics[name]) for name in INFRACTIONS})
+    return results
