@@ -5,12 +5,16 @@ the forward-greedy policy (the geodesic path, humans ignored) and a uniformly ra
 ``--episodes`` val_unseen episodes spread evenly over the split (every 1839 / N-th id), once
 per human count in ``--humans``. Prints per policy and count the success, CT (collision
 termination) and timeout rates with the collision causes, and writes everything, per-episode
-outcomes included, to ``--out`` as JSON (atomically).
+outcomes included, to ``--out`` as JSON (atomically). With ``--formula``, also the share of
+ticks at which each clause of that formula is violated by what the policy actually did: how
+well a formula fits a policy's own (unshielded) behaviour, before shielding with it.
 
 Usage::
 
     python benchmarks/crowdnav_policies.py --episodes 205 --humans 10 20
     python benchmarks/crowdnav_policies.py --episodes 1839 --humans 10 20 --policies expert
+    python benchmarks/crowdnav_policies.py --episodes 30 --humans 20 --policies expert \
+        --formula configs/formulas/paper_scand.stl
 """
 
 from __future__ import annotations
@@ -27,7 +31,9 @@ from tqdm import tqdm
 
 from evoplan_gym.atomic_io import atomic_write
 from evoplan_gym.envs.crowdnav import COLLISION_CAUSES, CrowdNavEnv
+from evoplan_gym.formula_file import load_formula
 from evoplan_gym.policies.crowdnav_experts import CrowdNavExpert, ForwardGreedyPolicy
+from evoplan_gym.stl import Formula, conjuncts
 
 Policy = Callable[[Any], int]
 
@@ -42,15 +48,22 @@ def make_policy(name: str, env: CrowdNavEnv, seed: int) -> Policy:
     return lambda observation: int(rng.integers(4))
 
 
-def run_episode(env: CrowdNavEnv, policy: Policy, episode_id: str) -> dict[str, Any]:
-    """One episode to its end; its ``episode_metrics`` plus the id and the number of steps."""
+def run_episode(
+    env: CrowdNavEnv, policy: Policy, episode_id: str, clauses: list[Formula]
+) -> dict[str, Any]:
+    """One episode to its end; its ``episode_metrics``, the id, the number of steps, and per
+    clause the number of ticks whose signals violate it."""
     observation, _ = env.reset(options={"episode_id": episode_id})
     steps = 0
+    violations = Counter[str]()
     while True:
         observation, _, terminated, truncated, info = env.step(policy(observation))
         steps += 1
+        tick = {name: np.array([value]) for name, value in info["signals"].items()}
+        violations.update(str(c) for c in clauses if c.robustness(tick) < 0)
         if terminated or truncated:
-            return {"episode_id": episode_id, "steps": steps, **info["episode_metrics"]}
+            metrics = info["episode_metrics"]
+            return {"episode_id": episode_id, "steps": steps, **metrics, "violations": violations}
 
 
 def summarise(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
@@ -64,6 +77,10 @@ def summarise(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
         "timeout": sum(not o["success"] and not o["collision"] for o in outcomes) / n,
         "causes": {cause: causes[cause] / n for cause in COLLISION_CAUSES},
         "mean_steps": float(np.mean([o["steps"] for o in outcomes])),
+        "clause_violation_frac": {
+            clause: count / sum(o["steps"] for o in outcomes)
+            for clause, count in sum((o["violations"] for o in outcomes), Counter()).most_common()
+        },
     }
 
 
@@ -79,7 +96,9 @@ def main() -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the random policy")
     parser.add_argument("--out", default="results/crowdnav_policies.json")
+    parser.add_argument("--formula", help="an .stl file whose clauses to check each tick against")
     args = parser.parse_args()
+    clauses = conjuncts(load_formula(args.formula)) if args.formula else []
 
     results: dict[str, Any] = {"split": "val_unseen", "runs": []}
     for humans in args.humans:
@@ -91,7 +110,7 @@ def main() -> None:
             policy = make_policy(name, env, args.seed)
             start = time.perf_counter()
             outcomes = [
-                run_episode(env, policy, episode_id)
+                run_episode(env, policy, episode_id, clauses)
                 for episode_id in tqdm(chosen, desc=f"{name} @ {humans} humans", unit="ep")
             ]
             elapsed = time.perf_counter() - start
@@ -104,6 +123,8 @@ def main() -> None:
                 f"{summary['success']:.1%}, CT {summary['ct']:.1%}, timeout "
                 f"{summary['timeout']:.1%} ({causes}); {summary['ms_per_step']:.1f} ms/step"
             )
+            for clause, frac in summary["clause_violation_frac"].items():
+                print(f"    {frac:6.1%} of ticks violate {clause}")
             results["runs"].append(
                 {"policy": name, "humans": humans, **summary, "outcomes": outcomes}
             )
