@@ -103,7 +103,7 @@ def main() -> None:
     results: dict[str, Any] = {"split": "val_unseen", "runs": []}
     for humans in args.humans:
         env = CrowdNavEnv(config={"split": "val_unseen", "num_humans": humans})
-        ids = env._episodes.ids
+        ids = env.episodes.ids
         picks = np.linspace(0, len(ids), min(args.episodes, len(ids)), endpoint=False)
         chosen = [ids[int(k)] for k in picks]
         for name in args.policies:

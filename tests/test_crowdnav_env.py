@@ -217,7 +217,7 @@ def open_start(env: CrowdNavEnv, clearance: float = 3.5) -> str:
 
 def scripted(env: CrowdNavEnv, *humans: HumanScript) -> None:
     episode_id = open_start(env)
-    episode = dataclasses.replace(env._episodes[episode_id], humans=tuple(humans))
+    episode = dataclasses.replace(env.episodes[episode_id], humans=tuple(humans))
     env.reset(options={"episode": episode})
 
 

@@ -160,7 +160,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
                     "humans_mask": spaces.MultiBinary(MAX_HUMANS),
                 }
             )
-        self._episodes: EpisodeSet = load_split(self.config.split)
+        self.episodes: EpisodeSet = load_split(self.config.split)  # the split's episode list
         self._window: Any = None
         self.episode: Episode | None = None
 
@@ -189,9 +189,9 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
                     f"options['episode'] must be an Episode, got {type(episode).__name__}"
                 )
         elif "episode_id" in options:
-            episode = self._episodes[options["episode_id"]]
+            episode = self.episodes[options["episode_id"]]
         else:
-            episode = self._episodes.sample(self.np_random)
+            episode = self.episodes.sample(self.np_random)
         self.episode = episode
         self.layout: Layout = world(episode.layout_id, episode.layout_seed)[0]
         self.distance_field = _distance_field(
