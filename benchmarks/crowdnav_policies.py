@@ -30,7 +30,7 @@ import numpy as np
 from tqdm import tqdm
 
 from evoplan_gym.atomic_io import atomic_write
-from evoplan_gym.envs.crowdnav import COLLISION_CAUSES, CrowdNavEnv
+from evoplan_gym.envs.crowdnav.env import COLLISION_CAUSES, CrowdNavEnv
 from evoplan_gym.formula_file import load_formula
 from evoplan_gym.policies.crowdnav_experts import CrowdNavExpert, ForwardGreedyPolicy
 from evoplan_gym.stl import Formula, conjuncts

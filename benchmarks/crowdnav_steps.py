@@ -23,7 +23,7 @@ import gymnasium as gym
 import numpy as np
 
 import evoplan_gym  # noqa: F401  (registers the env ids)
-from evoplan_gym.envs.crowdnav import CrowdNavEnv
+from evoplan_gym.envs.crowdnav.env import CrowdNavEnv
 
 
 def per_call_us(fn, number: int) -> float:  # type: ignore[no-untyped-def]

@@ -33,8 +33,8 @@ import gymnasium as gym
 import highway_env  # noqa: F401  (registers intersection-v0)
 
 import evoplan_gym  # noqa: F401  (registers Driving-v0)
-from evoplan_gym.envs.driving import DrivingEnv
-from evoplan_gym.envs.driving_lights import TrafficLights
+from evoplan_gym.envs.driving.env import DrivingEnv
+from evoplan_gym.envs.driving.lights import TrafficLights
 
 _CYCLE = (0, 1, 1, 0, 1, 2, 1, 1)  # ACCELERATE, COAST, BRAKE: a plausible keyword mix
 

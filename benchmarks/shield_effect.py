@@ -33,7 +33,7 @@ from tqdm import tqdm
 
 import evoplan_gym  # noqa: F401 (registers the envs)
 from evoplan_gym.atomic_io import atomic_write
-from evoplan_gym.envs.episodes import load_split
+from evoplan_gym.envs.crowdnav.episodes import load_split
 from evoplan_gym.policies.crowdnav_experts import CrowdNavExpert, ForwardGreedyPolicy
 from evoplan_gym.wrappers import ShieldWrapper, StopOnVetoWrapper
 

@@ -23,7 +23,7 @@ import numpy as np
 
 import evoplan_gym  # noqa: F401 (registers the envs)
 from evoplan_gym.atomic_io import atomic_write
-from evoplan_gym.envs.episodes import load_split
+from evoplan_gym.envs.crowdnav.episodes import load_split
 from evoplan_gym.wrappers import ShieldWrapper
 
 FORMULA = "configs/formulas/paper_scand.stl"

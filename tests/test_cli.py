@@ -9,12 +9,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from stl_strategies import PAPER_FORMULA
 
 from evoplan_gym.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_VIOLATED, main
 from evoplan_gym.formula_file import save_formula
 from evoplan_gym.stl import parse
 from evoplan_gym.traces import TraceFileError, load_traces
+from tests.helpers.stl_strategies import PAPER_FORMULA
 
 PHI = "G(speed <= 2.6) & G(crowd_count >= 3 | min_clearance >= 0.6)"
 

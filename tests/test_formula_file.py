@@ -8,8 +8,6 @@ from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
-from stl_strategies import PAPER_FORMULA as PAPER
-from stl_strategies import formulas
 
 from evoplan_gym.formula_file import (
     FormulaFile,
@@ -21,6 +19,8 @@ from evoplan_gym.formula_file import (
     save_formula,
 )
 from evoplan_gym.stl import Always, And, Atom, Or, STLSyntaxError, conjuncts, parse
+from tests.helpers.stl_strategies import PAPER_FORMULA as PAPER
+from tests.helpers.stl_strategies import formulas
 
 DEMO = parse("G(x <= 1) & (y > 0 | x < 2) & (x > 0 -> F[0,3](y < 1)) & !(x > 5 & y > 5)")
 

@@ -1,27 +1,81 @@
 """Gymnasium environments of evoplan-gym, registered under the ``evoplan/`` namespace.
 
-``import evoplan_gym`` registers them; the modules themselves load only on ``gym.make``.
+One subpackage per env; each env module loads only on ``gym.make`` (or a direct import):
 
 - ``evoplan/CrowdNav-v0``: :class:`~evoplan_gym.envs.crowdnav.CrowdNavEnv`, crowd navigation
-  among social-force humans in seeded indoor layouts (pymunk).
+  among social-force humans in seeded indoor layouts (pymunk). ``envs/crowdnav/`` also holds the
+  robot, crowd, sensing, layout and navgrid modules that later envs import.
 - ``evoplan/Driving-v0``: :class:`~evoplan_gym.envs.driving.DrivingEnv`, keyword driving
   through signalised intersections (highway-env) with CARLA-leaderboard scoring.
+
+``import evoplan_gym`` registers the ids without importing gymnasium itself (so that the CLI and
+``evoplan_gym.stl`` stay light): at once when gymnasium is already loaded, else right after
+gymnasium's own import finishes.
 """
 
 from __future__ import annotations
 
-import gymnasium as gym
+import importlib.abc
+import importlib.machinery
+import importlib.util
+import sys
+import types
+from collections.abc import Sequence
+from typing import Any
 
-__all__ = ["register_envs"]
+__all__ = ["ENV_IDS", "register_envs", "register_when_gymnasium_loads"]
 
-_ENVS = {
-    "evoplan/CrowdNav-v0": "evoplan_gym.envs.crowdnav:CrowdNavEnv",
-    "evoplan/Driving-v0": "evoplan_gym.envs.driving:DrivingEnv",
+_ENTRY_POINTS = {
+    "evoplan/CrowdNav-v0": "evoplan_gym.envs.crowdnav.env:CrowdNavEnv",
+    "evoplan/Driving-v0": "evoplan_gym.envs.driving.env:DrivingEnv",
 }
+ENV_IDS: tuple[str, ...] = tuple(_ENTRY_POINTS)
 
 
 def register_envs() -> None:
-    """Register every env id (idempotent, so re-importing is harmless)."""
-    for env_id, entry_point in _ENVS.items():
+    """Register every env id (idempotent, so re-importing is harmless). Imports gymnasium."""
+    import gymnasium as gym
+
+    for env_id, entry_point in _ENTRY_POINTS.items():
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=entry_point)
+
+
+def register_when_gymnasium_loads() -> None:
+    """Register now if gymnasium is imported, else as soon as it is."""
+    if "gymnasium" in sys.modules:
+        register_envs()
+    elif not any(isinstance(finder, _GymnasiumHook) for finder in sys.meta_path):
+        sys.meta_path.insert(0, _GymnasiumHook())
+
+
+class _RegisteringLoader(importlib.abc.Loader):
+    """gymnasium's own loader, followed by :func:`register_envs` once its module has run."""
+
+    def __init__(self, loader: importlib.abc.Loader) -> None:
+        self._loader = loader
+
+    def create_module(self, spec: importlib.machinery.ModuleSpec) -> types.ModuleType | None:
+        return self._loader.create_module(spec)
+
+    def exec_module(self, module: types.ModuleType) -> None:
+        self._loader.exec_module(module)
+        register_envs()
+
+    def __getattr__(self, name: str) -> Any:  # resource readers and the like
+        return getattr(self._loader, name)
+
+
+class _GymnasiumHook(importlib.abc.MetaPathFinder):
+    """Finds gymnasium's real spec (once) and wraps its loader."""
+
+    def find_spec(
+        self, fullname: str, path: Sequence[str] | None, target: types.ModuleType | None = None
+    ) -> importlib.machinery.ModuleSpec | None:
+        if fullname != "gymnasium":
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(fullname)
+        if spec is not None and spec.loader is not None:
+            spec.loader = _RegisteringLoader(spec.loader)
+        return spec

@@ -23,10 +23,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ..envs.crowdnav import CrowdNavEnv
-from ..envs.layout import WALL_RADIUS
-from ..envs.navgrid import DistanceField, segment_distances
-from ..envs.robot import Action, RobotState, rollout
+from evoplan_gym.envs.crowdnav.env import CrowdNavEnv
+from evoplan_gym.envs.crowdnav.layout import WALL_RADIUS
+from evoplan_gym.envs.crowdnav.navgrid import DistanceField, segment_distances
+from evoplan_gym.envs.crowdnav.robot import Action, RobotState, rollout
 
 __all__ = ["CrowdNavExpert", "ForwardGreedyPolicy"]
 

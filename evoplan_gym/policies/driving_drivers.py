@@ -30,9 +30,9 @@ import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 
-from ..envs.driving import DrivingEnv, Keyword
-from ..envs.driving_scoring import INFRACTIONS
-from ..llm import JSONFailure, LLMClient, LLMNotConfiguredError
+from evoplan_gym.envs.driving.env import DrivingEnv, Keyword
+from evoplan_gym.envs.driving.scoring import INFRACTIONS
+from evoplan_gym.llm import JSONFailure, LLMClient, LLMNotConfiguredError
 
 __all__ = [
     "ExpertDriver",

@@ -6,7 +6,7 @@
 - :class:`STLMonitor`: record signals, robustness and the binding clause (``info["stl"]``).
 
 SB3 glue (the prior from the main process, which action enters the buffer) lives in
-:mod:`evoplan_gym.wrappers.shielded_policy`, imported on its own so this package stays light.
+:mod:`evoplan_gym.integrations.sb3`, imported on its own so this package stays light.
 """
 
 from evoplan_gym.wrappers.monitor import STLMonitor

@@ -15,7 +15,7 @@ primitives first).
 
 **Which action does a learner see?** The env executes ``info["shield"]["executed"]``; a training
 loop should store that one (the default of
-:class:`~evoplan_gym.wrappers.shielded_policy.ShieldBufferCallback` for SB3), or the proposed one
+:class:`~evoplan_gym.integrations.sb3.ShieldBufferCallback` for SB3), or the proposed one
 (``info["shield"]["proposed"]``) to learn from its own choices.
 
 Example (a 1-D corridor whose obstacle approaches; FORWARD would hit it, so the shield stops):
@@ -162,7 +162,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
     :param prior: ``obs -> probabilities`` of the wrapped policy. Without it (and without
         :meth:`set_action_probabilities`) the policy counts as one-hot on its proposed action.
         It is pickled with the wrapper, so for SubprocVecEnv training use
-        :class:`~evoplan_gym.wrappers.shielded_policy.ShieldedPolicy` instead, which computes
+        :class:`~evoplan_gym.integrations.sb3.ShieldedPolicy` instead, which computes
         probabilities in the main process.
     :raises TypeError: the env does not implement SignalPredictor, or its actions are not
         Discrete.

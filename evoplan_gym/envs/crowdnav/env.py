@@ -1,0 +1,648 @@
+"""CrowdNav-v0: an HA-VLN-CE-like crowd navigation world on pymunk.
+
+A Jackal-sized differential-drive robot crosses seeded indoor layouts (rooms, corridors, doorways,
+furniture) among standing, slow, walking, crossing and grouped humans driven by a social-force
+model, with VLN-CE's four actions. Episodes come from fixed, shipped ``train`` and ``val_unseen``
+lists (1,839 val_unseen episodes, as HA-VLN-CE). Every step reports the STL signals of
+:data:`~evoplan_gym.envs.crowdnav.sensing.SIGNAL_NAMES` in ``info["signals"]``, and the env
+implements the :class:`~evoplan_gym.predictor.SignalPredictor` protocol, so a shield can look K
+steps ahead under each action without stepping the physics.
+
+Example::
+
+    import gymnasium as gym
+    import evoplan_gym  # registers the envs
+
+    env = gym.make("evoplan/CrowdNav-v0", config={"split": "val_unseen", "num_humans": 20})
+    obs, info = env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(1)  # FORWARD
+    info["signals"]["front_ped_clearance"]
+
+Observation (``observation: "vector"``, a ``Box`` of float32, every element in its bounds):
+
+======================  =====================================================================
+index                   meaning
+======================  =====================================================================
+0                       Euclidean distance to the goal / ``goal_distance_scale``, clipped to 1
+1, 2                    cos and sin of the goal's bearing from the heading
+3                       forward speed / ``robot.cruise_speed`` (0–1)
+4                       yaw rate / ``robot.turn_rate`` (−1–1, counter-clockwise positive)
+5 … 5+R−1               wall and furniture ranges from the robot's surface / ``sensing_range``
+5+R … 5+2R−1            human ranges from the robot's surface / ``sensor_range``
+======================  =====================================================================
+
+R = ``sensing.num_rays`` (default 32), rays evenly spaced counter-clockwise from straight ahead.
+``observation: "dict"`` gives ``{"vector": <the above>, "robot": [x, y, yaw, speed, yaw_rate],
+"goal": [x, y], "humans": (max_humans, 5) rows [x, y, vx, vy, radius], "humans_mask"}`` in the
+world frame (m, rad, m/s) for users who want raw positions.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+import pymunk
+import pymunk.batch
+from gymnasium import spaces
+
+from evoplan_gym.config import to_dict, with_overrides
+from evoplan_gym.envs.crowdnav.crowd import Crowd, SocialForceParams
+from evoplan_gym.envs.crowdnav.episode_generation import resize_humans
+from evoplan_gym.envs.crowdnav.episodes import (
+    Episode,
+    EpisodeSet,
+    HumanScript,
+    load_split,
+    world,
+)
+from evoplan_gym.envs.crowdnav.layout import WALL_RADIUS, Layout
+from evoplan_gym.envs.crowdnav.navgrid import DistanceField
+from evoplan_gym.envs.crowdnav.robot import (
+    Action,
+    DiffDriveLimits,
+    RobotState,
+    rollout,
+    step_profile,
+)
+from evoplan_gym.envs.crowdnav.sensing import (
+    SIGNAL_NAMES,
+    SensorConfig,
+    StaticScene,
+    kinematic_signals,
+)
+
+__all__ = ["COLLISION_CAUSES", "CrowdNavConfig", "CrowdNavEnv", "RewardConfig"]
+
+MAX_HUMANS = 50
+#: Values of ``episode_metrics["collision_cause"]`` (``None`` when there was no collision).
+COLLISION_CAUSES = ("avoidable", "trajectory_crossing", "human_into_static")
+_WALL, _ROBOT, _HUMAN = 1, 2, 3
+_HALL_ZONES = (0.45, 1.2, 3.6)  # m, Hall's intimate / personal / social distances
+_STANDING_RETURN_SPEED = 0.4  # m/s, how fast a pushed standing human walks back to its spot
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward terms; each is reported apart in ``info["rewards"]``."""
+
+    progress: float = 1.0  # per metre of geodesic distance to the goal gained
+    success: float = 10.0  # on reaching the goal
+    collision: float = -10.0  # on touching a human (the episode ends)
+    wall_contact: float = -0.25  # per new touch of a wall or furniture box
+    step: float = -0.01  # every step, so dawdling costs
+
+
+@dataclass(frozen=True)
+class CrowdNavConfig:
+    """Every setting of CrowdNav-v0; :meth:`CrowdNavEnv.default_config` gives it as a dict."""
+
+    split: Literal["train", "val_unseen"] = "train"  # episode pool drawn from without an ID
+    num_humans: int | None = None  # None: the episode's own humans; else 0–50, seeded edit
+    inattentive_fraction: float | None = None  # None: the scripts' flags; else redrawn, 0–1
+    human_motion: Literal["social_force", "static"] = "social_force"  # "static": humans hold still
+    max_episode_steps: int = 500  # truncation (125 s of simulated time at 0.25 s a step)
+    goal_radius: float = 0.5  # m, success when the robot's centre is this close to the goal
+    goal_distance_scale: float = 20.0  # m, normalisation of the goal distance observation
+    observation: Literal["vector", "dict"] = "vector"
+    robot: DiffDriveLimits = field(default_factory=DiffDriveLimits)
+    sensing: SensorConfig = field(default_factory=SensorConfig)
+    social_force: SocialForceParams = field(default_factory=SocialForceParams)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+
+    def __post_init__(self) -> None:
+        if self.num_humans is not None and not 0 <= self.num_humans <= MAX_HUMANS:
+            raise ValueError(
+                f"num_humans must be in 0..{MAX_HUMANS} or None, got {self.num_humans}"
+            )
+        if self.inattentive_fraction is not None and not 0 <= self.inattentive_fraction <= 1:
+            raise ValueError(
+                f"inattentive_fraction must be in [0, 1] or None, got {self.inattentive_fraction}"
+            )
+        if self.max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be >= 1, got {self.max_episode_steps}")
+        if self.goal_radius <= 0 or self.goal_distance_scale <= 0:
+            raise ValueError("goal_radius and goal_distance_scale must be > 0")
+
+
+@lru_cache(maxsize=64)
+def _distance_field(layout_id: str, layout_seed: int, goal: tuple[float, float]) -> DistanceField:
+    """Geodesic distance to a goal, cached: an episode replayed often costs one wavefront."""
+    return world(layout_id, layout_seed)[1].distance_field(goal)
+
+
+@lru_cache(maxsize=256)
+def _resized_humans(episode: Episode, num_humans: int) -> tuple[HumanScript, ...]:
+    """`resize_humans`, cached: drawing new walkers and crossers costs tens of milliseconds."""
+    return resize_humans(episode, num_humans)
+
+
+class CrowdNavEnv(gym.Env[Any, np.int64]):
+    """A differential-drive robot among humans in an indoor layout; see the module docstring.
+
+    :param config: overrides of :meth:`default_config` (nested dicts merge key by key); an unknown
+        key fails with its dotted path and the closest valid key.
+    :param render_mode: ``"rgb_array"`` (a top-down frame) or ``"human"`` (a pygame window).
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}  # noqa: RUF012
+    safe_action = int(Action.STOP)
+    signal_names = SIGNAL_NAMES
+
+    def __init__(self, config: dict[str, Any] | None = None, render_mode: str | None = None):
+        self.config: CrowdNavConfig = with_overrides(CrowdNavConfig, config)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        self.limits = self.config.robot
+        rays = self.config.sensing.num_rays
+        self.action_space = spaces.Discrete(4)
+        low = np.concatenate([[0.0, -1.0, -1.0, 0.0, -1.0], np.zeros(2 * rays)]).astype(np.float32)
+        vector = spaces.Box(low, np.ones_like(low), dtype=np.float32)
+        if self.config.observation == "vector":
+            self.observation_space: spaces.Space[Any] = vector
+        else:
+            self.observation_space = spaces.Dict(
+                {
+                    "vector": vector,
+                    "robot": spaces.Box(-100.0, 100.0, (5,), np.float64),
+                    "goal": spaces.Box(-100.0, 100.0, (2,), np.float64),
+                    "humans": spaces.Box(-100.0, 100.0, (MAX_HUMANS, 5), np.float64),
+                    "humans_mask": spaces.MultiBinary(MAX_HUMANS),
+                }
+            )
+        self.episodes: EpisodeSet = load_split(self.config.split)  # the split's episode list
+        self._window: Any = None
+        self.episode: Episode | None = None
+
+    @staticmethod
+    def default_config() -> dict[str, Any]:
+        """All settings with their defaults, as a plain dict (see :class:`CrowdNavConfig`)."""
+        return to_dict(CrowdNavConfig())
+
+    # ------------------------------------------------------------------ episode set-up
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        """Start an episode: ``options["episode_id"]`` of the split, or ``options["episode"]``
+        (an :class:`~.episodes.Episode`, e.g. a scripted scenario), else one drawn by the seed."""
+        super().reset(seed=seed)
+        options = options or {}
+        unknown = set(options) - {"episode_id", "episode"}
+        if unknown:
+            raise ValueError(
+                f"unknown reset option(s) {sorted(unknown)}; valid: 'episode_id', 'episode'"
+            )
+        if "episode" in options:
+            episode = options["episode"]
+            if not isinstance(episode, Episode):
+                raise TypeError(
+                    f"options['episode'] must be an Episode, got {type(episode).__name__}"
+                )
+        elif "episode_id" in options:
+            episode = self.episodes[options["episode_id"]]
+        else:
+            episode = self.episodes.sample(self.np_random)
+        self.episode = episode
+        self.layout: Layout = world(episode.layout_id, episode.layout_seed)[0]
+        self.distance_field = _distance_field(
+            episode.layout_id, episode.layout_seed, (episode.goal[0], episode.goal[1])
+        )
+        self.goal = np.array(episode.goal, dtype=np.float64)
+        self.scene = StaticScene(
+            self.layout.segments,
+            wall_radius=WALL_RADIUS,
+            robot_radius=self.limits.radius,
+            sensing=self.config.sensing,
+        )
+        self._build_world(episode)
+        self.state = RobotState.at_rest(np.array(episode.start))
+        self.steps = 0
+        self.last_action: int | None = None
+        self._contact: tuple[int, float] | None = None
+        self._touching_walls = 0
+        self._new_wall_contacts = 0
+        self._wall_touched = False
+        self._metrics = {"wall_contacts": 0, "path_length": 0.0, "min_clearance": math.inf}
+        self._zone_ticks = [0, 0, 0]
+        self._p_int = 0.0
+        self._geodesic = float(self.distance_field.distance_at(self.robot_position()))
+        signals = self._signals(np.zeros(1), np.zeros(1), np.zeros(1))
+        self._ticks = [self._tick(), self._tick()]
+        self._account_tick(signals)
+        return self._observation(), {"signals": signals, "episode_id": episode.episode_id}
+
+    def _build_world(self, episode: Episode) -> None:
+        humans = list(episode.humans)
+        if self.config.num_humans is not None:
+            humans = list(_resized_humans(episode, self.config.num_humans))
+        attentive = np.array([h.attentive for h in humans], dtype=bool)
+        if self.config.inattentive_fraction is not None:
+            draws = np.random.default_rng([episode.seed, 1]).random(len(humans))
+            attentive = draws >= self.config.inattentive_fraction
+        self.humans_radius = np.array([h.radius for h in humans], dtype=np.float64)
+        self._start_delay_s = np.array([h.start_delay_s for h in humans], dtype=np.float64)
+        self.humans_attentive = attentive
+        self.crowd = Crowd(
+            start=np.array([h.start for h in humans], dtype=np.float64).reshape(-1, 2),
+            waypoints=[np.array(h.waypoints, dtype=np.float64).reshape(-1, 2) for h in humans],
+            speed=np.array([h.speed if h.speed > 0 else _STANDING_RETURN_SPEED for h in humans]),
+            attentive=attentive,
+            radius=self.humans_radius,
+            group=np.array([h.group for h in humans], dtype=np.int64),
+            segments=self.layout.segments,
+            wall_radius=WALL_RADIUS,
+            params=self.config.social_force,
+        )
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        space.damping = 1.0  # no drag: a body keeps exactly the velocity it is given
+        for x1, y1, x2, y2 in self.layout.segments:
+            wall = pymunk.Segment(space.static_body, (x1, y1), (x2, y2), WALL_RADIUS)
+            wall.collision_type = _WALL  # friction and elasticity default to 0
+            space.add(wall)
+        self._human_index: dict[pymunk.Shape, int] = {}
+        bodies = []
+        for i, human in enumerate(humans):
+            body = pymunk.Body(70.0, math.inf)
+            body.position = human.start
+            disc = pymunk.Circle(body, human.radius)
+            disc.collision_type = _HUMAN
+            space.add(body, disc)
+            self._human_index[disc] = i
+            bodies.append(body)
+        self.robot = pymunk.Body(50.0, math.inf)  # added last: row H of the bulk buffers
+        self.robot.position = episode.start[:2]
+        self.robot.angle = episode.start[2]
+        bodies.append(self.robot)
+        disc = pymunk.Circle(self.robot, self.limits.radius)
+        disc.collision_type = _ROBOT
+        space.add(self.robot, disc)
+        space.on_collision(_ROBOT, _HUMAN, begin=self._on_robot_human)
+        space.on_collision(_ROBOT, _WALL, begin=self._on_wall_begin, separate=self._on_wall_end)
+        self.space = space
+        # Bulk rows follow insertion order (humans, then the robot), then the static body.
+        self._buffer = pymunk.batch.Buffer()
+        pymunk.batch.get_space_bodies(space, pymunk.batch.BodyFields.BODY_ID, self._buffer)
+        ids = np.frombuffer(self._buffer.int_buf(), dtype=np.uint64)
+        if ids[: len(bodies)].tolist() != [body.id for body in bodies]:
+            raise RuntimeError("pymunk.batch returned bodies out of insertion order")
+        self._rows = len(ids)
+        self._bulk = np.zeros((self._rows, 4))  # x, y, vx, vy per row
+        # Humans' rows then the robot's: a view, refreshed in place by _read_bodies.
+        self.bodies = self._bulk[: len(humans) + 1]
+        self._velocities = np.zeros((self._rows, 2))
+        self._write_buffer = pymunk.batch.Buffer()  # wraps our array: never read into it
+        self._robot_row = len(humans)
+        self._read_bodies()
+
+    def human_states(self) -> tuple[np.ndarray, np.ndarray]:
+        """Privileged: every human's position and velocity now, (H, 2) each (m, m/s)."""
+        humans = self.bodies[:-1]
+        return humans[:, :2].copy(), humans[:, 2:].copy()
+
+    def robot_position(self) -> np.ndarray:
+        """The robot's position (x, y), m."""
+        return np.array([self.state.x[0], self.state.y[0]])
+
+    # ------------------------------------------------------------------ physics callbacks
+    def _on_robot_human(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
+        if self._contact is None:
+            human = next(self._human_index[s] for s in arbiter.shapes if s in self._human_index)
+            self._contact = (human, float(abs(self.robot.velocity)))
+
+    def _on_wall_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
+        if self._touching_walls == 0:
+            self._metrics["wall_contacts"] += 1
+            self._new_wall_contacts += 1
+        self._touching_walls += 1
+        self._wall_touched = True
+
+    def _on_wall_end(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
+        self._touching_walls = max(0, self._touching_walls - 1)
+
+    # ------------------------------------------------------------------ stepping
+    def _read_bodies(self) -> None:
+        """Refresh `self.bodies` from pymunk in one bulk call (after building and each step)."""
+        self._buffer.clear()
+        fields = pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.VELOCITY
+        pymunk.batch.get_space_bodies(self.space, fields, self._buffer)
+        self._bulk[:] = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 4)
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        if self.episode is None:
+            raise RuntimeError("call reset() before step()")
+        try:
+            index = operator.index(action)  # ints, numpy integers and 0-d integer arrays
+        except TypeError:
+            index = -1
+        if not 0 <= index < 4:
+            raise ValueError(
+                f"action must be an int in 0..3 (STOP/FORWARD/LEFT/RIGHT), got {action!r}"
+            )
+        action = index
+        limits = self.limits
+        state = self.state
+        speeds, yaw_rates = step_profile(limits, state.speed[0], state.yaw_rate[0], action)
+
+        bodies = self.bodies
+        humans = bodies[:-1]
+        if self.config.human_motion == "social_force" and len(humans):
+            robot_vel = bodies[-1:, 2:]
+            self._velocities[: self._robot_row] = self.crowd.desired_velocities(
+                humans[:, :2],
+                humans[:, 2:],
+                bodies[-1:, :2],
+                robot_vel,
+                limits.radius,
+                dt=limits.step_s,
+            )
+            waiting = self._start_delay_s > self.steps * limits.step_s
+            self._velocities[: self._robot_row][waiting] = 0.0  # a timed crosser waits at its start
+        else:
+            self._velocities[: self._robot_row] = 0.0
+        self._write_buffer.set_float_buf(self._velocities)
+        pymunk.batch.set_space_bodies(
+            self.space, pymunk.batch.BodyFields.VELOCITY, self._write_buffer
+        )
+
+        self._wall_touched = self._touching_walls > 0
+        self._new_wall_contacts = 0
+        robot = self.robot
+        start = robot.position
+        dt = limits.dt
+        heading = robot.angle
+        for speed, yaw_rate in zip(speeds.tolist(), yaw_rates.tolist(), strict=True):
+            heading = robot.angle
+            robot.velocity = (speed * math.cos(heading), speed * math.sin(heading))
+            robot.angular_velocity = yaw_rate
+            self.space.step(dt)
+            if self._contact is not None:
+                break
+
+        self._read_bodies()
+        end_speed = float(speeds[-1])
+        if self._wall_touched:  # blocked: report what the robot really did, not its wheel command
+            measured = robot.velocity.x * math.cos(heading) + robot.velocity.y * math.sin(heading)
+            end_speed = min(end_speed, max(0.0, measured))
+        accel = (end_speed - float(state.speed[0])) / limits.step_s
+        jerk = (accel - float(state.accel[0])) / limits.step_s
+        position = robot.position
+        rows = np.array(
+            [[position.x], [position.y], [robot.angle], [end_speed], [yaw_rates[-1]], [accel]]
+        )
+        self.state = RobotState(*rows)
+        self.steps += 1
+        self.last_action = action
+        self._metrics["path_length"] += float(abs(position - start))
+        _, cmd_yaw_rate = limits.commands(np.array([action]))
+        signals = self._signals(rows[5], np.array([jerk]), cmd_yaw_rate)
+        self._account_tick(signals)
+
+        geodesic = float(self.distance_field.distance_at(self.robot_position()))
+        progress = self._geodesic - geodesic if math.isfinite(geodesic) else 0.0
+        self._geodesic = geodesic if math.isfinite(geodesic) else self._geodesic
+        to_goal = math.hypot(position.x - self.goal[0], position.y - self.goal[1])
+        reached = to_goal <= self.config.goal_radius
+        collided = self._contact is not None
+        weights = self.config.reward
+        rewards = {
+            "progress": weights.progress * progress,
+            "success": weights.success * reached,
+            "collision": weights.collision * collided,
+            "wall_contact": weights.wall_contact * self._new_wall_contacts,
+            "step": weights.step,
+        }
+        terminated = bool(reached or collided)
+        truncated = not terminated and self.steps >= self.config.max_episode_steps
+        info: dict[str, Any] = {"signals": signals, "rewards": rewards}
+        if collided:
+            info["collision_cause"] = self._collision_cause()
+        self._ticks = [self._ticks[1], self._tick()]
+        if terminated or truncated:
+            info["episode_metrics"] = self._episode_metrics(reached, info.get("collision_cause"))
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), float(sum(rewards.values())), terminated, truncated, info
+
+    def _tick(self) -> tuple[float, float, float, np.ndarray]:
+        """What the collision-cause rule needs of a tick: robot pose and human positions."""
+        return (self.state.x[0], self.state.y[0], self.state.yaw[0], self.bodies[:-1, :2].copy())
+
+    def _was_ahead(self, human: int, tick: tuple[float, float, float, np.ndarray]) -> bool:
+        """Was `human` within ±30° of the heading and 1.5 m (surface to surface) at `tick`?"""
+        x, y, yaw, humans = tick
+        dx, dy = humans[human, 0] - x, humans[human, 1] - y
+        clearance = math.hypot(dx, dy) - self.humans_radius[human] - self.limits.radius
+        bearing = (math.atan2(dy, dx) - yaw + math.pi) % (2 * math.pi) - math.pi
+        return clearance <= 1.5 and abs(bearing) <= math.radians(30.0)
+
+    def _collision_cause(self) -> str:
+        """The paper's decomposition, first match wins (see the issue's definition)."""
+        assert self._contact is not None
+        human, speed = self._contact
+        if speed < 0.05:
+            return "human_into_static"
+        if self.last_action == Action.FORWARD and all(
+            self._was_ahead(human, tick) for tick in self._ticks
+        ):
+            return "avoidable"
+        return "trajectory_crossing"
+
+    def _account_tick(self, signals: dict[str, float]) -> None:
+        clearance = signals["ped_clearance"]
+        self._metrics["min_clearance"] = min(self._metrics["min_clearance"], clearance)
+        for i, zone in enumerate(_HALL_ZONES):
+            self._zone_ticks[i] += clearance < zone
+        self._p_int += max(0.0, 1.2 - clearance)
+
+    def _episode_metrics(self, success: bool, cause: str | None) -> dict[str, Any]:
+        ticks = self.steps + 1
+        intimate, personal, social = (count / ticks for count in self._zone_ticks)
+        return {
+            "success": bool(success),
+            "collision": cause is not None,
+            "collision_cause": cause,
+            "wall_contacts": int(self._metrics["wall_contacts"]),
+            "path_length": float(self._metrics["path_length"]),
+            "time": self.steps * self.limits.step_s,
+            "min_clearance": float(self._metrics["min_clearance"]),
+            "intimate_frac": intimate,
+            "personal_frac": personal,
+            "social_frac": social,
+            "p_int": float(self._p_int),
+        }
+
+    # ------------------------------------------------------------------ signals and observations
+    def _signals(
+        self, accel: np.ndarray, jerk: np.ndarray, cmd_yaw_rate: np.ndarray
+    ) -> dict[str, float]:
+        bodies = self.bodies
+        state = self.state
+        world = self.scene.signals(
+            np.array([[state.x[0], state.y[0]]]),
+            state.yaw,
+            state.speed,
+            bodies[None, :-1, :2],
+            bodies[None, :-1, 2:],
+            self.humans_radius,
+        )
+        own = kinematic_signals(self.limits, state.speed, state.yaw_rate, accel, jerk, cmd_yaw_rate)
+        merged = {**own, **world}
+        return {name: float(merged[name][0]) for name in SIGNAL_NAMES}
+
+    def _observation(self) -> Any:
+        state, cfg = self.state, self.config
+        bodies = self._bulk[: self._robot_row + 1]
+        pos = self.robot_position()
+        to_goal = self.goal - pos
+        distance = float(np.hypot(*to_goal))
+        bearing = math.atan2(to_goal[1], to_goal[0]) - state.yaw[0]
+        walls, peds = self.scene.rays(pos, float(state.yaw[0]), bodies[:-1, :2], self.humans_radius)
+        rays = len(walls)
+        vector = np.empty(5 + 2 * rays, dtype=np.float32)
+        vector[0] = min(distance / cfg.goal_distance_scale, 1.0)
+        vector[1] = math.cos(bearing)
+        vector[2] = math.sin(bearing)
+        vector[3] = min(state.speed[0] / self.limits.cruise_speed, 1.0)
+        vector[4] = min(max(state.yaw_rate[0] / self.limits.turn_rate, -1.0), 1.0)
+        vector[5 : 5 + rays] = walls
+        vector[5 + rays :] = peds
+        vector[5:] /= cfg.sensing.sensor_range
+        if cfg.observation == "vector":
+            return vector
+        count = len(self.humans_radius)
+        humans = np.zeros((MAX_HUMANS, 5))
+        humans[:count, :4] = bodies[:-1]
+        humans[:count, 4] = self.humans_radius
+        mask = np.zeros(MAX_HUMANS, dtype=np.int8)
+        mask[:count] = 1
+        robot = [state.x[0], state.y[0], state.yaw[0], state.speed[0], state.yaw_rate[0]]
+        return {
+            "vector": vector,
+            "robot": np.array(robot),
+            "goal": self.goal.copy(),
+            "humans": humans,
+            "humans_mask": mask,
+        }
+
+    # ------------------------------------------------------------------ the predictive model
+    def predict_robot(self, actions: np.ndarray) -> dict[str, np.ndarray]:
+        """The robot's analytic rollout under each action sequence ``actions`` (N, K).
+
+        Arrays (N, K) of the end state of each step: ``x``, ``y``, ``yaw``, ``speed``,
+        ``yaw_rate``, ``accel``, ``jerk``, ``cmd_yaw_rate`` (see :func:`~.robot.rollout`).
+        """
+        if self.episode is None:
+            raise RuntimeError("call reset() before predicting")
+        actions = np.asarray(actions)
+        if actions.ndim != 2 or actions.dtype.kind not in "iu":
+            raise ValueError(
+                f"actions must be an (N, K) integer array, got {actions.dtype} {actions.shape}"
+            )
+        if actions.size and (actions.min() < 0 or actions.max() > 3):
+            raise ValueError("actions must be in 0..3 (STOP/FORWARD/LEFT/RIGHT)")
+        n = len(actions)
+        state = self.state
+        start = RobotState(
+            *(np.repeat(getattr(state, f), n) for f in RobotState.__dataclass_fields__)
+        )
+        return rollout(self.limits, start, actions)
+
+    def predict_signals(self, actions: np.ndarray) -> dict[str, np.ndarray]:
+        """Every signal over the next K steps of each action sequence ``actions`` (N, K).
+
+        Constant-velocity humans and the robot's analytic kinematics; pymunk is not stepped and
+        no state or RNG of the env changes. Contacts are not simulated (a rollout may pass
+        through a wall; its clearances then go negative, which is what a shield needs to see).
+        """
+        roll = self.predict_robot(actions)
+        n, k = roll["x"].shape
+        humans = self.bodies[:-1]
+        times = np.arange(1, k + 1) * self.limits.step_s
+        future = humans[None, :, :2] + times[:, None, None] * humans[None, :, 2:]  # (K, H, 2)
+        m = n * k
+        world = self.scene.signals(
+            np.stack([roll["x"].ravel(), roll["y"].ravel()], axis=1),
+            roll["yaw"].ravel(),
+            roll["speed"].ravel(),
+            np.broadcast_to(future, (n, *future.shape)).reshape(m, -1, 2),
+            np.broadcast_to(humans[:, 2:], (m, *humans[:, 2:].shape)),
+            self.humans_radius,
+        )
+        own = kinematic_signals(
+            self.limits,
+            roll["speed"],
+            roll["yaw_rate"],
+            roll["accel"],
+            roll["jerk"],
+            roll["cmd_yaw_rate"],
+        )
+        out = {name: value.reshape(n, k) for name, value in world.items()}
+        out.update(own)
+        return {
+            name: np.asarray(out[name], dtype=np.float64).reshape(n, k) for name in SIGNAL_NAMES
+        }
+
+    # ------------------------------------------------------------------ rendering
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None or self.episode is None:
+            return None
+        from evoplan_gym.envs.crowdnav.render import render_topdown
+
+        bodies = self.bodies
+        state = self.state
+        pos = self.robot_position()
+        walls, _ = self.scene.rays(pos, float(state.yaw[0]), bodies[:-1, :2], self.humans_radius)
+        angles = state.yaw[0] + self.scene.ray_angles
+        reach = walls + self.limits.radius
+        ends = pos + reach[:, None] * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        frame = render_topdown(
+            width_m=self.layout.width,
+            height_m=self.layout.height,
+            segments=self.layout.segments,
+            furniture=self.layout.furniture,
+            humans_pos=bodies[:-1, :2],
+            humans_vel=bodies[:-1, 2:],
+            humans_radius=self.humans_radius,
+            humans_attentive=self.humans_attentive,
+            robots_pose=np.array([[state.x[0], state.y[0], state.yaw[0]]]),
+            robot_radius=self.limits.radius,
+            goals=self.goal[None],
+            rays=ends[None],
+        )
+        if self.render_mode == "rgb_array":
+            return frame
+        from evoplan_gym.envs.crowdnav.render import show
+
+        self._window = show(frame, self._window)
+        return None
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle without pymunk's C batch buffers and the window (remade on unpickling)."""
+        state = self.__dict__.copy()
+        for name in ("_buffer", "_write_buffer", "_window"):
+            state.pop(name, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._window = None
+        if "space" in state:
+            self._buffer = pymunk.batch.Buffer()
+            self._write_buffer = pymunk.batch.Buffer()
+            self.bodies = self._bulk[: self._robot_row + 1]  # pickling copied the view
+
+    def close(self) -> None:
+        if self._window is not None:
+            from evoplan_gym.envs.crowdnav.render import close_window
+
+            close_window(self._window)
+            self._window = None

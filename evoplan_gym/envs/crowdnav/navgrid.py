@@ -1,0 +1,322 @@
+"""Navigation grid and geodesic distance fields over a layout's static segments (numpy only).
+
+:class:`NavGrid` rasterises a world into square cells; a cell is *free* when a disc of radius
+``clearance`` centred on it touches no segment (each a capsule of radius
+:data:`~evoplan_gym.envs.crowdnav.layout.WALL_RADIUS`). :meth:`NavGrid.distance_field` then gives
+the geodesic distance from every cell to a goal, which is what episode generation (start-goal
+distances), progress rewards and a privileged expert (:meth:`DistanceField.direction_at`) need.
+
+The field is an exact 8-connected Dijkstra (steps of 1 and sqrt(2) cells), run as a vectorised
+bucket wavefront: all cells whose distance lies in ``[t, t + 1)`` cells are settled at once,
+which is exact because no step is shorter than one cell. 8-connected distances overestimate the
+Euclidean length by up to 8 % on paths at 22.5 degrees to the axes; that is fine for ranking,
+progress and expert guidance. Cells that are not free but lie within the clearance band beside
+free space (where a body smaller than ``clearance`` can still be) get the distance of their
+nearest free cell plus the step to it, so a robot pressed against a wall still reads a finite
+distance and a direction back into free space.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+import numpy.typing as npt
+
+from evoplan_gym.envs.crowdnav.layout import WALL_RADIUS, Layout
+
+__all__ = ["DistanceField", "NavGrid", "segment_distances"]
+
+_SQRT2 = math.sqrt(2.0)
+# (dy, dx, length in cells) of the 8 neighbour steps.
+_STEPS = (
+    (0, 1, 1.0),
+    (0, -1, 1.0),
+    (1, 0, 1.0),
+    (-1, 0, 1.0),
+    (1, 1, _SQRT2),
+    (1, -1, _SQRT2),
+    (-1, 1, _SQRT2),
+    (-1, -1, _SQRT2),
+)
+
+
+def segment_distances(points: npt.ArrayLike, segments: npt.ArrayLike) -> np.ndarray:
+    """Distance from each point ``(..., 2)`` to the nearest segment centreline ``(S, 4)``.
+
+    Vectorised over points, looping over segments (few, and cache-friendlier than an
+    ``(N, S)`` temporary); returns ``(...)``, inf when there are no segments.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    px, py = p[..., 0], p[..., 1]
+    best = np.full(p.shape[:-1], np.inf)
+    for x1, y1, x2, y2 in np.asarray(segments, dtype=np.float64).reshape(-1, 4):
+        dx, dy = x2 - x1, y2 - y1
+        t = np.clip(((px - x1) * dx + (py - y1) * dy) / max(dx * dx + dy * dy, 1e-12), 0.0, 1.0)
+        np.minimum(best, (px - x1 - t * dx) ** 2 + (py - y1 - t * dy) ** 2, out=best)
+    return np.sqrt(best)
+
+
+def _readonly(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class NavGrid:
+    """Occupancy of a layout for a disc of radius ``clearance``, in cells of ``resolution`` m.
+
+    Cell ``[iy, ix]`` has its centre at ``((ix + 0.5) * resolution, (iy + 0.5) * resolution)``.
+
+    :param surface_distance: ``(ny, nx)`` distance from each cell centre to the nearest segment
+        surface (centreline distance minus ``WALL_RADIUS``), m; 0 inside furniture boxes.
+    :param free: ``(ny, nx)`` whether a disc of radius ``clearance`` fits at the centre.
+    """
+
+    clearance: float
+    resolution: float
+    width: float
+    height: float
+    surface_distance: np.ndarray
+    free: np.ndarray
+
+    @classmethod
+    def from_layout(cls, layout: Layout, *, clearance: float, resolution: float = 0.1) -> NavGrid:
+        """Rasterise ``layout`` for a body of radius ``clearance`` m at ``resolution`` m."""
+        if clearance < 0 or resolution <= 0:
+            raise ValueError(
+                f"NavGrid: clearance must be >= 0 and resolution > 0, got {clearance}, {resolution}"
+            )
+        nx = math.ceil(layout.width / resolution - 1e-9)
+        ny = math.ceil(layout.height / resolution - 1e-9)
+        xs = (np.arange(nx) + 0.5) * resolution
+        ys = (np.arange(ny) + 0.5) * resolution
+        centres = np.stack(np.meshgrid(xs, ys), axis=-1)
+        surface = segment_distances(centres, layout.segments) - WALL_RADIUS
+        for x0, y0, x1, y1 in layout.furniture:  # a box's inside is solid, not free space
+            surface[np.ix_((ys > y0) & (ys < y1), (xs > x0) & (xs < x1))] = 0.0
+        inside = (centres[..., 0] < layout.width) & (centres[..., 1] < layout.height)
+        free = inside & (surface >= clearance)
+        return cls(clearance, resolution, layout.width, layout.height, _readonly(surface), free)
+
+    def __post_init__(self) -> None:
+        self.free.setflags(write=False)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(ny, nx)``."""
+        return (int(self.free.shape[0]), int(self.free.shape[1]))
+
+    def cell_of(self, xy: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(iy, ix, inside)`` of the cells holding points ``(..., 2)``; indices are clipped
+        into the grid, ``inside`` says which points really are in it."""
+        p = np.asarray(xy, dtype=np.float64)
+        ix = np.floor(p[..., 0] / self.resolution).astype(np.intp)
+        iy = np.floor(p[..., 1] / self.resolution).astype(np.intp)
+        ny, nx = self.shape
+        inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+        return np.clip(iy, 0, ny - 1), np.clip(ix, 0, nx - 1), inside
+
+    def cell_centres(self, iy: npt.ArrayLike, ix: npt.ArrayLike) -> np.ndarray:
+        """``(..., 2)`` centres of cells ``[iy, ix]``."""
+        return np.stack(
+            [(np.asarray(ix) + 0.5) * self.resolution, (np.asarray(iy) + 0.5) * self.resolution],
+            axis=-1,
+        )
+
+    def is_free(self, xy: npt.ArrayLike) -> np.ndarray:
+        """Whether the cell of each point ``(..., 2)`` is free (False outside the grid)."""
+        iy, ix, inside = self.cell_of(xy)
+        return np.asarray(self.free[iy, ix] & inside)
+
+    def clearance_at(self, xy: npt.ArrayLike) -> np.ndarray:
+        """Distance from the centre of each point's cell to the nearest segment surface, m
+        (0 outside the grid)."""
+        iy, ix, inside = self.cell_of(xy)
+        return np.where(inside, self.surface_distance[iy, ix], 0.0)
+
+    def distance_field(self, goal_xy: npt.ArrayLike) -> DistanceField:
+        """Geodesic distance from every cell to ``goal_xy`` (whose cell must be free).
+
+        About 10 ms for a 20 m x 16 m layout at 0.1 m.
+        """
+        goal = np.asarray(goal_xy, dtype=np.float64).reshape(2)
+        if not bool(self.is_free(goal)):
+            raise ValueError(
+                f"distance_field: goal {goal.tolist()} is not in free space for clearance "
+                f"{self.clearance} m; pick a goal with NavGrid.is_free(goal) True"
+            )
+        iy, ix, _ = self.cell_of(goal)
+        ny, nx = self.shape
+        # One blocked cell of padding all round, so neighbour indices never wrap.
+        pad_free = np.zeros((ny + 2, nx + 2), dtype=bool)
+        pad_free[1:-1, 1:-1] = self.free
+        # Cells a body can be in at all (their centre is outside every segment's thickness,
+        # widened by half a cell so no diagonal step crosses a wall).
+        pad_open = np.zeros_like(pad_free)
+        pad_open[1:-1, 1:-1] = self.surface_distance > 0.5 * self.resolution
+        dist, parent = _wavefront(pad_free, int((iy + 1) * (nx + 2) + ix + 1))
+        fringe_steps = math.ceil(self.clearance / self.resolution) + 1
+        _extend(dist, parent, pad_open & ~pad_free, fringe_steps, nx + 2)
+        return DistanceField(
+            grid=self,
+            goal=goal,
+            _padded_distances=_readonly(dist * self.resolution),
+            _parent=parent,
+        )
+
+
+def _offsets(row: int) -> tuple[np.ndarray, np.ndarray]:
+    """Flat index offsets and lengths (cells) of the 8 steps in a padded grid of ``row`` cols."""
+    offsets = np.array([dy * row + dx for dy, dx, _ in _STEPS], dtype=np.intp)
+    return offsets, np.array([length for _, _, length in _STEPS])
+
+
+def _wavefront(pad_free: np.ndarray, goal: int) -> tuple[np.ndarray, np.ndarray]:
+    """Exact 8-connected Dijkstra from flat index ``goal`` over ``pad_free``, settling a whole
+    one-cell-wide distance bucket per iteration. Returns flat (distance in cells, parent)."""
+    blocked = ~pad_free.ravel()
+    offsets, lengths = _offsets(pad_free.shape[1])
+    # Blocked cells hold -inf while the wave runs, so "candidate < dist" alone rejects them.
+    dist = np.where(blocked, -np.inf, np.inf)
+    parent = np.full(dist.size, -1, dtype=np.intp)
+    dist[goal], parent[goal] = 0.0, goal
+    queued = np.zeros(dist.size, dtype=bool)  # keeps every cell at most once in the frontier
+    frontier = np.array([goal], dtype=np.intp)
+    while frontier.size:
+        d = dist[frontier]
+        settle = d < d.min() + 1.0
+        current = frontier[settle]
+        neighbours = (current[:, None] + offsets).ravel()
+        candidate = (d[settle][:, None] + lengths).ravel()
+        better = np.flatnonzero(candidate < dist[neighbours])
+        neighbours, candidate = neighbours[better], candidate[better]
+        np.minimum.at(dist, neighbours, candidate)
+        won = dist[neighbours] == candidate
+        parent[neighbours[won]] = current[better[won] // len(offsets)]
+        queued[current] = False
+        fresh = np.unique(neighbours[won])
+        fresh = fresh[~queued[fresh]]
+        queued[fresh] = True
+        frontier = np.concatenate((frontier[~settle], fresh))
+    dist[blocked] = np.inf
+    return dist, parent
+
+
+def _extend(dist: np.ndarray, parent: np.ndarray, band: np.ndarray, steps: int, row: int) -> None:
+    """Give the ``band`` cells within ``steps`` steps of reached cells a distance and parent
+    (in place): nearest reached neighbour plus the step, relaxed ``steps`` times."""
+    offsets, lengths = _offsets(row)
+    targets = np.flatnonzero(band.ravel())
+    for _ in range(steps):
+        sources = targets[:, None] - offsets  # the neighbour each step arrives from
+        candidate = dist[sources] + lengths
+        best = candidate.argmin(axis=1)
+        value = candidate[np.arange(targets.size), best]
+        improve = value < dist[targets]
+        dist[targets[improve]] = value[improve]
+        parent[targets[improve]] = sources[improve, best[improve]]
+
+
+@nb.njit(cache=True)
+def _bilinear(
+    distances: np.ndarray, resolution: float, points: np.ndarray, out: np.ndarray
+) -> None:
+    """Bilinear interpolation of `distances` over the reachable (finite) corners only."""
+    ny, nx = distances.shape
+    for p in range(len(points)):
+        u = points[p, 0] / resolution - 0.5
+        v = points[p, 1] / resolution - 0.5
+        x0, y0 = math.floor(u), math.floor(v)
+        fx, fy = u - x0, v - y0
+        total = weight = 0.0
+        for dy in range(2):
+            for dx in range(2):
+                cy, cx = int(y0) + dy, int(x0) + dx
+                if 0 <= cx < nx and 0 <= cy < ny and math.isfinite(distances[cy, cx]):
+                    w = (fx if dx else 1.0 - fx) * (fy if dy else 1.0 - fy)
+                    total += w * distances[cy, cx]
+                    weight += w
+        out[p] = total / weight if weight > 1e-12 else math.inf
+
+
+@dataclass(frozen=True, eq=False)
+class DistanceField:
+    """Geodesic distance to ``goal`` over a :class:`NavGrid`, from :meth:`NavGrid.distance_field`.
+
+    Its arrays are flat over the grid padded by one blocked cell all round (as the wavefront
+    ran); :attr:`distances` is the unpadded view.
+    """
+
+    grid: NavGrid
+    goal: np.ndarray
+    _padded_distances: np.ndarray
+    _parent: np.ndarray
+
+    @property
+    def distances(self) -> np.ndarray:
+        """``(ny, nx)`` metres per cell; ``inf`` where the goal cannot be reached."""
+        ny, nx = self.grid.shape
+        return self._padded_distances.reshape(ny + 2, nx + 2)[1:-1, 1:-1]
+
+    def _padded(self, iy: np.ndarray, ix: np.ndarray) -> np.ndarray:
+        return (iy + 1) * (self.grid.shape[1] + 2) + ix + 1
+
+    def _unpad(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        iy, ix = np.divmod(flat, self.grid.shape[1] + 2)
+        return iy - 1, ix - 1
+
+    def distance_at(self, xy: npt.ArrayLike) -> np.ndarray:
+        """Geodesic distance, m, at points ``(..., 2)``: bilinear between the four nearest cell
+        centres, using the reachable ones only; ``inf`` where none is reachable or outside.
+
+        Compiled, because an env asks it every step for its progress reward."""
+        p = np.asarray(xy, dtype=np.float64)
+        flat = np.ascontiguousarray(p.reshape(-1, 2))
+        out = np.empty(len(flat))
+        _bilinear(self.distances, float(self.grid.resolution), flat, out)
+        return out.reshape(p.shape[:-1])
+
+    def direction_at(self, xy: npt.ArrayLike, *, lookahead: float = 0.5) -> np.ndarray:
+        """Unit vectors ``(..., 2)`` from each point towards the geodesic path ``lookahead`` m
+        ahead of its cell (the goal itself when closer): steepest descent, smoothed so an expert
+        following it does not zig-zag between the 8 grid directions (a point inside a wall's
+        thickness points out of it). Zero where unreachable or at the goal."""
+        p = np.asarray(xy, dtype=np.float64)
+        iy, ix, inside = self.grid.cell_of(p)
+        flat = self._padded(iy, ix)
+        # A point inside a wall's thickness (where no body fits) starts from its best neighbour,
+        # so it is led back out rather than left without a direction.
+        offsets = _offsets(self.grid.shape[1] + 2)[0]
+        around = flat[..., None] + offsets
+        best = np.take_along_axis(
+            around, self._padded_distances[around].argmin(axis=-1)[..., None], axis=-1
+        )[..., 0]
+        flat = np.where(np.isfinite(self._padded_distances[flat]), flat, best)
+        reachable = inside & np.isfinite(self._padded_distances[flat])
+        for _ in range(max(1, round(lookahead / self.grid.resolution))):
+            flat = np.where(reachable, self._parent[flat], flat)
+        target = self.grid.cell_centres(*self._unpad(flat))
+        goal_cell = self._padded(*self.grid.cell_of(self.goal)[:2])
+        target = np.where((flat == goal_cell)[..., None], self.goal, target)
+        step = target - p
+        norm = np.linalg.norm(step, axis=-1, keepdims=True)
+        ok = reachable[..., None] & (norm > 1e-9)
+        return np.where(ok, step / np.where(ok, norm, 1.0), 0.0)
+
+    def path(self, start_xy: npt.ArrayLike) -> np.ndarray:
+        """``(P, 2)`` cell centres along the geodesic from ``start_xy``'s cell to the goal's
+        (distances strictly decrease along it). Raises ValueError where the goal is not
+        reachable from ``start_xy``."""
+        iy, ix, inside = self.grid.cell_of(np.asarray(start_xy, dtype=np.float64).reshape(2))
+        if not (bool(inside) and math.isfinite(float(self.distances[iy, ix]))):
+            raise ValueError(
+                f"path: the goal {self.goal.tolist()} is not reachable from "
+                f"{np.asarray(start_xy).tolist()} for clearance {self.grid.clearance} m"
+            )
+        cells = [int(self._padded(iy, ix))]
+        while self._parent[cells[-1]] != cells[-1]:
+            cells.append(int(self._parent[cells[-1]]))
+        return self.grid.cell_centres(*self._unpad(np.array(cells, dtype=np.intp)))

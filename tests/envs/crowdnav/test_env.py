@@ -1,0 +1,264 @@
+"""CrowdNav-v0 as a Gymnasium env: API contract, determinism, prediction, metrics, causes."""
+
+from __future__ import annotations
+
+import dataclasses
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import evoplan_gym  # noqa: F401
+from evoplan_gym.config import ConfigError
+from evoplan_gym.envs.crowdnav.env import COLLISION_CAUSES, CrowdNavEnv
+from evoplan_gym.envs.crowdnav.episodes import HumanScript
+from evoplan_gym.envs.crowdnav.robot import Action
+from evoplan_gym.envs.crowdnav.sensing import SIGNAL_NAMES
+from evoplan_gym.predictor import check_signal_predictor, find_signal_predictor
+from tests.helpers.crowdnav_scenarios import person
+
+ENV_ID = "evoplan/CrowdNav-v0"
+METRIC_KEYS = {
+    "success",
+    "collision",
+    "collision_cause",
+    "wall_contacts",
+    "path_length",
+    "time",
+    "min_clearance",
+    "intimate_frac",
+    "personal_frac",
+    "social_frac",
+    "p_int",
+}
+
+
+def make(**config: object) -> CrowdNavEnv:
+    return CrowdNavEnv(config=dict(config))
+
+
+def run(env: gym.Env, seed: int, steps: int, action_seed: int = 0) -> list:
+    rng = np.random.default_rng(action_seed)
+    obs, info = env.reset(seed=seed)
+    frames = [(obs, info)]
+    for _ in range(steps):
+        out = env.step(int(rng.choice(4, p=[0.1, 0.6, 0.15, 0.15])))
+        frames.append(out)
+        if out[2] or out[3]:
+            break
+    return frames
+
+
+def test_check_env_passes_without_warnings() -> None:
+    for observation in ("vector", "dict"):
+        env = make(observation=observation, num_humans=10)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            check_env(env, skip_render_check=True)
+        assert [str(w.message) for w in caught] == []
+
+
+def test_registered_and_configurable_through_make() -> None:
+    env = gym.make(ENV_ID, config={"split": "val_unseen", "num_humans": 3})
+    obs, info = env.reset(seed=1)
+    assert env.unwrapped.config.split == "val_unseen"
+    assert info["episode_id"].startswith("val_unseen")
+    assert len(env.unwrapped.humans_radius) == 3
+    assert env.observation_space.contains(obs)
+
+
+def test_same_seed_same_episode_bit_for_bit() -> None:
+    a = run(make(num_humans=15), seed=7, steps=120)
+    b = run(make(num_humans=15), seed=7, steps=120)
+    assert len(a) == len(b)
+    for fa, fb in zip(a, b, strict=True):
+        for xa, xb in zip(fa, fb, strict=True):
+            if isinstance(xa, np.ndarray):
+                assert np.array_equal(xa, xb)
+            else:
+                assert xa == xb
+
+
+def test_episode_id_option_picks_the_episode() -> None:
+    env = make(split="val_unseen")
+    _, info = env.reset(seed=0)
+    chosen = info["episode_id"]
+    _, again = make(split="val_unseen").reset(seed=123, options={"episode_id": chosen})
+    assert again["episode_id"] == chosen
+    with pytest.raises(KeyError):
+        env.reset(options={"episode_id": "val_unseen-no-such"})
+    with pytest.raises(ValueError, match="episode_id"):
+        env.reset(options={"episod": 3})
+    with pytest.raises(TypeError, match="Episode"):
+        env.reset(options={"episode": 3})
+
+
+def test_signals_every_step_finite_and_complete() -> None:
+    for obs_info in run(make(num_humans=20), seed=3, steps=60):
+        info = obs_info[-1]
+        assert set(info["signals"]) == set(SIGNAL_NAMES)
+        assert all(np.isfinite(v) for v in info["signals"].values())
+
+
+def test_the_predictor_protocol_holds() -> None:
+    env = gym.make(ENV_ID, config={"num_humans": 12})
+    predictor = find_signal_predictor(env)
+    assert predictor.safe_action == Action.STOP
+    check_signal_predictor(env, seed=0, horizon=5, num_steps=10)
+    assert env.get_wrapper_attr("predict_signals") is not None
+
+
+def test_frozen_humans_one_step_prediction_equals_the_stepped_env() -> None:
+    env = make(human_motion="static", num_humans=15)
+    env.reset(seed=5)
+    rng = np.random.default_rng(0)
+    checked = 0
+    for _ in range(40):
+        action = int(rng.choice(4, p=[0.2, 0.5, 0.15, 0.15]))
+        predicted = env.predict_signals(np.array([[action]]))
+        touching = env._touching_walls > 0
+        _, _, terminated, _, info = env.step(action)
+        if touching or env._wall_touched or terminated:
+            break  # contacts are physics the model does not simulate
+        for name in SIGNAL_NAMES:
+            assert predicted[name][0, 0] == pytest.approx(
+                info["signals"][name], rel=1e-9, abs=1e-9
+            ), name
+        checked += 1
+    assert checked >= 10
+
+
+def test_episode_metrics_at_truncation_have_exactly_the_keys() -> None:
+    env = make(max_episode_steps=5, num_humans=5)
+    env.reset(seed=0)
+    for _ in range(5):
+        _, _, terminated, truncated, info = env.step(Action.STOP)
+    assert truncated and not terminated
+    metrics = info["episode_metrics"]
+    assert set(metrics) == METRIC_KEYS
+    assert metrics["time"] == pytest.approx(5 * 0.25)
+    assert metrics["success"] is False and metrics["collision_cause"] is None
+    assert (
+        0.0 <= metrics["intimate_frac"] <= metrics["personal_frac"] <= metrics["social_frac"] <= 1
+    )
+
+
+def test_num_humans_override_is_deterministic() -> None:
+    for count in (0, 1, 50):
+        env = make(num_humans=count)
+        env.reset(seed=2)
+        assert len(env.humans_radius) == count
+    a, b = make(num_humans=30), make(num_humans=30)
+    a.reset(seed=4)
+    b.reset(seed=4)
+    assert np.array_equal(a.bodies, b.bodies)
+
+
+def test_bad_config_is_rejected_by_name() -> None:
+    with pytest.raises(ConfigError, match="num_humnas"):
+        make(num_humnas=3)
+    with pytest.raises(ConfigError, match=r"robot\.cruise_sped"):
+        make(robot={"cruise_sped": 1.0})
+    with pytest.raises(ConfigError, match="num_humans"):
+        make(num_humans=51)
+    with pytest.raises(ConfigError, match="split"):
+        make(split="test")
+    with pytest.raises(ValueError, match="action"):
+        env = make()
+        env.reset(seed=0)
+        env.step(7)
+
+
+def test_vector_envs_and_pickling() -> None:
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    vec = gym.make_vec(ENV_ID, num_envs=2, config={"num_humans": 5})
+    obs, _ = vec.reset(seed=0)
+    assert obs.shape[0] == 2
+    vec.step(np.array([1, 1]))
+    vec.close()
+    for cls in (DummyVecEnv, SubprocVecEnv):
+        # "module:id" imports evoplan_gym in fresh worker processes too.
+        venv = cls([lambda: gym.make(f"evoplan_gym:{ENV_ID}", config={"num_humans": 5})] * 2)
+        venv.seed(0)
+        venv.reset()
+        venv.step(np.array([1, 2]))
+        venv.close()
+    env = make(num_humans=8)
+    env.reset(seed=0)
+    env.step(1)
+    clone = pickle.loads(pickle.dumps(env))
+    a, b = env.step(1), clone.step(1)
+    assert np.array_equal(a[0], b[0]) and a[4]["signals"] == b[4]["signals"]
+
+
+def test_rgb_array_render() -> None:
+    env = make(num_humans=5)
+    env = CrowdNavEnv(config={"num_humans": 5}, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame is not None and frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    assert frame.std() > 0
+
+
+# ---------------------------------------------------------------- scripted collision causes
+def open_start(env: CrowdNavEnv, clearance: float = 3.5) -> str:
+    """A val_unseen episode whose robot starts with `clearance` m free ahead and around."""
+    for seed in range(200):
+        _, info = env.reset(seed=seed)
+        s = info["signals"]
+        if s["front_obstacle_clearance"] >= clearance and s["min_clearance"] >= 1.2:
+            return info["episode_id"]
+    raise AssertionError("no open start found")
+
+
+def scripted(env: CrowdNavEnv, *humans: HumanScript) -> None:
+    episode_id = open_start(env)
+    episode = dataclasses.replace(env.episodes[episode_id], humans=tuple(humans))
+    env.reset(options={"episode": episode})
+
+
+def ahead(env: CrowdNavEnv, forward: float, left: float = 0.0) -> tuple[float, float]:
+    yaw = float(env.state.yaw[0])
+    x, y = env.robot_position()
+    return (
+        float(x + forward * np.cos(yaw) - left * np.sin(yaw)),
+        float(y + forward * np.sin(yaw) + left * np.cos(yaw)),
+    )
+
+
+def drive(env: CrowdNavEnv, action: int, steps: int = 40) -> dict:
+    for _ in range(steps):
+        _, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            return info
+    raise AssertionError("no episode end")
+
+
+def test_cause_avoidable_walking_into_a_standing_person() -> None:
+    env = make(split="val_unseen")
+    open_start(env)
+    scripted(env, person(ahead(env, 1.6)))
+    info = drive(env, Action.FORWARD)
+    assert info["episode_metrics"]["collision_cause"] == "avoidable"
+    assert info["episode_metrics"]["collision"] is True
+
+
+def test_cause_human_into_static_robot() -> None:
+    env = make(split="val_unseen")
+    open_start(env)
+    scripted(env, person(ahead(env, 3.0), [ahead(env, -3.0)], speed=1.2))
+    info = drive(env, Action.STOP)
+    assert info["episode_metrics"]["collision_cause"] == "human_into_static"
+
+
+def test_cause_trajectory_crossing_from_the_side() -> None:
+    env = make(split="val_unseen")
+    open_start(env)
+    scripted(env, person(ahead(env, 1.4, 2.2), [ahead(env, 1.4, -3.0)], speed=1.3))
+    info = drive(env, Action.FORWARD)
+    assert info["episode_metrics"]["collision_cause"] == "trajectory_crossing"
+    assert set(COLLISION_CAUSES) >= {info["episode_metrics"]["collision_cause"]}

@@ -1,0 +1,96 @@
+"""Driving-v0's predictor against the env: constant-velocity traffic seen as the env sees it."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from highway_env.vehicle.kinematics import Vehicle
+
+from evoplan_gym.envs.driving.env import DrivingEnv, Keyword
+from evoplan_gym.envs.driving.lights import STOP_MARGIN
+from evoplan_gym.envs.driving.routes import ScenarioEvent
+from evoplan_gym.predictor import check_signal_predictor
+
+EMPTY = {"layout": "single", "split": "eval", "traffic_density": 0.0, "traffic_lights": False}
+#: Tolerance of predicted vs reported lead_gap (m) and ttc (s) when the other vehicles really
+#: keep their velocity: the model uses the env's definitions, so only rounding differs.
+TOLERANCE = 1e-3
+A, C, B, E = (int(k) for k in Keyword)
+
+
+def _scene(kind: str) -> DrivingEnv:
+    """An empty single intersection with one constant-velocity vehicle: a stopped lead 45 m
+    ahead, or a car in the next lane 18 m ahead drifting into the ego's lane at 0.15 rad."""
+    env = DrivingEnv(config=EMPTY)
+    route = env.routes[0]
+    route = replace(route, event=ScenarioEvent("red_on_arrival", route.event.trigger_m))
+    env.reset(seed=0, options={"route": route})
+    lane_index = env.geometry.lanes[0]
+    if kind == "stopped_lead":
+        parked = env.add_vehicle(lane_index, route.start_m + 45.0, 0.0)
+        parked.forced_acceleration = 0.0
+        return env
+    net = env.layout.network
+    own, other = net.get_lane(lane_index), net.get_lane((*lane_index[:2], 1 - lane_index[2]))
+    s = route.start_m + 18.0
+    start = other.position(s, 0.0)
+    toward = (own.position(s, 0.0) - start) / np.linalg.norm(own.position(s, 0.0) - start)
+    along = np.array([np.cos(own.heading), np.sin(own.heading)])
+    direction = along * np.cos(0.15) + toward * np.sin(0.15)
+    env.road.vehicles.append(  # highway-env's bare kinematic vehicle keeps its velocity
+        Vehicle(env.road, start, float(np.arctan2(direction[1], direction[0])), 5.0)
+    )
+    return env
+
+
+@pytest.mark.parametrize(
+    ("kind", "plan", "lead_from"),
+    [("stopped_lead", [A, C, B, E, E], 0), ("cut_in", [A, A, C, B, E], 2)],
+)
+def test_prediction_matches_the_env_under_constant_velocity_traffic(kind, plan, lead_from):
+    env = _scene(kind)
+    predicted = env.predict_signals(np.array([plan]))
+    for k, action in enumerate(plan):
+        _, _, terminated, _, info = env.step(action)
+        if terminated:  # a collision cut the decision short: its worst case covers fewer ticks
+            break
+        for name in ("lead_gap", "ttc", "lead_closing_rate"):
+            assert predicted[name][0, k] == pytest.approx(info["signals"][name], abs=TOLERANCE)
+        assert (info["signals"]["lead_gap"] < 100.0) == (k >= lead_from)
+    assert k >= 2
+
+
+def test_cut_in_is_predicted_before_it_is_in_the_lane():
+    env = _scene("cut_in")
+    predicted = env.predict_signals(np.array([[C, C, C]]))
+    assert env._lead()[0] == 100.0  # not in the ego's lane yet
+    assert predicted["lead_gap"][0, :2].min() == 100.0
+    assert predicted["lead_gap"][0, 2] < 15.0
+    assert predicted["ttc"][0, 2] < 100.0
+
+
+def test_signal_predictor_contract_with_traffic_and_pedestrians():
+    env = DrivingEnv(config={"layout": "single", "pedestrians": True})
+    env.reset(seed=0)
+    assert env.crosswalk is not None  # the check's first episode has a zebra and walkers
+    check_signal_predictor(env)
+
+
+def test_a_lead_approaching_a_red_is_predicted_to_hold_at_its_stop_line():
+    env = DrivingEnv(config={**EMPTY, "traffic_lights": True})
+    route = env.routes[2]  # red on arrival (for the next 20 s); no scripted actor
+    env.reset(seed=0, options={"route": route})
+    lead = env.add_vehicle(env.geometry.lanes[0], route.start_m + 25.0, 8.0)
+    plan = [E] * 12
+    predicted = env.predict_signals(np.array([plan]))["lead_gap"][0]
+    for action in plan:
+        _, _, _, _, info = env.step(action)
+    front = env.progress + env.ego.LENGTH / 2
+    held = (
+        float(env.geometry.stop_s[0]) - STOP_MARGIN - lead.LENGTH / 2 - front - env.ego.LENGTH / 2
+    )
+    # The model holds the lead 0.5 m behind the line; IDM stops it there (0-1 m behind it).
+    assert predicted.max() == pytest.approx(held, abs=1e-6)
+    assert info["signals"]["lead_gap"] == pytest.approx(predicted[-1], abs=0.5)
