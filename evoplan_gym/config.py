@@ -1,9 +1,17 @@
 """Experiment configs: YAML files read into typed dataclasses, with strict validation.
 
-Every evoplan-gym module (envs, shield, miner, planner, eval) declares its settings as a
-(nested) dataclass and reads the experiment files in ``configs/`` through :func:`load_config`.
-A typo or a wrongly typed value then fails at start-up, naming the file, line, dotted key path
-and fix, instead of silently falling back to a default hours into a run.
+A typo or a wrongly typed value fails at start-up, naming the file, line, dotted key path and
+fix, instead of silently falling back to a default hours into a run. What uses it today:
+
+- :func:`load_config` reads ``configs/shield/*.yaml`` into
+  :class:`~evoplan_gym.wrappers.shield.ShieldConfig` for
+  :meth:`ShieldWrapper.from_config <evoplan_gym.wrappers.shield.ShieldWrapper.from_config>`;
+- :func:`with_overrides` turns ``gym.make(id, config={...})`` into the envs' config
+  dataclasses (``CrowdNavConfig``, ``DrivingConfig``), merging nested dicts key by key;
+- :func:`to_dict` gives the envs' ``default_config()``.
+
+New settings (the miner, trainer and evaluator) declare a dataclass and read their files the
+same way.
 
 Example::
 
@@ -11,13 +19,13 @@ Example::
     from evoplan_gym.config import load_config
 
     @dataclass
-    class ShieldConfig:
+    class Lookahead:
         horizon: int
         alpha: float = 0.5
 
     @dataclass
     class Experiment:
-        shield: ShieldConfig
+        shield: Lookahead
         seeds: list[int] = field(default_factory=lambda: [0])
 
     experiment = load_config("configs/corridor.yaml", Experiment)  # shield: {horizon: 5}

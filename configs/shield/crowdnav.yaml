@@ -1,23 +1,17 @@
-# Recommended ShieldWrapper settings for evoplan/CrowdNav-v0 (the paper's appendix "Shield
-# mechanism"). Pass them as keyword arguments:
-#   ShieldWrapper(env, formula, **{k: v for k, v in cfg.items() if k in ("horizon", "window",
-#                 "alpha", "beam_width")}, imminence=cfg["imminence"]["default"])
-formula: configs/formulas/paper_scand.stl
-horizon: 5        # K, predicted steps per candidate (0.25 s each: 1.25 s ahead)
-window: 10        # W, observed ticks kept before the prediction
-alpha: 0.0        # policy-prior weight; the paper uses 0.05 for a recurrent policy (PointNav)
-beam_width: null  # null: single-step MPC; 4 to search action sequences
-# Imminence gate: veto only when some signal's minimum over the K predicted ticks is below its
-# threshold (m, surface to surface). The any-direction min_clearance term catches side humans
-# crossing the path that the front cone misses. null disables the gate (every predicted
-# violation is vetoed).
-imminence:
-  default:          # noisy or learned policies (the paper's 1.0 m for SPF and PointNav)
-    min_clearance: 1.0
-    front_ped_clearance: 1.0
-    front_obstacle_clearance: 1.0
-  privileged:       # policies that see ground-truth human positions (the paper's 0.7 m oracle)
-    min_clearance: 0.7
-    front_ped_clearance: 0.7
-    front_obstacle_clearance: 0.7
-  random: null      # a random policy: no gate, as in the paper
+# ShieldWrapper settings for evoplan/CrowdNav-v0 (the paper's appendix "Shield mechanism"),
+# read strictly by ShieldWrapper.from_config(env, "configs/shield/crowdnav.yaml", profile=...).
+formula: ../formulas/paper_scand.stl   # relative to this file
+horizon: 5          # K, predicted steps per candidate (0.25 s each: 1.25 s ahead)
+alpha: 0.0          # policy-prior weight; the paper uses 0.05 for a recurrent policy (PointNav)
+beam_width: null    # null: single-step MPC; 4 to search action sequences
+decision: clause    # unavoidable clauses (a wall inside a floor) do not mask avoidable ones
+on_fault: safe_action
+# Imminence gates: veto only when some gate signal's minimum over the K predicted ticks is
+# below its threshold (m, surface to surface). A gate changes decisions only below the floors
+# the formula itself puts on those signals (paper_scand: clearances >= ~0.5 m); above them,
+# every predicted violation is already "imminent" and the gate is the same as none.
+profiles:
+  default:          # veto a predicted violation only when a person or obstacle is this close
+    min_clearance: 0.3
+    front_ped_clearance: 0.3
+  strict: null      # no gate: every predicted violation is vetoed (the paper's random policy)

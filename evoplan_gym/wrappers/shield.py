@@ -8,10 +8,21 @@ Wrappers in this module (the paper's appendix "Shield mechanism"):
 - :class:`StopOnVetoWrapper`: the same veto, but always substitute the env's ``safe_action``; the
   baseline every figure reports beside the MPC shield, so its benefit over merely stopping shows.
 
+**Clause-aware decisions** (the default, ``decision="clause"``). Robustness is computed per
+top-level clause for every candidate. A clause that no candidate satisfies at this step (a wall
+closer than a clearance floor, whatever the robot does) is *unavoidable* now: it is reported,
+but it does not decide, so it cannot mask an avoidable pedestrian clause. The decision enforces
+the avoidable clauses: veto when the proposed action violates one, substitute by their
+robustness (ties broken by the unavoidable clauses). When no clause is avoidable, every clause
+is enforced: the least-violating candidate wins. ``decision="min"`` is the paper's pure rule on
+the min over all clauses, kept so it can be reported beside it.
+
 The env must implement :class:`~evoplan_gym.predictor.SignalPredictor`; the shield never steps
-the real env to look ahead and never touches its RNG. Only ``Discrete`` action spaces are
-supported: continuous actions are out of scope for now (wrap them in a few Discrete motion
-primitives first).
+the real env to look ahead and never touches its RNG. A predictor that raises or returns the
+wrong shape or non-finite values is a *fault*: the shield executes ``safe_action`` and reports
+the reason (``on_fault="raise"`` raises :class:`ShieldFault` instead, for debugging). Only
+``Discrete`` action spaces are supported: continuous actions are out of scope for now (wrap them
+in a few Discrete motion primitives first).
 
 **Which action does a learner see?** The env executes ``info["shield"]["executed"]``; a training
 loop should store that one (the default of
@@ -38,39 +49,65 @@ Example (a 1-D corridor whose obstacle approaches; FORWARD would hit it, so the 
 >>> env = ShieldWrapper(Corridor(), "G(gap >= 0.5)", horizon=3)
 >>> _ = env.reset(seed=0)
 >>> _, _, _, _, info = env.step(1)   # FORWARD x 3 would end at gap 0.25 < 0.5: vetoed
->>> info["shield"]["proposed"], info["shield"]["executed"], info["shield"]["vetoed"]
-(1, 0, True)
+>>> info["shield"]["proposed"], info["shield"]["executed"], info["shield"]["veto_clause"]
+(1, 0, 'G(gap >= 0.5)')
 """
 
 from __future__ import annotations
 
+import difflib
+import json
 import math
 import numbers
 import os
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass
-from typing import Any, SupportsFloat, TypeVar
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar, Literal, SupportsFloat, TypeVar
 
 import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 
-from evoplan_gym.formula_file import as_formula
+from evoplan_gym.config import ConfigError, load_config
+from evoplan_gym.formula_file import as_formula, formula_hash, read_formula_file
 from evoplan_gym.predictor import SignalPredictor, find_signal_predictor
-from evoplan_gym.stl import Formula, robustness
+from evoplan_gym.stl import (
+    Always,
+    And,
+    Atom,
+    Eventually,
+    Formula,
+    Implies,
+    Not,
+    Or,
+    clause_robustness,
+    conjuncts,
+)
 
 __all__ = [
+    "Decision",
+    "OnFault",
     "PriorFn",
+    "ShieldConfig",
     "ShieldDecision",
+    "ShieldFault",
     "ShieldWrapper",
     "StopOnVetoWrapper",
     "prior_bonus",
+    "read_margin",
+    "rescale",
 ]
 
 ObsType = TypeVar("ObsType")
 #: ``obs -> probabilities``: the policy's ``pi(b | obs)`` for every action ``b`` of the space.
 PriorFn = Callable[[Any], npt.ArrayLike]
+#: ``"clause"``: enforce the avoidable clauses (the default); ``"min"``: the paper's min rule.
+Decision = Literal["clause", "min"]
+#: What a predictor fault does: execute ``safe_action`` and report it, or raise.
+OnFault = Literal["safe_action", "raise"]
 _IntArray = npt.NDArray[np.int64]
+_FloatArray = npt.NDArray[np.float64]
 
 
 def prior_bonus(
@@ -85,20 +122,52 @@ def prior_bonus(
     return float(alpha) * np.log(np.maximum(epsilon, np.asarray(probabilities, np.float64)))
 
 
+def rescale(formula: Formula, scales: Mapping[str, float]) -> Formula:
+    """``formula`` over signals divided by their scale: each atom ``x OP c`` becomes
+    ``x / s OP c / s``.
+
+    Its robustness on the rescaled signals is the original atoms' robustness divided by ``s``
+    (the scales are positive, so min, max and negation commute with the division): clauses in
+    metres, seconds and m/s³ become comparable, and changing one signal's unit together with its
+    scale changes no decision.
+    """
+    if isinstance(formula, Atom):
+        scale = scales.get(formula.signal)
+        return formula if scale is None else Atom(formula.signal, formula.op, formula.threshold / scale)
+    if isinstance(formula, And | Or):
+        return type(formula)(tuple(rescale(child, scales) for child in formula.children()))
+    if isinstance(formula, Not):
+        return Not(rescale(formula.child, scales))
+    if isinstance(formula, Implies):
+        return Implies(rescale(formula.antecedent, scales), rescale(formula.consequent, scales))
+    if isinstance(formula, Always | Eventually):
+        return type(formula)(rescale(formula.child, scales), formula.interval)
+    raise TypeError(f"rescale: unsupported formula node {type(formula).__name__}")
+
+
 @dataclass(frozen=True)
 class ShieldDecision:
     """One step's decision, reported as ``info["shield"]`` (see :meth:`ShieldWrapper.decide`).
 
+    Robustness here is over the *enforced* clauses (every clause under ``decision="min"``; the
+    avoidable ones under ``"clause"``), in the scaled units, less the conformal ``margin``.
+
     :param proposed: the policy's action.
     :param executed: the action sent to the env.
-    :param vetoed: whether ``proposed`` was replaced (``rho_proposed < 0`` and imminent).
-    :param rho_proposed: predicted robustness of ``proposed`` held for K steps.
+    :param vetoed: whether ``proposed`` was replaced (``rho_proposed < 0`` and imminent, or a
+        fault).
+    :param rho_proposed: predicted robustness of ``proposed`` held for K steps (NaN on a fault).
     :param rho_executed: predicted robustness of the plan ``executed`` was chosen by (equal to
         ``rho_proposed`` without a veto).
     :param imminence: ``min`` over the gate signals of (their minimum over the K predicted ticks
         of ``proposed`` minus the threshold); negative means imminent. ``None`` without a gate.
     :param imminent: ``imminence < 0``, or ``True`` without a gate.
     :param plan: the K-step action sequence ``executed`` starts (``executed`` held for MPC).
+    :param veto_clause: the text of the enforced clause ``proposed`` violated most, on a veto.
+    :param unavoidable: the texts of the clauses no candidate satisfied at this step.
+    :param enforced: the indices (into ``conjuncts(formula)``) of the clauses the decision used.
+    :param fault: why the prediction could not be used (the shield then executed
+        ``safe_action``), else ``None``.
     """
 
     proposed: int
@@ -109,10 +178,94 @@ class ShieldDecision:
     imminence: float | None
     imminent: bool
     plan: tuple[int, ...]
+    veto_clause: str | None = None
+    unavoidable: tuple[str, ...] = ()
+    enforced: tuple[int, ...] = ()
+    fault: str | None = None
 
     def as_info(self) -> dict[str, Any]:
         """A plain dict for ``info["shield"]``."""
         return asdict(self)
+
+
+class ShieldFault(RuntimeError):
+    """The predictor failed (raised, wrong shape, non-finite values): ``on_fault="raise"``."""
+
+
+class _PredictionError(Exception):
+    """A prediction the shield cannot use; the message is the reported fault."""
+
+
+@dataclass(frozen=True)
+class ShieldConfig:
+    """A shield's settings, as written in ``configs/shield/*.yaml`` and read by
+    :func:`evoplan_gym.config.load_config` (strictly: an unknown key fails, naming it).
+
+    :param formula: an ``.stl`` path (relative to the config file) or formula text.
+    :param horizon: K, the predicted steps per candidate.
+    :param alpha: weight of the policy prior (0: pure robustness argmax).
+    :param epsilon: floor of ``pi(b)`` inside the log.
+    :param beam_width: ``null``: single-step MPC; B: beam search over K-step sequences.
+    :param decision: ``clause`` (avoidable clauses decide) or ``min`` (the paper's rule).
+    :param scales: signal -> scale its robustness is divided by (added to the formula file's
+        ``# scales:`` header, overriding it per signal).
+    :param margin: conformal robustness margin q (see
+        :func:`~evoplan_gym.wrappers.calibration.calibrate_shield`), or the path of a saved
+        calibration file (relative to the config file).
+    :param on_fault: ``safe_action`` or ``raise`` on a predictor fault.
+    :param profiles: gate profile name -> imminence gate (signal -> threshold in its units), or
+        ``null`` for no gate; :meth:`ShieldWrapper.from_config` picks one by name.
+    """
+
+    formula: str
+    horizon: int = 5
+    alpha: float = 0.0
+    epsilon: float = 0.01
+    beam_width: int | None = None
+    decision: Decision = "clause"
+    scales: dict[str, float] = field(default_factory=dict)
+    margin: float | str = 0.0
+    on_fault: OnFault = "safe_action"
+    profiles: dict[str, dict[str, float] | None] = field(default_factory=lambda: {"default": None})
+
+    def __post_init__(self) -> None:
+        if not self.profiles:
+            raise ValueError("profiles: give at least one, e.g. 'profiles: {default: null}'")
+        for name, gate in self.profiles.items():
+            if gate is not None and not gate:
+                raise ValueError(f"profile {name!r}: an empty gate; write null for no gate")
+
+    def gate(self, profile: str) -> dict[str, float] | None:
+        """The imminence gate of ``profile``, failing with the known names on a typo."""
+        if profile not in self.profiles:
+            close = difflib.get_close_matches(profile, list(self.profiles), n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise KeyError(
+                f"no gate profile {profile!r}; {hint}profiles: {', '.join(self.profiles)}"
+            )
+        return self.profiles[profile]
+
+
+def read_margin(path: str | os.PathLike[str], formula: Formula | None = None) -> float:
+    """The margin q of a calibration file written by ``calibrate_shield(..., out=path)``.
+
+    :param formula: if given, the file must have been calibrated for it (by content hash).
+    :raises ValueError: the file is not a calibration, or was made for another formula.
+    """
+    try:
+        record = json.loads(Path(path).read_text(encoding="utf-8"))
+        margin = float(record["margin"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(
+            f"{path}: not a shield calibration file ({exc}); make one with calibrate_shield(..., "
+            "out=path)"
+        ) from exc
+    if formula is not None and record.get("formula_sha256") not in (None, formula_hash(formula)):
+        raise ValueError(
+            f"{path}: calibrated for another formula (sha256 {record['formula_sha256']}); "
+            "recalibrate for this one with calibrate_shield"
+        )
+    return margin
 
 
 def _positive_int(name: str, value: object) -> int:
@@ -135,28 +288,51 @@ def _action_index(action: object, space: gym.spaces.Discrete) -> int:
     return index
 
 
+def _formula_and_scales(
+    spec: Formula | str | os.PathLike[str],
+) -> tuple[Formula, dict[str, str]]:
+    """The formula, and the ``# scales:`` header of its file (text ``name=value`` pairs)."""
+    if isinstance(spec, os.PathLike) or (
+        isinstance(spec, str) and (spec.strip().endswith(".stl") or os.path.isfile(spec.strip()))
+    ):
+        record = read_formula_file(spec if isinstance(spec, os.PathLike) else spec.strip())
+        header = record.extra.get("scales", "")
+        pairs = {}
+        for item in filter(None, (part.strip() for part in header.split(","))):
+            name, equals, value = item.partition("=")
+            if not equals:
+                raise ValueError(
+                    f"{os.fspath(spec)}: header 'scales': expected 'signal=value, ...', found "
+                    f"{item!r}"
+                )
+            pairs[name.strip()] = value.strip()
+        return record.formula, pairs
+    return as_formula(spec), {}
+
+
 class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
     """Veto actions whose predicted K-step rollout violates ``formula``; substitute by MPC.
 
     Every step, each action ``b`` of the space is held for ``horizon`` steps and its signals are
     predicted in one batched :meth:`~evoplan_gym.predictor.SignalPredictor.predict_signals` call;
-    the robustness of all rollouts (the last ``window`` observed ticks followed by the
-    prediction, taken at the first predicted tick, so a past violation does not poison every
-    candidate) is one batched STL evaluation. The proposed action is vetoed when its robustness
-    is negative and, with an ``imminence`` gate, some gate signal's predicted minimum falls below
-    its threshold. The substitute maximises ``rho_b + alpha * log(max(epsilon, pi(b)))``, or, with
-    ``beam_width``, the first action of the best sequence found by a beam search.
+    the robustness of every top-level clause of every rollout, taken at its first predicted tick,
+    is one batched STL evaluation. Which clauses decide depends on ``decision`` (see the module
+    docstring). The proposed action is vetoed when its robustness over those clauses, less
+    ``margin``, is negative and, with an ``imminence`` gate, some gate signal's predicted
+    minimum falls below its threshold. The substitute maximises
+    ``rho_b + alpha * log(max(epsilon, pi(b)))``, or, with ``beam_width``, the first action of
+    the best sequence found by a beam search.
 
     :param env: a Discrete-action env implementing the SignalPredictor protocol (possibly
         wrapped; found with :func:`~evoplan_gym.predictor.find_signal_predictor`).
     :param formula: a :class:`~evoplan_gym.stl.Formula`, its text, or an ``.stl`` file path.
     :param horizon: K, the predicted steps per candidate.
-    :param window: W, the observed ticks kept before the prediction.
     :param alpha: weight of the policy prior (0: pure robustness argmax).
     :param epsilon: floor of ``pi(b)`` inside the log, bounding the prior's penalty.
-    :param imminence: gate signal -> threshold (e.g. ``{"min_clearance": 1.0}``, in the
-        signal's units); ``None`` vetoes every predicted violation. Recommended values per env
-        are in ``configs/shield/``.
+    :param imminence: gate signal -> threshold (e.g. ``{"min_clearance": 0.3}``, in the
+        signal's units); ``None`` vetoes every predicted violation. Gate profiles per env are
+        in ``configs/shield/`` (:meth:`from_config`). A gate only changes decisions when its
+        threshold sits *below* the floors the formula puts on the same signal.
     :param beam_width: B; ``None`` substitutes by single-step MPC, an int by a beam search over
         action sequences of length K that keeps the B best prefixes by robustness at each depth.
     :param prior: ``obs -> probabilities`` of the wrapped policy. Without it (and without
@@ -164,10 +340,21 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         It is pickled with the wrapper, so for SubprocVecEnv training use
         :class:`~evoplan_gym.integrations.sb3.ShieldedPolicy` instead, which computes
         probabilities in the main process.
+    :param decision: ``"clause"`` (avoidable clauses decide) or ``"min"`` (the paper's rule).
+    :param scales: signal -> positive scale; an atom's robustness is divided by its signal's
+        scale (see :func:`rescale`). A formula file's ``# scales: name=value, ...`` header is
+        read too; these override it per signal.
+    :param margin: conformal robustness margin q >= 0: a plan is certified only when its
+        predicted robustness is at least q; or the path of a calibration file.
+    :param on_fault: ``"safe_action"`` (execute it, report ``info["shield"]["fault"]``) or
+        ``"raise"`` (:class:`ShieldFault`).
     :raises TypeError: the env does not implement SignalPredictor, or its actions are not
         Discrete.
     :raises MissingSignalError: the formula names a signal the env does not provide.
     """
+
+    #: ShieldConfig keys :meth:`from_config` does not pass (StopOnVeto has no substitute to tune).
+    _unused_config_keys: ClassVar[tuple[str, ...]] = ()
 
     def __init__(
         self,
@@ -175,12 +362,15 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         formula: Formula | str | os.PathLike[str],
         *,
         horizon: int = 5,
-        window: int = 10,
         alpha: float = 0.0,
         epsilon: float = 0.01,
         imminence: Mapping[str, float] | None = None,
         beam_width: int | None = None,
         prior: PriorFn | None = None,
+        decision: Decision = "clause",
+        scales: Mapping[str, float] | None = None,
+        margin: float | str | os.PathLike[str] = 0.0,
+        on_fault: OnFault = "safe_action",
     ) -> None:
         super().__init__(env)
         self.predictor: SignalPredictor = find_signal_predictor(env)
@@ -190,30 +380,89 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
                 f"ShieldWrapper: env.action_space is {space!r}; the shield supports only "
                 "gymnasium.spaces.Discrete (continuous actions are out of scope for now)"
             )
-        self.formula = as_formula(formula)
+        self.formula, header_scales = _formula_and_scales(formula)
         available = tuple(self.predictor.signal_names)
         self.formula.require_signals(
             available, where=f"the signal_names of {type(self.predictor).__name__}"
         )
         self.horizon = _positive_int("horizon", horizon)
-        self.window = _positive_int("window", window)
         self.beam_width = None if beam_width is None else _positive_int("beam_width", beam_width)
         if not (math.isfinite(alpha) and alpha >= 0):
             raise ValueError(f"ShieldWrapper: alpha must be a finite number >= 0, got {alpha!r}")
         if not 0 < epsilon <= 1:
             raise ValueError(f"ShieldWrapper: epsilon must be in (0, 1], got {epsilon!r}")
+        if decision not in ("clause", "min"):
+            raise ValueError(f"ShieldWrapper: decision must be 'clause' or 'min', got {decision!r}")
+        if on_fault not in ("safe_action", "raise"):
+            raise ValueError(
+                f"ShieldWrapper: on_fault must be 'safe_action' or 'raise', got {on_fault!r}"
+            )
         self.alpha, self.epsilon = float(alpha), float(epsilon)
+        self.decision: Decision = decision
+        self.on_fault: OnFault = on_fault
         self.imminence = self._check_imminence(imminence, available)
+        self.scales = self._check_scales({**header_scales, **dict(scales or {})})
+        self.margin = self._check_margin(margin)
         self.prior = prior
+        self.clauses = conjuncts(self.formula)
+        self._clause_texts = tuple(str(clause) for clause in self.clauses)
+        self._scored = rescale(self.formula, self.scales) if self.scales else self.formula
         self._space = space
         self._actions: _IntArray = np.arange(space.n, dtype=np.int64) + int(space.start)
         self._held: _IntArray = np.repeat(self._actions[:, None], self.horizon, axis=1)
-        self._names = tuple(sorted(self.formula.signals))
-        self._history = np.zeros((len(self._names), self.window))
-        self._filled = 0
+        self._safe = _action_index(self.predictor.safe_action, space)
+        self._names = tuple(sorted(self.formula.signals | set(self.imminence or ())))
         self._pending: npt.NDArray[np.float64] | None = None
         self._last_obs: Any = None
-        self._steps = self._vetoes = 0
+        self._needs_reset = True
+        self._steps = self._vetoes = self._faults = 0
+
+    @classmethod
+    def from_config(
+        cls,
+        env: gym.Env[ObsType, np.int64],
+        path: str | os.PathLike[str],
+        *,
+        profile: str = "default",
+        **overrides: Any,
+    ) -> ShieldWrapper[ObsType]:
+        """Build the shield a ``configs/shield/*.yaml`` file describes, with gate ``profile``.
+
+        The config's ``formula`` (and a ``margin`` given as a file) is resolved relative to the
+        config file. ``overrides`` are keyword arguments of the constructor that replace the
+        file's values (``alpha=0.3``, ``prior=...``, ``formula=...``).
+
+        :raises ConfigError: the file does not fit :class:`ShieldConfig` (naming key and line).
+        :raises KeyError: ``profile`` is not one of the file's ``profiles``.
+        """
+        config = load_config(path, ShieldConfig)
+        base = Path(path).parent
+
+        def resolve(value: str) -> str:
+            return str(base / value) if value.strip().endswith((".stl", ".json")) else value
+
+        settings: dict[str, Any] = {
+            "formula": resolve(config.formula),
+            "horizon": config.horizon,
+            "alpha": config.alpha,
+            "epsilon": config.epsilon,
+            "beam_width": config.beam_width,
+            "decision": config.decision,
+            "scales": config.scales,
+            "margin": resolve(config.margin) if isinstance(config.margin, str) else config.margin,
+            "on_fault": config.on_fault,
+            "imminence": config.gate(profile),
+        }
+        for key in cls._unused_config_keys:
+            settings.pop(key)
+        settings.update(overrides)
+        formula = settings.pop("formula")
+        try:
+            return cls(env, formula, **settings)
+        except FileNotFoundError as exc:
+            raise ConfigError(
+                str(exc), "formula", "write the path relative to the config file", os.fspath(path)
+            ) from exc
 
     @staticmethod
     def _check_imminence(
@@ -224,7 +473,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         if not isinstance(imminence, Mapping) or not imminence:
             raise ValueError(
                 "ShieldWrapper: imminence must be a non-empty dict signal -> threshold "
-                f"(e.g. {{'min_clearance': 1.0}}) or None to disable the gate, got {imminence!r}"
+                f"(e.g. {{'min_clearance': 0.3}}) or None to disable the gate, got {imminence!r}"
             )
         unknown = sorted(set(imminence) - set(available))
         if unknown:
@@ -238,54 +487,99 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             raise ValueError(f"ShieldWrapper: imminence thresholds of {bad} must be finite")
         return gate
 
-    # --- the window of observed ticks -------------------------------------------------------
+    def _check_scales(self, scales: Mapping[str, Any]) -> dict[str, float]:
+        checked: dict[str, float] = {}
+        for name, value in scales.items():
+            if name not in self.formula.signals:
+                close = difflib.get_close_matches(name, sorted(self.formula.signals), n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise ValueError(
+                    f"ShieldWrapper: scales names {name!r}{hint}, which the formula does not "
+                    f"read; it reads {sorted(self.formula.signals)}"
+                )
+            try:
+                scale = float(value)
+            except (TypeError, ValueError):
+                scale = math.nan
+            if not (math.isfinite(scale) and scale > 0):
+                raise ValueError(
+                    f"ShieldWrapper: scales[{name!r}] must be a positive number, got {value!r}"
+                )
+            checked[name] = scale
+        return checked
 
-    def _observe(self, info: Mapping[str, Any], where: str) -> None:
-        """Append the formula's signals from ``info["signals"]`` to the rolling window."""
-        signals = info.get("signals") if isinstance(info, Mapping) else None
-        if not isinstance(signals, Mapping):
-            raise KeyError(
-                f"ShieldWrapper: info['signals'] is missing after {where}; the env must report "
-                "{name: float} for every name in signal_names on every reset() and step()"
-            )
-        try:
-            values = [float(signals[name]) for name in self._names]
-        except KeyError as exc:
-            raise KeyError(
-                f"ShieldWrapper: info['signals'] after {where} lacks {exc.args[0]!r}, which the "
-                "formula reads; report every name of signal_names on every reset() and step()"
-            ) from None
-        if self._filled < self.window:
-            self._history[:, self._filled] = values
-            self._filled += 1
-        else:
-            self._history[:, :-1] = self._history[:, 1:]
-            self._history[:, -1] = values
+    def _check_margin(self, margin: float | str | os.PathLike[str]) -> float:
+        if isinstance(margin, str | os.PathLike):
+            return read_margin(margin, self.formula)
+        if isinstance(margin, bool) or not isinstance(margin, numbers.Real):
+            raise TypeError(f"ShieldWrapper: margin must be a number or a file, got {margin!r}")
+        if not (math.isfinite(margin) and margin >= 0):
+            raise ValueError(f"ShieldWrapper: margin must be a finite number >= 0, got {margin!r}")
+        return float(margin)
 
     # --- prediction and robustness ----------------------------------------------------------
 
-    def _predict(
-        self, plans: _IntArray
-    ) -> tuple[npt.NDArray[np.float64], dict[str, npt.NDArray[np.floating[Any]]]]:
-        """Robustness of every plan ``(N, L)`` at its first predicted tick, in one batched call.
+    def _predict(self, plans: _IntArray) -> tuple[_FloatArray, dict[str, _FloatArray]]:
+        """Per-clause robustness ``(n_clauses, N)`` of every plan ``(N, L)`` at its first
+        predicted tick, in one batched call, and the checked prediction.
 
-        :returns: ``rho`` of shape ``(N,)`` and the raw prediction.
+        :raises _PredictionError: the predictor raised or returned something unusable.
         """
-        predicted = self.predictor.predict_signals(plans)
-        w = self._filled
-        traces = np.empty((len(self._names), len(plans), w + plans.shape[1]))
-        traces[:, :, :w] = self._history[:, None, :w]
-        for row, name in zip(traces, self._names, strict=True):
-            row[:, w:] = predicted[name]
-        rho = robustness(self.formula, dict(zip(self._names, traces, strict=True)), t=w)
-        return rho, predicted
+        try:
+            raw = self.predictor.predict_signals(plans)
+        except Exception as exc:  # any predictor bug is a fault, never a crashed episode
+            raise _PredictionError(
+                f"predict_signals raised {type(exc).__name__}: {exc}"
+            ) from exc
+        if not isinstance(raw, Mapping):
+            raise _PredictionError(
+                f"predict_signals returned {type(raw).__name__}, not a dict of arrays"
+            )
+        predicted: dict[str, _FloatArray] = {}
+        for name in self._names:
+            if name not in raw:
+                raise _PredictionError(f"predict_signals returned no {name!r}")
+            try:
+                values = np.asarray(raw[name], dtype=np.float64)
+            except (TypeError, ValueError) as exc:
+                raise _PredictionError(
+                    f"predict_signals returned non-numeric values for {name!r}"
+                ) from exc
+            if values.shape != plans.shape:
+                raise _PredictionError(
+                    f"predict_signals returned shape {values.shape} for {name!r}, expected "
+                    f"{plans.shape}"
+                )
+            if not np.isfinite(values).all():
+                raise _PredictionError(f"predict_signals returned non-finite values for {name!r}")
+            predicted[name] = values
+        traces = {
+            name: predicted[name] / self.scales[name] if name in self.scales else predicted[name]
+            for name in self._names
+        }
+        return clause_robustness(self._scored, traces), predicted
 
-    def _imminence(
-        self, predicted: Mapping[str, npt.NDArray[np.floating[Any]]], row: int
-    ) -> float | None:
+    def _imminence(self, predicted: Mapping[str, _FloatArray], row: int) -> float | None:
         if self.imminence is None:
             return None
         return min(float(predicted[name][row].min()) - t for name, t in self.imminence.items())
+
+    def _enforced(self, per_clause: _FloatArray) -> npt.NDArray[np.bool_]:
+        """Which clauses decide: all (``min``), else those some candidate certifies."""
+        if self.decision == "min":
+            return np.ones(len(per_clause), dtype=bool)
+        avoidable: npt.NDArray[np.bool_] = per_clause.max(axis=1) - self.margin >= 0
+        return avoidable if avoidable.any() else np.ones(len(per_clause), dtype=bool)
+
+    def _scores(
+        self, per_clause: _FloatArray, enforced: npt.NDArray[np.bool_]
+    ) -> tuple[_FloatArray, _FloatArray]:
+        """Robustness over the enforced clauses less the margin, and over the rest (the
+        tie-break; +inf when every clause is enforced)."""
+        rho = per_clause[enforced].min(axis=0) - self.margin
+        rest = per_clause[~enforced]
+        tie = rest.min(axis=0) if len(rest) else np.full(per_clause.shape[1], np.inf)
+        return rho, tie
 
     # --- the decision -----------------------------------------------------------------------
 
@@ -318,14 +612,41 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
 
         Pure: it neither steps the env nor changes the shield's state, so it can be timed or
         called for inspection.
+
+        :raises ShieldFault: with ``on_fault="raise"``, when the predictor fails.
         """
         index = _action_index(proposed, self._space)
-        rho, predicted = self._predict(self._held)
+        try:
+            return self._decide(index)
+        except _PredictionError as fault:
+            if self.on_fault == "raise":
+                raise ShieldFault(f"ShieldWrapper: {fault}") from fault.__cause__
+            return ShieldDecision(
+                int(self._actions[index]),
+                int(self._actions[self._safe]),
+                index != self._safe,
+                math.nan,
+                math.nan,
+                None,
+                True,
+                tuple(self._held[self._safe].tolist()),
+                fault=str(fault),
+            )
+
+    def _decide(self, index: int) -> ShieldDecision:
+        per_clause, predicted = self._predict(self._held)
+        enforced = self._enforced(per_clause)
+        rho, tie = self._scores(per_clause, enforced)
+        unavoidable = tuple(
+            text
+            for text, best in zip(self._clause_texts, per_clause.max(axis=1), strict=True)
+            if best - self.margin < 0
+        )
+        kept = tuple(int(i) for i in np.flatnonzero(enforced))
         imminence = self._imminence(predicted, index)
         imminent = imminence is None or imminence < 0
         rho_proposed = float(rho[index])
         if rho_proposed >= 0 or not imminent:
-            plan = tuple(self._held[index].tolist())
             return ShieldDecision(
                 int(self._actions[index]),
                 int(self._actions[index]),
@@ -334,9 +655,12 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
                 rho_proposed,
                 imminence,
                 imminent,
-                plan,
+                tuple(self._held[index].tolist()),
+                unavoidable=unavoidable,
+                enforced=kept,
             )
-        chosen, rho_chosen = self._substitute(index, self._held, rho)
+        worst = kept[int(np.argmin(per_clause[list(kept), index]))]
+        chosen, rho_chosen = self._substitute(index, self._held, rho, tie, enforced)
         return ShieldDecision(
             int(self._actions[index]),
             int(chosen[0]),
@@ -346,82 +670,104 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             imminence,
             imminent,
             tuple(chosen.tolist()),
+            veto_clause=self._clause_texts[worst],
+            unavoidable=unavoidable,
+            enforced=kept,
         )
 
     def _substitute(
-        self, proposed: int, plans: _IntArray, rho: np.ndarray
+        self,
+        proposed: int,
+        plans: _IntArray,
+        rho: _FloatArray,
+        tie: _FloatArray,
+        enforced: npt.NDArray[np.bool_],
     ) -> tuple[_IntArray, float]:
-        """Pick the plan to start on a veto, from the held plans and their robustness.
+        """Pick the plan to start on a veto, from the held plans and their scores.
 
         :param proposed: index of the vetoed action.
-        :returns: the chosen plan (its first action is executed) and its robustness.
+        :param rho: robustness over the enforced clauses (less the margin), per plan.
+        :param tie: robustness over the other clauses, per plan: breaks exact ties.
+        :returns: the chosen plan (its first action is executed) and its ``rho``.
         """
         if self.beam_width is not None:
-            beam, beam_rho = self._beam()
-            plans, rho = np.concatenate([plans, beam]), np.concatenate([rho, beam_rho])
+            beam, beam_rho, beam_tie = self._beam(enforced)
+            plans = np.concatenate([plans, beam])
+            rho, tie = np.concatenate([rho, beam_rho]), np.concatenate([tie, beam_tie])
         score = rho
         if self.alpha > 0:
             prior = prior_bonus(self._probabilities(proposed), self.alpha, self.epsilon)
             score = rho + prior[plans[:, 0] - int(self._space.start)]
-        best = int(np.argmax(score))
+        best = _lexicographic_argmax(score, tie)
         return plans[best], float(rho[best])
 
-    def _beam(self) -> tuple[_IntArray, np.ndarray]:
+    def _beam(
+        self, enforced: npt.NDArray[np.bool_]
+    ) -> tuple[_IntArray, _FloatArray, _FloatArray]:
         """Beam search over K-step sequences, keeping the B best prefixes by robustness.
 
-        One batched prediction and robustness call per depth; the B survivors are returned.
+        One batched prediction and robustness call per depth; the B survivors are returned
+        with their scores over the ``enforced`` clauses and the rest.
         """
         assert self.beam_width is not None
         n = len(self._actions)
         prefixes: _IntArray = np.empty((1, 0), dtype=np.int64)
-        rho = np.zeros(1)
+        rho = tie = np.zeros(1)
         for _ in range(self.horizon):
             plans = np.concatenate(
                 [np.repeat(prefixes, n, axis=0), np.tile(self._actions, len(prefixes))[:, None]],
                 axis=1,
             )
-            rho, _ = self._predict(plans)
-            keep = np.argsort(-rho, kind="stable")[: self.beam_width]
-            prefixes, rho = plans[keep], rho[keep]
-        return prefixes, rho
+            per_clause, _ = self._predict(plans)
+            rho, tie = self._scores(per_clause, enforced)
+            keep = np.lexsort((-tie, -rho))[: self.beam_width]
+            prefixes, rho, tie = plans[keep], rho[keep], tie[keep]
+        return prefixes, rho, tie
 
     # --- gymnasium API ----------------------------------------------------------------------
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[ObsType, dict[str, Any]]:
-        """Reset the env and the shield's window and episode counters."""
+        """Reset the env and the shield's episode counters."""
         obs, info = self.env.reset(seed=seed, options=options)
-        self._filled = 0
-        self._observe(info, "reset()")
-        self._last_obs, self._pending = obs, None
-        self._steps = self._vetoes = 0
+        self._last_obs, self._pending, self._needs_reset = obs, None, False
+        self._steps = self._vetoes = self._faults = 0
         return obs, info
 
     def step(self, action: np.int64) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
         """Execute ``action`` or its substitute; add ``info["shield"]`` (a ShieldDecision dict).
 
-        At the episode's end ``info["shield"]`` also holds ``vetoes`` and ``veto_rate``.
+        At the episode's end ``info["shield"]`` also holds ``vetoes``, ``veto_rate`` and
+        ``faults`` (the steps whose prediction faulted).
         """
-        if self._filled == 0:
+        if self._needs_reset:
             raise gym.error.ResetNeeded("ShieldWrapper: call reset() before step()")
         decision = self.decide(action)
         obs, reward, terminated, truncated, info = self.env.step(np.int64(decision.executed))
-        self._observe(info, f"step({decision.executed})")
         self._last_obs, self._pending = obs, None
         self._steps += 1
         self._vetoes += decision.vetoed
+        self._faults += decision.fault is not None
         report = decision.as_info()
         if terminated or truncated:
-            report.update(vetoes=self._vetoes, veto_rate=self._vetoes / self._steps)
+            report.update(
+                vetoes=self._vetoes, veto_rate=self._vetoes / self._steps, faults=self._faults
+            )
         return obs, reward, terminated, truncated, {**info, "shield": report}
+
+
+def _lexicographic_argmax(score: _FloatArray, tie: _FloatArray) -> int:
+    """The first index maximising ``score``, ties broken by the larger ``tie``."""
+    best = np.flatnonzero(score == score.max())
+    return int(best[np.argmax(tie[best])])
 
 
 class StopOnVetoWrapper(ShieldWrapper[ObsType]):
     """The STOP-on-veto baseline: :class:`ShieldWrapper`'s veto, substituting ``safe_action``.
 
-    Same prediction, robustness and gate as the MPC shield; only the substitute differs, so a
-    figure comparing the two isolates what MPC substitution adds over merely stopping.
+    Same prediction, robustness, decision rule and gate as the MPC shield; only the substitute
+    differs, so a figure comparing the two isolates what MPC substitution adds over stopping.
     """
 
     def __init__(
@@ -430,13 +776,31 @@ class StopOnVetoWrapper(ShieldWrapper[ObsType]):
         formula: Formula | str | os.PathLike[str],
         *,
         horizon: int = 5,
-        window: int = 10,
         imminence: Mapping[str, float] | None = None,
+        decision: Decision = "clause",
+        scales: Mapping[str, float] | None = None,
+        margin: float | str | os.PathLike[str] = 0.0,
+        on_fault: OnFault = "safe_action",
     ) -> None:
-        super().__init__(env, formula, horizon=horizon, window=window, imminence=imminence)
-        self._safe = _action_index(self.predictor.safe_action, self._space)
+        super().__init__(
+            env,
+            formula,
+            horizon=horizon,
+            imminence=imminence,
+            decision=decision,
+            scales=scales,
+            margin=margin,
+            on_fault=on_fault,
+        )
+
+    _unused_config_keys: ClassVar[tuple[str, ...]] = ("alpha", "epsilon", "beam_width")
 
     def _substitute(
-        self, proposed: int, plans: _IntArray, rho: np.ndarray
+        self,
+        proposed: int,
+        plans: _IntArray,
+        rho: _FloatArray,
+        tie: _FloatArray,
+        enforced: npt.NDArray[np.bool_],
     ) -> tuple[_IntArray, float]:
         return plans[self._safe], float(rho[self._safe])

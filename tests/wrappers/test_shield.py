@@ -159,7 +159,11 @@ def test_unknown_signals_fail_at_construction() -> None:
     ("kwargs", "field"),
     [
         ({"horizon": 0}, "horizon"),
-        ({"window": 1.5}, "window"),
+        ({"decision": "max"}, "decision"),
+        ({"on_fault": "ignore"}, "on_fault"),
+        ({"margin": -0.1}, "margin"),
+        ({"scales": {"gapp": 2.0}}, "did you mean 'gap'"),
+        ({"scales": {"gap": 0.0}}, "scales"),
         ({"beam_width": 0}, "beam_width"),
         ({"alpha": -1.0}, "alpha"),
         ({"epsilon": 0.0}, "epsilon"),
@@ -182,13 +186,14 @@ def test_the_documented_custom_env_example_runs() -> None:
 
 @settings(max_examples=60)
 @given(state=corridor_states, threshold=st.floats(0.1, 2.0), horizon=st.integers(1, 6))
-def test_alpha_zero_never_executes_a_violation_when_a_safe_action_exists(
+def test_the_min_rule_never_executes_a_violation_when_a_safe_action_exists(
     state: tuple[float, float, float, int], threshold: float, horizon: int
 ) -> None:
     x, obstacle, obstacle_v, proposed = state
     formula = f"G(gap >= {threshold}) & G(speed <= 0.5)"
-    env = ShieldWrapper(_corridor(x, obstacle, obstacle_v), formula, horizon=horizon)
-    env._filled = 1  # a window of one observed tick, as after reset()
+    env = ShieldWrapper(
+        _corridor(x, obstacle, obstacle_v), formula, horizon=horizon, decision="min"
+    )
     rho = _held_rho(env.unwrapped, formula, horizon)
     decision = env.decide(proposed)
     assert math.isclose(decision.rho_proposed, rho[proposed], abs_tol=1e-12)
@@ -274,7 +279,6 @@ def test_the_gate_suppresses_far_away_vetoes(
     x, obstacle, obstacle_v, _ = state
     formula = "G(speed <= 0.5)"  # FORWARD always violates it
     env = ShieldWrapper(_corridor(x, obstacle, obstacle_v), formula, imminence={"gap": gate})
-    env._filled = 1
     predicted = env.unwrapped.predict_signals(np.full((1, 5), FORWARD))
     closest = float(predicted["gap"].min())
     decision = env.decide(FORWARD)
