@@ -1,9 +1,10 @@
 """How long the shield's decision takes on CrowdNav-v0, and what it costs in env steps/s.
 
 The decision (``ShieldWrapper.decide``: prediction of the 4 actions held for K = 5 steps, the
-batched robustness of the 17-clause paper formula, the veto and the MPC substitution) is timed
-at the states a forward-biased policy visits; the predictor alone is timed at the same states,
-so the shield's own share shows. Shielded and unshielded steps/s are measured on the same
+batched per-clause robustness of the 17-clause paper formula, the veto and the MPC substitution)
+is timed at the states a forward-biased policy visits, for the clause-aware rule (the default)
+and the paper's min rule side by side; the predictor alone is timed at the same states, so the
+shield's own share shows. Shielded and unshielded steps/s are measured on the same
 trajectory (the unshielded env replays the actions the shield executed), in this process.
 
     python benchmarks/shield_overhead.py [--steps 3000]
@@ -57,11 +58,14 @@ def run(
     return steps / (time.perf_counter() - start), executed
 
 
-def time_decisions(shield: ShieldWrapper[Any], steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """Decision and predictor-only times (us) at the states a forward-biased policy visits."""
+def time_decisions(
+    shield: ShieldWrapper[Any], other: ShieldWrapper[Any], steps: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Decision times of ``shield`` and ``other`` (another rule, same env) and predictor-only
+    times (us), at the states a forward-biased policy visits under ``shield``."""
     rng = np.random.default_rng(1)
     ids = load_split("val_unseen").ids
-    decide, predict, episode = [], [], 0
+    decide, decide_other, predict, episode = [], [], [], 0
     shield.reset(seed=episode, options={"episode_id": ids[episode]})
     for _ in range(steps):
         action = forward_biased(rng)
@@ -70,13 +74,16 @@ def time_decisions(shield: ShieldWrapper[Any], steps: int) -> tuple[np.ndarray, 
         t1 = time.perf_counter_ns()
         shield.predictor.predict_signals(shield._held)
         t2 = time.perf_counter_ns()
+        other.decide(action)
+        t3 = time.perf_counter_ns()
         decide.append(t1 - t0)
         predict.append(t2 - t1)
+        decide_other.append(t3 - t2)
         _, _, terminated, truncated, _ = shield.step(action)
         if terminated or truncated:
             episode += 1
             shield.reset(seed=episode, options={"episode_id": ids[episode]})
-    return np.array(decide) / 1e3, np.array(predict) / 1e3
+    return np.array(decide) / 1e3, np.array(decide_other) / 1e3, np.array(predict) / 1e3
 
 
 def main() -> None:
@@ -87,7 +94,9 @@ def main() -> None:
     def shielded() -> ShieldWrapper[Any]:
         return ShieldWrapper(gym.make("evoplan/CrowdNav-v0", config=CONFIG), FORMULA)
 
-    decide, predict = time_decisions(shielded(), args.steps)
+    shield = shielded()
+    paper_rule = ShieldWrapper(shield.env, FORMULA, decision="min")  # the same env, other rule
+    decide, decide_min, predict = time_decisions(shield, paper_rule, args.steps)
     _, executed = run(shielded(), args.steps)  # also warms the env's per-layout caches
     plain_sps, _ = run(gym.make("evoplan/CrowdNav-v0", config=CONFIG), args.steps, executed)
     shielded_sps, again = run(shielded(), args.steps)
@@ -101,6 +110,8 @@ def main() -> None:
         "decisions_timed": len(decide),
         "decision_us_median": float(np.median(decide)),
         "decision_us_p90": float(np.percentile(decide, 90)),
+        "min_rule_decision_us_median": float(np.median(decide_min)),
+        "min_rule_decision_us_p90": float(np.percentile(decide_min, 90)),
         "predict_signals_us_median": float(np.median(predict)),
         "shield_own_us_median": float(np.median(decide - predict)),
         "unshielded_steps_per_s": plain_sps,
@@ -108,8 +119,13 @@ def main() -> None:
     }
     atomic_write("results/shield_overhead.json", json.dumps(result, indent=2) + "\n")
     print(
-        f"decision (4 actions x K=5, 17 clauses): median {result['decision_us_median']:.0f} us "
-        f"(p90 {result['decision_us_p90']:.0f}); of which predict_signals "
+        f"decision (4 actions x K=5, 17 clauses), clause-aware rule: median "
+        f"{result['decision_us_median']:.0f} us (p90 {result['decision_us_p90']:.0f}); min rule: "
+        f"median {result['min_rule_decision_us_median']:.0f} us "
+        f"(p90 {result['min_rule_decision_us_p90']:.0f})"
+    )
+    print(
+        f"clause-aware decision: predict_signals "
         f"{result['predict_signals_us_median']:.0f} us, shield's own "
         f"{result['shield_own_us_median']:.0f} us"
     )

@@ -60,7 +60,7 @@ import json
 import math
 import numbers
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Literal, SupportsFloat, TypeVar
@@ -133,7 +133,11 @@ def rescale(formula: Formula, scales: Mapping[str, float]) -> Formula:
     """
     if isinstance(formula, Atom):
         scale = scales.get(formula.signal)
-        return formula if scale is None else Atom(formula.signal, formula.op, formula.threshold / scale)
+        return (
+            formula
+            if scale is None
+            else Atom(formula.signal, formula.op, formula.threshold / scale)
+        )
     if isinstance(formula, And | Or):
         return type(formula)(tuple(rescale(child, scales) for child in formula.children()))
     if isinstance(formula, Not):
@@ -310,6 +314,53 @@ def _formula_and_scales(
     return as_formula(spec), {}
 
 
+class _ClauseTable:
+    """Per-clause robustness at the first sample of a batch of traces, fast for the common case.
+
+    Clauses of the form ``G(x OP c)`` (unbounded, the bulk of mined formulas) are evaluated
+    together: one min (for ``>=``) or max (for ``<=``) per clause over the stacked traces, then
+    one vectorised subtraction. Every other clause goes through
+    :func:`~evoplan_gym.stl.clause_robustness`. The result is bit for bit that of
+    ``clause_robustness(formula, ...)``: a constant shift commutes exactly with min and max.
+    """
+
+    def __init__(self, formula: Formula, names: tuple[str, ...]) -> None:
+        clauses = conjuncts(formula)
+        atoms = {
+            i: clause.child
+            for i, clause in enumerate(clauses)
+            if isinstance(clause, Always)
+            and clause.interval is None
+            and isinstance(clause.child, Atom)
+        }
+        lower = [i for i, atom in atoms.items() if atom.sign > 0]  # x >= c: min(x) - c
+        upper = [i for i, atom in atoms.items() if atom.sign < 0]  # x <= c: c - max(x)
+        self.count = len(clauses)
+        self.lower, self.upper = np.array(lower, np.int64), np.array(upper, np.int64)
+        self.lower_rows = np.array([names.index(atoms[i].signal) for i in lower], np.int64)
+        self.upper_rows = np.array([names.index(atoms[i].signal) for i in upper], np.int64)
+        self.lower_c = np.array([atoms[i].threshold for i in lower])[:, None]
+        self.upper_c = np.array([atoms[i].threshold for i in upper])[:, None]
+        self.other = np.array([i for i in range(self.count) if i not in atoms], np.int64)
+        others = [clauses[i] for i in self.other]
+        self.rest: Formula | None = (
+            None if not others else others[0] if len(others) == 1 else And(tuple(others))
+        )
+        self.names = names
+
+    def __call__(self, stacked: _FloatArray) -> _FloatArray:
+        """``(n_clauses, N)`` from signals stacked as ``(len(names), N, K)``."""
+        out = np.empty((self.count, stacked.shape[1]))
+        if len(self.lower):
+            out[self.lower] = stacked[self.lower_rows].min(axis=-1) - self.lower_c
+        if len(self.upper):
+            out[self.upper] = self.upper_c - stacked[self.upper_rows].max(axis=-1)
+        if self.rest is not None:
+            traces = dict(zip(self.names, stacked, strict=True))
+            out[self.other] = clause_robustness(self.rest, traces)
+        return out
+
+
 class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
     """Veto actions whose predicted K-step rollout violates ``formula``; substitute by MPC.
 
@@ -412,9 +463,24 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         self._held: _IntArray = np.repeat(self._actions[:, None], self.horizon, axis=1)
         self._safe = _action_index(self.predictor.safe_action, space)
         self._names = tuple(sorted(self.formula.signals | set(self.imminence or ())))
+        self._table = _ClauseTable(self._scored, self._names)
+        self._all = np.ones(len(self.clauses), dtype=bool)
+        self._all_indices = tuple(range(len(self.clauses)))
+        gate = self.imminence or {}
+        self._gate_rows = (
+            np.array([self._names.index(name) for name in gate], np.int64) if gate else None
+        )
+        self._gate_c = np.array(list(gate.values())) if gate else None
+        self._scale_rows = (
+            np.array([self.scales.get(name, 1.0) for name in self._names])[:, None, None]
+            if self.scales
+            else None
+        )
         self._pending: npt.NDArray[np.float64] | None = None
         self._last_obs: Any = None
         self._needs_reset = True
+        #: The decision of the latest :meth:`step` (``None`` before the first).
+        self.last_decision: ShieldDecision | None = None
         self._steps = self._vetoes = self._faults = 0
 
     @classmethod
@@ -519,67 +585,88 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
 
     # --- prediction and robustness ----------------------------------------------------------
 
-    def _predict(self, plans: _IntArray) -> tuple[_FloatArray, dict[str, _FloatArray]]:
+    def _predict(self, plans: _IntArray) -> tuple[_FloatArray, _FloatArray]:
         """Per-clause robustness ``(n_clauses, N)`` of every plan ``(N, L)`` at its first
-        predicted tick, in one batched call, and the checked prediction.
+        predicted tick, in one batched call, and the checked prediction stacked in
+        ``self._names`` order, ``(signals, N, L)``.
 
         :raises _PredictionError: the predictor raised or returned something unusable.
         """
         try:
             raw = self.predictor.predict_signals(plans)
         except Exception as exc:  # any predictor bug is a fault, never a crashed episode
-            raise _PredictionError(
-                f"predict_signals raised {type(exc).__name__}: {exc}"
-            ) from exc
+            raise _PredictionError(f"predict_signals raised {type(exc).__name__}: {exc}") from exc
         if not isinstance(raw, Mapping):
             raise _PredictionError(
                 f"predict_signals returned {type(raw).__name__}, not a dict of arrays"
             )
-        predicted: dict[str, _FloatArray] = {}
+        try:
+            stacked = np.array([raw[name] for name in self._names], dtype=np.float64)
+        except (KeyError, TypeError, ValueError):
+            stacked = None
+        if stacked is None or stacked.shape != (len(self._names), *plans.shape):
+            raise _PredictionError(self._diagnose(raw, plans.shape))
+        if not np.isfinite(stacked).all():
+            bad = [
+                name
+                for name, row in zip(self._names, stacked, strict=True)
+                if not np.isfinite(row).all()
+            ]
+            raise _PredictionError(f"predict_signals returned non-finite values for {bad[0]!r}")
+        scaled = stacked if self._scale_rows is None else stacked / self._scale_rows
+        return self._table(scaled), stacked
+
+    def _diagnose(self, raw: Mapping[str, Any], shape: tuple[int, ...]) -> str:
+        """Say what is wrong with a prediction that did not stack to ``(signals, N, K)``."""
         for name in self._names:
             if name not in raw:
-                raise _PredictionError(f"predict_signals returned no {name!r}")
+                return f"predict_signals returned no {name!r}"
             try:
                 values = np.asarray(raw[name], dtype=np.float64)
-            except (TypeError, ValueError) as exc:
-                raise _PredictionError(
-                    f"predict_signals returned non-numeric values for {name!r}"
-                ) from exc
-            if values.shape != plans.shape:
-                raise _PredictionError(
-                    f"predict_signals returned shape {values.shape} for {name!r}, expected "
-                    f"{plans.shape}"
+            except (TypeError, ValueError):
+                return f"predict_signals returned non-numeric values for {name!r}"
+            if values.shape != shape:
+                return (
+                    f"predict_signals returned shape {values.shape} for {name!r}, expected {shape}"
                 )
-            if not np.isfinite(values).all():
-                raise _PredictionError(f"predict_signals returned non-finite values for {name!r}")
-            predicted[name] = values
-        traces = {
-            name: predicted[name] / self.scales[name] if name in self.scales else predicted[name]
-            for name in self._names
-        }
-        return clause_robustness(self._scored, traces), predicted
+        return "predict_signals returned arrays that do not stack"
 
-    def _imminence(self, predicted: Mapping[str, _FloatArray], row: int) -> float | None:
-        if self.imminence is None:
+    def _imminence(self, stacked: _FloatArray, row: int) -> float | None:
+        if self._gate_rows is None:
             return None
-        return min(float(predicted[name][row].min()) - t for name, t in self.imminence.items())
+        return float((stacked[self._gate_rows, row].min(axis=-1) - self._gate_c).min())
 
-    def _enforced(self, per_clause: _FloatArray) -> npt.NDArray[np.bool_]:
-        """Which clauses decide: all (``min``), else those some candidate certifies."""
-        if self.decision == "min":
-            return np.ones(len(per_clause), dtype=bool)
-        avoidable: npt.NDArray[np.bool_] = per_clause.max(axis=1) - self.margin >= 0
-        return avoidable if avoidable.any() else np.ones(len(per_clause), dtype=bool)
+    def _avoidable(self, per_clause: _FloatArray) -> tuple[npt.NDArray[np.bool_], np.ndarray]:
+        """Which clauses decide (all under ``min``, else those some candidate certifies, or all
+        when none does), and the indices of the unavoidable ones."""
+        avoidable = per_clause.max(axis=1) >= self.margin
+        unavoidable = np.flatnonzero(~avoidable)
+        if self.decision == "min" or not len(unavoidable) or not avoidable.any():
+            return self._all, unavoidable
+        return avoidable, unavoidable
 
     def _scores(
         self, per_clause: _FloatArray, enforced: npt.NDArray[np.bool_]
     ) -> tuple[_FloatArray, _FloatArray]:
         """Robustness over the enforced clauses less the margin, and over the rest (the
         tie-break; +inf when every clause is enforced)."""
+        if enforced is self._all:
+            rho = per_clause.min(axis=0)
+            return rho - self.margin if self.margin else rho, np.full(len(rho), np.inf)
         rho = per_clause[enforced].min(axis=0) - self.margin
-        rest = per_clause[~enforced]
-        tie = rest.min(axis=0) if len(rest) else np.full(per_clause.shape[1], np.inf)
-        return rho, tie
+        return rho, per_clause[~enforced].min(axis=0)
+
+    def realised_robustness(
+        self, signals: Sequence[Mapping[str, float]], decision: ShieldDecision
+    ) -> float:
+        """The robustness of ``decision``'s enforced clauses over observed signals (one
+        ``info["signals"]`` per step after it), in the same scaled units as its prediction:
+        what :mod:`~evoplan_gym.wrappers.calibration` compares ``rho_executed`` with."""
+        stacked = np.array([[[row[name] for row in signals]] for name in self._names], np.float64)
+        if self._scale_rows is not None:
+            stacked = stacked / self._scale_rows
+        per_clause = self._table(stacked)[:, 0]
+        return float(per_clause[list(decision.enforced)].min())
 
     # --- the decision -----------------------------------------------------------------------
 
@@ -634,16 +721,14 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             )
 
     def _decide(self, index: int) -> ShieldDecision:
-        per_clause, predicted = self._predict(self._held)
-        enforced = self._enforced(per_clause)
+        per_clause, stacked = self._predict(self._held)
+        enforced, missed = self._avoidable(per_clause)
         rho, tie = self._scores(per_clause, enforced)
-        unavoidable = tuple(
-            text
-            for text, best in zip(self._clause_texts, per_clause.max(axis=1), strict=True)
-            if best - self.margin < 0
+        unavoidable = tuple(self._clause_texts[i] for i in missed)
+        kept = (
+            self._all_indices if enforced is self._all else tuple(np.flatnonzero(enforced).tolist())
         )
-        kept = tuple(int(i) for i in np.flatnonzero(enforced))
-        imminence = self._imminence(predicted, index)
+        imminence = self._imminence(stacked, index)
         imminent = imminence is None or imminence < 0
         rho_proposed = float(rho[index])
         if rho_proposed >= 0 or not imminent:
@@ -701,9 +786,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         best = _lexicographic_argmax(score, tie)
         return plans[best], float(rho[best])
 
-    def _beam(
-        self, enforced: npt.NDArray[np.bool_]
-    ) -> tuple[_IntArray, _FloatArray, _FloatArray]:
+    def _beam(self, enforced: npt.NDArray[np.bool_]) -> tuple[_IntArray, _FloatArray, _FloatArray]:
         """Beam search over K-step sequences, keeping the B best prefixes by robustness.
 
         One batched prediction and robustness call per depth; the B survivors are returned
@@ -743,7 +826,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         """
         if self._needs_reset:
             raise gym.error.ResetNeeded("ShieldWrapper: call reset() before step()")
-        decision = self.decide(action)
+        decision = self.last_decision = self.decide(action)
         obs, reward, terminated, truncated, info = self.env.step(np.int64(decision.executed))
         self._last_obs, self._pending = obs, None
         self._steps += 1
