@@ -59,6 +59,8 @@ class STLMonitor(gym.Wrapper[ObsType, ActType, ObsType, ActType]):
 
     :param env: any env reporting the formula's signals in ``info["signals"]``.
     :param formula: a :class:`~evoplan_gym.stl.Formula`, its text, or an ``.stl`` file path.
+    :raises MissingSignalError: the env declares ``signal_names`` and the formula reads a
+        signal not among them (with a did-you-mean), at construction rather than at ``reset``.
     """
 
     def __init__(
@@ -66,6 +68,12 @@ class STLMonitor(gym.Wrapper[ObsType, ActType, ObsType, ActType]):
     ) -> None:
         super().__init__(env)
         self.formula = as_formula(formula)
+        try:
+            declared = env.get_wrapper_attr("signal_names")
+        except AttributeError:
+            declared = None  # the env only reports info["signals"]: checked at reset()
+        if declared is not None:
+            self.formula.require_signals(declared, where=f"the signal_names of {env.unwrapped}")
         self._clauses = conjuncts(self.formula)
         self._names = tuple(sorted(self.formula.signals))
         self._buffer = np.zeros((len(self._names), 64))
