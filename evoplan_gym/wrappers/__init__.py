@@ -12,7 +12,9 @@ SB3 glue (the prior from the main process, which action enters the buffer) lives
 from evoplan_gym.wrappers.monitor import STLMonitor
 from evoplan_gym.wrappers.shield import (
     PriorFn,
+    ShieldConfig,
     ShieldDecision,
+    ShieldFault,
     ShieldWrapper,
     StopOnVetoWrapper,
     prior_bonus,
@@ -21,7 +23,9 @@ from evoplan_gym.wrappers.shield import (
 __all__ = [
     "PriorFn",
     "STLMonitor",
+    "ShieldConfig",
     "ShieldDecision",
+    "ShieldFault",
     "ShieldWrapper",
     "StopOnVetoWrapper",
     "prior_bonus",
