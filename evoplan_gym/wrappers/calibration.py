@@ -120,7 +120,7 @@ def plan_outcomes(
         after: list[Mapping[str, float]] = []
         done = False
         while not done:
-            obs, _, terminated, truncated, info = shield.step(policy(obs, info))
+            obs, _, terminated, truncated, info = shield.step(np.int64(policy(obs, info)))
             assert shield.last_decision is not None
             decisions.append(shield.last_decision)
             after.append(info["signals"])
