@@ -30,7 +30,11 @@ import evoplan_gym  # noqa: F401 (registers the envs)
 from evoplan_gym.atomic_io import atomic_write
 from evoplan_gym.policies.driving_drivers import LapseDriver
 from evoplan_gym.wrappers import ShieldWrapper, StopOnVetoWrapper
-from evoplan_gym.wrappers.calibration import conformal_quantile, plan_outcomes
+from evoplan_gym.wrappers.calibration import (
+    conformal_quantile,
+    plan_outcomes,
+    predicted_robustness,
+)
 
 CONFIG = "configs/shield/driving.yaml"
 LAYOUTS = ("grid", "single")
@@ -126,7 +130,7 @@ def calibrate(routes: int) -> dict[str, Any]:
         for decision, realised in plan_outcomes(shield, LapseDriver(), runs, progress=layout):
             steps += 1
             if realised is not None:
-                scores.append(decision.rho_executed - realised)
+                scores.append(predicted_robustness(decision) - realised)
     return {
         "split": "train",
         "routes_per_layout": routes,

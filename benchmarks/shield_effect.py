@@ -49,7 +49,12 @@ from evoplan_gym.atomic_io import atomic_write
 from evoplan_gym.envs.crowdnav.episodes import load_split
 from evoplan_gym.policies.crowdnav_experts import CrowdNavExpert, ForwardGreedyPolicy
 from evoplan_gym.wrappers import ShieldWrapper, StopOnVetoWrapper
-from evoplan_gym.wrappers.calibration import audit_margin, conformal_quantile, plan_outcomes
+from evoplan_gym.wrappers.calibration import (
+    audit_margin,
+    conformal_quantile,
+    plan_outcomes,
+    predicted_robustness,
+)
 
 SHIELD_CONFIG = "configs/shield/crowdnav.yaml"
 FORMULAS = {
@@ -225,6 +230,8 @@ def _tasks(experiment: str, episodes: int) -> Iterator[Task]:
             for formula in FORMULAS:
                 for rule in ("min", "clause"):
                     yield ("forward_biased", formula, rule, "none", i, 20)
+            for formula in ("mixed", "mixed_sectors"):  # where a wall clause can mask
+                yield ("forward_biased", formula, "avoidable", "none", i, 20)
         elif experiment == "gates":
             for gate in ("none", "former", "default"):
                 yield ("forward_biased", "mixed", "clause", gate, i, 20)
@@ -302,7 +309,7 @@ def run_margin(episodes: int) -> None:
     ):
         steps += 1
         if realised is not None:
-            scores.append(decision.rho_executed - realised)
+            scores.append(predicted_robustness(decision) - realised)
     held_out = [
         {"seed": i, "options": {"episode_id": episode_id}}
         for i, episode_id in enumerate(stratified("val_unseen", episodes))

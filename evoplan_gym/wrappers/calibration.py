@@ -42,6 +42,7 @@ __all__ = [
     "calibrate_shield",
     "conformal_quantile",
     "plan_outcomes",
+    "predicted_robustness",
 ]
 
 #: ``(obs, info) -> action``; a ``reset(seed=...)`` method, if any, is called every episode.
@@ -95,6 +96,12 @@ class MarginAudit:
     steps: int
     vetoes: int
     faults: int
+
+
+def predicted_robustness(decision: ShieldDecision) -> float:
+    """The predicted robustness of the executed plan on the clauses the decision enforced
+    absolutely (all, or the avoidable ones), before the margin: what is calibrated."""
+    return min(decision.clause_rho[i] for i in decision.enforced)
 
 
 def plan_outcomes(
@@ -175,7 +182,7 @@ def calibrate_shield(
     for decision, realised in outcomes:
         steps += 1
         if realised is not None:
-            scores.append(decision.rho_executed - realised)
+            scores.append(predicted_robustness(decision) - realised)
     ordered = np.sort(np.array(scores))
     quantile = conformal_quantile(ordered, delta)
     calibration = Calibration(
@@ -208,7 +215,7 @@ def audit_margin(
         steps += 1
         vetoes += decision.vetoed
         faults += decision.fault is not None
-        if realised is not None and decision.rho_executed >= 0:
+        if realised is not None and predicted_robustness(decision) - shield.margin >= 0:
             certified += 1
             violated += realised < 0
     return MarginAudit(

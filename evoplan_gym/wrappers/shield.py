@@ -10,12 +10,17 @@ Wrappers in this module (the paper's appendix "Shield mechanism"):
 
 **Clause-aware decisions** (the default, ``decision="clause"``). Robustness is computed per
 top-level clause for every candidate. A clause that no candidate satisfies at this step (a wall
-closer than a clearance floor, whatever the robot does) is *unavoidable* now: it is reported,
-but it does not decide, so it cannot mask an avoidable pedestrian clause. The decision enforces
-the avoidable clauses: veto when the proposed action violates one, substitute by their
-robustness (ties broken by the unavoidable clauses). When no clause is avoidable, every clause
-is enforced: the least-violating candidate wins. ``decision="min"`` is the paper's pure rule on
-the min over all clauses, kept so it can be reported beside it.
+closer than a clearance floor, whatever the robot does) is *unavoidable* now: it must not mask
+the others, yet making it worse than necessary still counts. Candidates are ranked
+lexicographically: first whether they keep the avoidable clauses, then the unavoidable clauses,
+each measured against the best any candidate achieves (the least-violating candidate scores 0),
+then the avoidable clauses' margin (plus the ``alpha`` prior). The proposed action is vetoed
+when it violates an avoidable clause or does worse than necessary on an unavoidable one. With no
+unavoidable clause (or no avoidable one) this is the paper's rule, ``decision="min"``: veto when
+the min over all clauses is negative, substitute the argmax of the min. ``decision="avoidable"``
+lets only the avoidable clauses decide (unavoidable ones merely break ties); it is kept because
+it fails where a pedestrian clause itself becomes unavoidable (a person already inside the
+floor): measured in ``results/shield_effect.json``.
 
 The env must implement :class:`~evoplan_gym.predictor.SignalPredictor`; the shield never steps
 the real env to look ahead and never touches its RNG. A predictor that raises or returns the
@@ -102,8 +107,9 @@ __all__ = [
 ObsType = TypeVar("ObsType")
 #: ``obs -> probabilities``: the policy's ``pi(b | obs)`` for every action ``b`` of the space.
 PriorFn = Callable[[Any], npt.ArrayLike]
-#: ``"clause"``: enforce the avoidable clauses (the default); ``"min"``: the paper's min rule.
-Decision = Literal["clause", "min"]
+#: ``"clause"``: clause-aware (the default); ``"avoidable"``: only avoidable clauses decide;
+#: ``"min"``: the paper's min rule.
+Decision = Literal["clause", "avoidable", "min"]
 #: What a predictor fault does: execute ``safe_action`` and report it, or raise.
 OnFault = Literal["safe_action", "raise"]
 _IntArray = npt.NDArray[np.int64]
@@ -169,7 +175,10 @@ class ShieldDecision:
     :param plan: the K-step action sequence ``executed`` starts (``executed`` held for MPC).
     :param veto_clause: the text of the enforced clause ``proposed`` violated most, on a veto.
     :param unavoidable: the texts of the clauses no candidate satisfied at this step.
-    :param enforced: the indices (into ``conjuncts(formula)``) of the clauses the decision used.
+    :param enforced: the indices (into ``conjuncts(formula)``) of the clauses enforced
+        absolutely (all, or the avoidable ones): what a conformal margin is calibrated on.
+    :param clause_rho: the predicted robustness of each clause for ``plan`` (scaled, before the
+        margin).
     :param fault: why the prediction could not be used (the shield then executed
         ``safe_action``), else ``None``.
     """
@@ -185,6 +194,7 @@ class ShieldDecision:
     veto_clause: str | None = None
     unavoidable: tuple[str, ...] = ()
     enforced: tuple[int, ...] = ()
+    clause_rho: tuple[float, ...] = ()
     fault: str | None = None
 
     def as_info(self) -> dict[str, Any]:
@@ -210,7 +220,8 @@ class ShieldConfig:
     :param alpha: weight of the policy prior (0: pure robustness argmax).
     :param epsilon: floor of ``pi(b)`` inside the log.
     :param beam_width: ``null``: single-step MPC; B: beam search over K-step sequences.
-    :param decision: ``clause`` (avoidable clauses decide) or ``min`` (the paper's rule).
+    :param decision: ``clause`` (clause-aware, the default), ``avoidable`` or ``min`` (the
+        paper's rule); see :mod:`evoplan_gym.wrappers.shield`.
     :param scales: signal -> scale its robustness is divided by (added to the formula file's
         ``# scales:`` header, overriding it per signal).
     :param margin: conformal robustness margin q (see
@@ -391,7 +402,8 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         It is pickled with the wrapper, so for SubprocVecEnv training use
         :class:`~evoplan_gym.integrations.sb3.ShieldedPolicy` instead, which computes
         probabilities in the main process.
-    :param decision: ``"clause"`` (avoidable clauses decide) or ``"min"`` (the paper's rule).
+    :param decision: ``"clause"`` (clause-aware), ``"avoidable"`` or ``"min"`` (the paper's
+        rule); see the module docstring.
     :param scales: signal -> positive scale; an atom's robustness is divided by its signal's
         scale (see :func:`rescale`). A formula file's ``# scales: name=value, ...`` header is
         read too; these override it per signal.
@@ -442,8 +454,10 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             raise ValueError(f"ShieldWrapper: alpha must be a finite number >= 0, got {alpha!r}")
         if not 0 < epsilon <= 1:
             raise ValueError(f"ShieldWrapper: epsilon must be in (0, 1], got {epsilon!r}")
-        if decision not in ("clause", "min"):
-            raise ValueError(f"ShieldWrapper: decision must be 'clause' or 'min', got {decision!r}")
+        if decision not in ("clause", "avoidable", "min"):
+            raise ValueError(
+                f"ShieldWrapper: decision must be 'clause', 'avoidable' or 'min', got {decision!r}"
+            )
         if on_fault not in ("safe_action", "raise"):
             raise ValueError(
                 f"ShieldWrapper: on_fault must be 'safe_action' or 'raise', got {on_fault!r}"
@@ -465,6 +479,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         self._names = tuple(sorted(self.formula.signals | set(self.imminence or ())))
         self._table = _ClauseTable(self._scored, self._names)
         self._all = np.ones(len(self.clauses), dtype=bool)
+        self._margins = np.full(len(self.clauses), self.margin)
         self._all_indices = tuple(range(len(self.clauses)))
         gate = self.imminence or {}
         self._gate_rows = (
@@ -636,32 +651,50 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             return None
         return float((stacked[self._gate_rows, row].min(axis=-1) - self._gate_c).min())
 
-    def _avoidable(self, per_clause: _FloatArray) -> tuple[npt.NDArray[np.bool_], np.ndarray]:
-        """Which clauses decide (all under ``min``, else those some candidate certifies, or all
-        when none does), and the indices of the unavoidable ones."""
-        avoidable = per_clause.max(axis=1) >= self.margin
-        unavoidable = np.flatnonzero(~avoidable)
-        if self.decision == "min" or not len(unavoidable) or not avoidable.any():
-            return self._all, unavoidable
-        return avoidable, unavoidable
+    def _view(self, per_clause: _FloatArray) -> _View:
+        """How this step's decision reads the clauses, from the held candidates' robustness."""
+        best = per_clause.max(axis=1)
+        avoidable = best >= self.margin
+        if self.decision == "min" or avoidable.all() or not avoidable.any():
+            return _View("min", self._all, best)  # no unavoidable clause, or nothing avoidable
+        return _View(self.decision, avoidable, best)
 
-    def _scores(
-        self, per_clause: _FloatArray, enforced: npt.NDArray[np.bool_]
-    ) -> tuple[_FloatArray, _FloatArray]:
-        """Robustness over the enforced clauses less the margin, and over the rest (the
-        tie-break; +inf when every clause is enforced)."""
-        if enforced is self._all:
+    def _keys(self, per_clause: _FloatArray, view: _View) -> tuple[_FloatArray, list[_FloatArray]]:
+        """The decision's robustness of each candidate (veto when negative) and its ranking
+        keys, most significant first; the policy prior is added to ``keys[-1]``.
+
+        - ``min``: the min over the enforced clauses, less the margin.
+        - ``avoidable``: that over the avoidable clauses, ties broken by the others.
+        - ``clause``: avoidable clauses first (only whether they hold); then the unavoidable
+          ones, each relative to the best any candidate achieves (so the least-violating
+          candidate scores 0); then the avoidable clauses' margin.
+        """
+        if view.rule == "min":
             rho = per_clause.min(axis=0)
-            return rho - self.margin if self.margin else rho, np.full(len(rho), np.inf)
-        rho = per_clause[enforced].min(axis=0) - self.margin
-        return rho, per_clause[~enforced].min(axis=0)
+            rho = rho - self.margin if self.margin else rho
+            return rho, [rho]
+        avoidable = per_clause[view.avoidable].min(axis=0) - self.margin
+        if view.rule == "avoidable":
+            return avoidable, [avoidable, per_clause[~view.avoidable].min(axis=0)]
+        unavoidable = ~view.avoidable
+        relative = (per_clause[unavoidable] - view.best[unavoidable, None]).min(axis=0)
+        rho = np.minimum(avoidable, relative)
+        return rho, [np.minimum(avoidable, 0.0), relative, avoidable]
+
+    def _offsets(self, view: _View) -> _FloatArray:
+        """What each clause's robustness is judged against: the margin, or for an unavoidable
+        clause under ``clause`` the best any candidate achieves."""
+        if view.rule != "clause":
+            return self._margins
+        return np.where(view.avoidable, self.margin, view.best)
 
     def realised_robustness(
         self, signals: Sequence[Mapping[str, float]], decision: ShieldDecision
     ) -> float:
         """The robustness of ``decision``'s enforced clauses over observed signals (one
-        ``info["signals"]`` per step after it), in the same scaled units as its prediction:
-        what :mod:`~evoplan_gym.wrappers.calibration` compares ``rho_executed`` with."""
+        ``info["signals"]`` per step after it), in the same scaled units as its prediction
+        ``min(decision.clause_rho[i] for i in decision.enforced)``: what
+        :mod:`~evoplan_gym.wrappers.calibration` compares."""
         stacked = np.array([[[row[name] for row in signals]] for name in self._names], np.float64)
         if self._scale_rows is not None:
             stacked = stacked / self._scale_rows
@@ -722,11 +755,13 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
 
     def _decide(self, index: int) -> ShieldDecision:
         per_clause, stacked = self._predict(self._held)
-        enforced, missed = self._avoidable(per_clause)
-        rho, tie = self._scores(per_clause, enforced)
-        unavoidable = tuple(self._clause_texts[i] for i in missed)
-        kept = (
-            self._all_indices if enforced is self._all else tuple(np.flatnonzero(enforced).tolist())
+        view = self._view(per_clause)
+        rho, _ = self._keys(per_clause, view)
+        unavoidable = tuple(self._clause_texts[i] for i in np.flatnonzero(view.best < self.margin))
+        enforced = (
+            self._all_indices
+            if view.avoidable is self._all
+            else tuple(np.flatnonzero(view.avoidable).tolist())
         )
         imminence = self._imminence(stacked, index)
         imminent = imminence is None or imminence < 0
@@ -742,10 +777,13 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
                 imminent,
                 tuple(self._held[index].tolist()),
                 unavoidable=unavoidable,
-                enforced=kept,
+                enforced=enforced,
+                clause_rho=tuple(per_clause[:, index].tolist()),
             )
-        worst = kept[int(np.argmin(per_clause[list(kept), index]))]
-        chosen, rho_chosen = self._substitute(index, self._held, rho, tie, enforced)
+        judged = per_clause[:, index] - self._offsets(view)
+        if view.rule == "avoidable":
+            judged = np.where(view.avoidable, judged, np.inf)
+        chosen, rho_chosen, clause_rho = self._substitute(index, self._held, per_clause, view)
         return ShieldDecision(
             int(self._actions[index]),
             int(chosen[0]),
@@ -755,57 +793,54 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             imminence,
             imminent,
             tuple(chosen.tolist()),
-            veto_clause=self._clause_texts[worst],
+            veto_clause=self._clause_texts[int(np.argmin(judged))],
             unavoidable=unavoidable,
-            enforced=kept,
+            enforced=enforced,
+            clause_rho=tuple(clause_rho.tolist()),
         )
 
     def _substitute(
-        self,
-        proposed: int,
-        plans: _IntArray,
-        rho: _FloatArray,
-        tie: _FloatArray,
-        enforced: npt.NDArray[np.bool_],
-    ) -> tuple[_IntArray, float]:
-        """Pick the plan to start on a veto, from the held plans and their scores.
+        self, proposed: int, plans: _IntArray, per_clause: _FloatArray, view: _View
+    ) -> tuple[_IntArray, float, _FloatArray]:
+        """Pick the plan to start on a veto, from the held plans (and the beam's).
 
         :param proposed: index of the vetoed action.
-        :param rho: robustness over the enforced clauses (less the margin), per plan.
-        :param tie: robustness over the other clauses, per plan: breaks exact ties.
-        :returns: the chosen plan (its first action is executed) and its ``rho``.
+        :param per_clause: per-clause robustness of ``plans``, ``(n_clauses, N)``.
+        :returns: the chosen plan (its first action is executed), its decision robustness and
+            its per-clause robustness.
         """
         if self.beam_width is not None:
-            beam, beam_rho, beam_tie = self._beam(enforced)
+            beam, beam_clauses = self._beam(view)
             plans = np.concatenate([plans, beam])
-            rho, tie = np.concatenate([rho, beam_rho]), np.concatenate([tie, beam_tie])
-        score = rho
+            per_clause = np.concatenate([per_clause, beam_clauses], axis=1)
+        rho, keys = self._keys(per_clause, view)
         if self.alpha > 0:
             prior = prior_bonus(self._probabilities(proposed), self.alpha, self.epsilon)
-            score = rho + prior[plans[:, 0] - int(self._space.start)]
-        best = _lexicographic_argmax(score, tie)
-        return plans[best], float(rho[best])
+            keys[-1] = keys[-1] + prior[plans[:, 0] - int(self._space.start)]
+        best = _lexicographic_argmax(keys)
+        return plans[best], float(rho[best]), per_clause[:, best]
 
-    def _beam(self, enforced: npt.NDArray[np.bool_]) -> tuple[_IntArray, _FloatArray, _FloatArray]:
-        """Beam search over K-step sequences, keeping the B best prefixes by robustness.
+    def _beam(self, view: _View) -> tuple[_IntArray, _FloatArray]:
+        """Beam search over K-step sequences, keeping the B best prefixes by the decision's
+        ranking keys (this step's view of the clauses).
 
         One batched prediction and robustness call per depth; the B survivors are returned
-        with their scores over the ``enforced`` clauses and the rest.
+        with their per-clause robustness.
         """
         assert self.beam_width is not None
         n = len(self._actions)
         prefixes: _IntArray = np.empty((1, 0), dtype=np.int64)
-        rho = tie = np.zeros(1)
+        per_clause = np.zeros((len(self.clauses), 1))
         for _ in range(self.horizon):
             plans = np.concatenate(
                 [np.repeat(prefixes, n, axis=0), np.tile(self._actions, len(prefixes))[:, None]],
                 axis=1,
             )
             per_clause, _ = self._predict(plans)
-            rho, tie = self._scores(per_clause, enforced)
-            keep = np.lexsort((-tie, -rho))[: self.beam_width]
-            prefixes, rho, tie = plans[keep], rho[keep], tie[keep]
-        return prefixes, rho, tie
+            _, keys = self._keys(per_clause, view)
+            keep = np.lexsort([-key for key in reversed(keys)])[: self.beam_width]
+            prefixes, per_clause = plans[keep], per_clause[:, keep]
+        return prefixes, per_clause
 
     # --- gymnasium API ----------------------------------------------------------------------
 
@@ -840,10 +875,24 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         return obs, reward, terminated, truncated, {**info, "shield": report}
 
 
-def _lexicographic_argmax(score: _FloatArray, tie: _FloatArray) -> int:
-    """The first index maximising ``score``, ties broken by the larger ``tie``."""
-    best = np.flatnonzero(score == score.max())
-    return int(best[np.argmax(tie[best])])
+def _lexicographic_argmax(keys: list[_FloatArray]) -> int:
+    """The first index maximising ``keys[0]``, ties broken by ``keys[1]``, and so on."""
+    candidates = np.arange(len(keys[0]))
+    for key in keys:
+        values = key[candidates]
+        candidates = candidates[values == values.max()]
+    return int(candidates[0])
+
+
+@dataclass(frozen=True)
+class _View:
+    """How one step's decision reads the clauses: the rule in force (``min`` also where no
+    clause is unavoidable, or none avoidable), which clauses are avoidable (some held
+    candidate certifies them), and each clause's best robustness over the held candidates."""
+
+    rule: Literal["min", "avoidable", "clause"]
+    avoidable: npt.NDArray[np.bool_]
+    best: _FloatArray
 
 
 class StopOnVetoWrapper(ShieldWrapper[ObsType]):
@@ -879,11 +928,7 @@ class StopOnVetoWrapper(ShieldWrapper[ObsType]):
     _unused_config_keys: ClassVar[tuple[str, ...]] = ("alpha", "epsilon", "beam_width")
 
     def _substitute(
-        self,
-        proposed: int,
-        plans: _IntArray,
-        rho: _FloatArray,
-        tie: _FloatArray,
-        enforced: npt.NDArray[np.bool_],
-    ) -> tuple[_IntArray, float]:
-        return plans[self._safe], float(rho[self._safe])
+        self, proposed: int, plans: _IntArray, per_clause: _FloatArray, view: _View
+    ) -> tuple[_IntArray, float, _FloatArray]:
+        rho, _ = self._keys(per_clause, view)
+        return plans[self._safe], float(rho[self._safe]), per_clause[:, self._safe]

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import doctest
+from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
 import evoplan_gym.wrappers.monitor as monitor_module
-from evoplan_gym.stl import clause_robustness, parse, robustness_trace
+from evoplan_gym.stl import MissingSignalError, clause_robustness, parse, robustness_trace
 from evoplan_gym.wrappers import ShieldWrapper, STLMonitor
 from tests.helpers.corridor import FORWARD, CorridorEnv
 
@@ -62,10 +64,25 @@ def test_audits_what_a_shield_executed() -> None:
     assert info["stl"]["binding_clause"] == "G(gap >= 1.0)"
 
 
-def test_a_missing_signal_is_named() -> None:
-    env = STLMonitor(CorridorEnv(), "G(clearance >= 1.0)")
+def test_an_unknown_signal_fails_at_construction_with_a_did_you_mean() -> None:
+    with pytest.raises(MissingSignalError, match=r"'gapp' \(did you mean 'gap'\?\)"):
+        STLMonitor(CorridorEnv(), "G(gapp >= 1.0)")
+
+
+def test_a_missing_signal_of_an_env_without_signal_names_is_named_at_reset() -> None:
+    env = STLMonitor(_Bare(), "G(clearance >= 1.0)")
     with pytest.raises(KeyError, match=r"lacks \['clearance'\]"):
         env.reset(seed=0)
+
+
+class _Bare(gym.Env[np.ndarray, int]):
+    action_space = gym.spaces.Discrete(1)
+    observation_space = gym.spaces.Box(-1.0, 1.0, (1,))
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        return np.zeros(1, np.float32), {"signals": {"gap": 1.0}}
 
 
 def test_long_episodes_grow_the_buffer() -> None:
