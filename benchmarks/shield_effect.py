@@ -10,8 +10,9 @@ Experiments:
 
 - ``effect``: a forward-biased policy (FORWARD 80% of steps, else a uniform action), 20 humans,
   default shield settings (no gate), shield off / MPC with the paper's min rule / MPC with the
-  clause-aware rule; collisions whose cause is not ``human_into_static`` (the bar: clause-aware
-  at most half of off) and veto rates.
+  clause-aware rule (the default), and on the two mixed formulas also the ``avoidable`` rule
+  (only avoidable clauses decide); collisions whose cause is not ``human_into_static`` (the
+  bar: clause-aware at most half of off) and veto rates.
 - ``gates``: the same policy and ``crowdnav_mixed``, clause-aware MPC, no gate / the former
   recommended gate (1.0 m) / the ``default`` profile of ``configs/shield/crowdnav.yaml``;
   how many episodes each gate leaves identical to no gate.

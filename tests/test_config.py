@@ -1,4 +1,5 @@
-"""Tests for evoplan_gym.config: YAML experiment files into dataclasses, strictly."""
+"""Tests for evoplan_gym.config: YAML experiment files into dataclasses, strictly (on a made-up
+schema; the real ShieldConfig is tested in tests/wrappers/test_shield_config.py)."""
 
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ class Monitor(enum.Enum):
 
 
 @dataclass
-class ShieldConfig:
+class LookaheadConfig:
     horizon: int
     alpha: float = 0.5
     imminence: dict[str, float] | None = None
@@ -45,7 +46,7 @@ class EnvConfig:
 
 @dataclass
 class Experiment:
-    shield: ShieldConfig
+    shield: LookaheadConfig
     envs: list[EnvConfig] = field(default_factory=list)
     goal_xy: tuple[float, float] = (0.0, 0.0)
     seeds: tuple[int, ...] = (0,)
@@ -76,7 +77,7 @@ extra: {anything: [1, 2]}
 """
 
 FULL = Experiment(
-    shield=ShieldConfig(
+    shield=LookaheadConfig(
         horizon=8,
         alpha=0.25,
         imminence={"human": 0.5, "wall": 0.2},
@@ -106,7 +107,7 @@ def config_error(tmp_path: Path, text: str) -> str:
 
 
 def test_missing_keys_take_the_dataclass_defaults() -> None:
-    assert from_dict(Experiment, {"shield": {"horizon": 5}}) == Experiment(ShieldConfig(5))
+    assert from_dict(Experiment, {"shield": {"horizon": 5}}) == Experiment(LookaheadConfig(5))
 
 
 def test_full_yaml_file_loads_every_field_type(tmp_path: Path) -> None:
@@ -123,7 +124,7 @@ def test_load_config_accepts_str_path_and_mapping(tmp_path: Path) -> None:
 
 
 def test_enum_by_value_and_literal() -> None:
-    shield = from_dict(ShieldConfig, {"horizon": 1, "monitor": "dense", "mode": "replan"})
+    shield = from_dict(LookaheadConfig, {"horizon": 1, "monitor": "dense", "mode": "replan"})
     assert (shield.monitor, shield.mode) == (Monitor.DENSE, "replan")
 
 
@@ -195,7 +196,7 @@ def test_exponent_float_without_dot_reads_as_float(tmp_path: Path) -> None:
         ),
         pytest.param(
             "shield:\n  horizon: 5\n  horizn: 6\n",
-            "exp.yaml:3: shield.horizn: unknown key 'horizn' in ShieldConfig; fix: did you "
+            "exp.yaml:3: shield.horizn: unknown key 'horizn' in LookaheadConfig; fix: did you "
             "mean 'horizon'? valid keys: horizon, alpha, imminence, beam_width, mode, monitor",
             id="unknown-key",
         ),
@@ -207,7 +208,7 @@ def test_exponent_float_without_dot_reads_as_float(tmp_path: Path) -> None:
         ),
         pytest.param(
             "envs: []\n",
-            "exp.yaml:1: shield: missing required key (expected a mapping of ShieldConfig keys)",
+            "exp.yaml:1: shield: missing required key (expected a mapping of LookaheadConfig keys)",
             id="missing-section",
         ),
         pytest.param(
@@ -234,12 +235,12 @@ def test_exponent_float_without_dot_reads_as_float(tmp_path: Path) -> None:
         ),
         pytest.param(
             "shield:\n",
-            "shield: expected a mapping of ShieldConfig keys, got null; fix: a key with nothing",
+            "shield: expected a mapping of LookaheadConfig keys, got null; fix: a key with nothing",
             id="empty-section",
         ),
         pytest.param(
             "shield:\n  horizon: 5\n  alpha: 1.5\n",
-            "exp.yaml:1: shield: invalid ShieldConfig: alpha must be in [0, 1], got 1.5",
+            "exp.yaml:1: shield: invalid LookaheadConfig: alpha must be in [0, 1], got 1.5",
             id="post-init",
         ),
         pytest.param(
@@ -280,7 +281,7 @@ def test_missing_file_is_a_config_error(tmp_path: Path) -> None:
 
 def test_from_dict_prefixes_path_and_keeps_no_source() -> None:
     with pytest.raises(ConfigError) as info:
-        from_dict(ShieldConfig, {"horizon": "5"}, path="experiment.shield")
+        from_dict(LookaheadConfig, {"horizon": "5"}, path="experiment.shield")
     assert str(info.value).startswith("experiment.shield.horizon: expected int, got str '5'")
     assert (info.value.key_path, info.value.source, info.value.line) == (
         "experiment.shield.horizon",
@@ -329,7 +330,7 @@ def test_to_dict_gives_plain_yaml_types() -> None:
 
 def test_to_dict_rejects_values_without_a_yaml_form() -> None:
     with pytest.raises(TypeError, match=r"extra: cannot write object"):
-        to_dict(Experiment(ShieldConfig(1), extra=object()))
+        to_dict(Experiment(LookaheadConfig(1), extra=object()))
 
 
 def test_save_config_round_trips_and_leaves_no_temp_files(tmp_path: Path) -> None:
@@ -343,7 +344,7 @@ def test_save_config_round_trips_and_leaves_no_temp_files(tmp_path: Path) -> Non
 finite = st.floats(allow_nan=False, allow_infinity=False)
 texts = st.text(max_size=12)
 shields = st.builds(
-    ShieldConfig,
+    LookaheadConfig,
     horizon=st.integers(),
     alpha=st.floats(0.0, 1.0),
     imminence=st.none() | st.dictionaries(texts, finite, max_size=3),
@@ -377,6 +378,6 @@ def test_yaml_file_round_trip(experiment: Experiment) -> None:
 
 def test_awkward_strings_survive_the_yaml_round_trip(tmp_path: Path) -> None:
     names = ("3e-4", "1.e5", "yes", "null", "<<", "café", "\x85", "\u2028", " padded ", "")
-    experiment = Experiment(ShieldConfig(1), envs=[EnvConfig(name) for name in names])
+    experiment = Experiment(LookaheadConfig(1), envs=[EnvConfig(name) for name in names])
     path = save_config(experiment, tmp_path / "experiment.yaml")
     assert load_config(path, Experiment) == experiment
