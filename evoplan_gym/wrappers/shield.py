@@ -330,7 +330,9 @@ class _ClauseTable:
 
     Clauses of the form ``G(x OP c)`` (unbounded, the bulk of mined formulas) are evaluated
     together: one min (for ``>=``) or max (for ``<=``) per clause over the stacked traces, then
-    one vectorised subtraction. Every other clause goes through
+    one vectorised subtraction; ``G(phi)`` with ``phi`` free of temporal operators (such as
+    ``G(crowd_count >= 3 | min_clearance >= 0.6)``) as the min over time of ``phi``'s pointwise
+    robustness. Every other clause goes through
     :func:`~evoplan_gym.stl.clause_robustness`. The result is bit for bit that of
     ``clause_robustness(formula, ...)``: a constant shift commutes exactly with min and max.
     """
@@ -352,7 +354,17 @@ class _ClauseTable:
         self.upper_rows = np.array([names.index(atoms[i].signal) for i in upper], np.int64)
         self.lower_c = np.array([atoms[i].threshold for i in lower])[:, None]
         self.upper_c = np.array([atoms[i].threshold for i in upper])[:, None]
-        self.other = np.array([i for i in range(self.count) if i not in atoms], np.int64)
+        pointwise = {
+            i: clause.child
+            for i, clause in enumerate(clauses)
+            if i not in atoms
+            and isinstance(clause, Always)
+            and clause.interval is None
+            and _is_pointwise(clause.child)
+        }
+        self.pointwise = list(pointwise.items())
+        fast = atoms.keys() | pointwise.keys()
+        self.other = np.array([i for i in range(self.count) if i not in fast], np.int64)
         others = [clauses[i] for i in self.other]
         self.rest: Formula | None = (
             None if not others else others[0] if len(others) == 1 else And(tuple(others))
@@ -366,10 +378,41 @@ class _ClauseTable:
             out[self.lower] = stacked[self.lower_rows].min(axis=-1) - self.lower_c
         if len(self.upper):
             out[self.upper] = self.upper_c - stacked[self.upper_rows].max(axis=-1)
+        for i, child in self.pointwise:
+            out[i] = _pointwise(child, stacked, self.names).min(axis=-1)
         if self.rest is not None:
             traces = dict(zip(self.names, stacked, strict=True))
             out[self.other] = clause_robustness(self.rest, traces)
         return out
+
+
+def _is_pointwise(node: Formula) -> bool:
+    """Whether ``node`` has no temporal operator (its robustness is a function of one tick)."""
+    if isinstance(node, Atom):
+        return True
+    return isinstance(node, And | Or | Not | Implies) and all(map(_is_pointwise, node.children()))
+
+
+def _pointwise(node: Formula, stacked: _FloatArray, names: tuple[str, ...]) -> _FloatArray:
+    """The robustness at every tick of a temporal-free ``node``, ``(N, K)``: the same
+    elementary operations (``x - c``, min, max, negation) as the STL evaluator, so bit for bit
+    its values."""
+    if isinstance(node, Atom):
+        x = stacked[names.index(node.signal)]
+        return x - node.threshold if node.sign > 0 else node.threshold - x
+    if isinstance(node, Not):
+        return -_pointwise(node.child, stacked, names)
+    if isinstance(node, Implies):
+        return np.maximum(
+            -_pointwise(node.antecedent, stacked, names),
+            _pointwise(node.consequent, stacked, names),
+        )
+    fold = np.minimum if isinstance(node, And) else np.maximum
+    children = [_pointwise(child, stacked, names) for child in node.children()]
+    result = children[0]
+    for child in children[1:]:
+        result = fold(result, child)
+    return result
 
 
 class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):

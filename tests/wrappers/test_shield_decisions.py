@@ -18,11 +18,11 @@ from gymnasium import spaces
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from evoplan_gym.formula_file import save_formula
+from evoplan_gym.formula_file import load_formula, save_formula
 from evoplan_gym.stl import And, Formula, clause_robustness, parse, robustness
 from evoplan_gym.wrappers import ShieldWrapper, StopOnVetoWrapper
 from evoplan_gym.wrappers.shield import ShieldFault, _ClauseTable, rescale
-from tests.helpers.stl_strategies import SIGNALS, formulas, traces
+from tests.helpers.stl_strategies import PAPER_FORMULA, SIGNALS, formulas, traces
 
 
 class MultiTableEnv(gym.Env[np.ndarray, int]):
@@ -404,3 +404,14 @@ def test_a_healthy_step_reports_no_fault() -> None:
     env.reset(seed=0)
     report = env.step(1)[4]["shield"]
     assert report["fault"] is None and report["executed"] == 0  # -1 vetoed, 1.0 substitutes
+
+
+def test_the_clause_table_takes_its_fast_paths_on_the_paper_formula() -> None:
+    formula = load_formula(PAPER_FORMULA)
+    names = tuple(sorted(formula.signals))
+    table = _ClauseTable(formula, names)
+    assert table.rest is None  # every clause is G(atom) or G(temporal-free)
+    rng = np.random.default_rng(0)
+    stacked = rng.uniform(-2.0, 6.0, (len(names), 4, 5)).round(2)
+    expected = clause_robustness(formula, dict(zip(names, stacked, strict=True)))
+    np.testing.assert_array_equal(table(stacked), expected)
