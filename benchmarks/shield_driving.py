@@ -146,6 +146,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--routes", type=int, default=40, help="eval routes per layout")
     parser.add_argument("--calibrate", type=int, default=0, help="train routes per layout for q")
+    parser.add_argument(
+        "--partial",
+        action="store_true",
+        help="run nothing: summarise the checkpointed routes that every shield finished on both "
+        "layouts (routes 0..n-1), e.g. while a long run is still going",
+    )
     args = parser.parse_args()
     checkpoint = Path("results/raw/shield_driving.jsonl")
     checkpoint.parent.mkdir(parents=True, exist_ok=True)
@@ -160,6 +166,12 @@ def main() -> None:
         for layout in LAYOUTS
         for shield in SHIELDS
     ]
+    if args.partial:
+        complete = 0
+        while all((layout, shield, complete) in done for layout in LAYOUTS for shield in SHIELDS):
+            complete += 1
+        args.routes = complete
+        tasks = [task for task in tasks if task[2] < complete]
     with checkpoint.open("a", encoding="utf-8") as log:
         for task in tqdm([t for t in tasks if t not in done], desc="routes", unit="route"):
             done[task] = run_route(*task)
@@ -168,7 +180,8 @@ def main() -> None:
     rows = [done[task] for task in tasks]
     result: dict[str, Any] = {
         "command": f"python benchmarks/shield_driving.py --routes {args.routes} "
-        f"--calibrate {args.calibrate}",
+        f"--calibrate {args.calibrate}" + (" --partial" if args.partial else ""),
+        "routes_per_layout": args.routes,
         "config": CONFIG,
         "driver": "LapseDriver (default rates), seeded by route id",
         "layouts": LAYOUTS,
