@@ -10,8 +10,7 @@ Experiments:
 
 - ``effect``: a forward-biased policy (FORWARD 80% of steps, else a uniform action), 20 humans,
   default shield settings (no gate), shield off / MPC with the paper's min rule / MPC with the
-  clause-aware rule (the default), and on the two mixed formulas also the ``avoidable`` rule
-  (only avoidable clauses decide); collisions whose cause is not ``human_into_static`` (the
+  clause-aware rule (the default); collisions whose cause is not ``human_into_static`` (the
   bar: clause-aware at most half of off) and veto rates.
 - ``gates``: the same policy and ``crowdnav_mixed``, clause-aware MPC, no gate / the former
   recommended gate (1.0 m) / the ``default`` profile of ``configs/shield/crowdnav.yaml``;
@@ -231,8 +230,6 @@ def _tasks(experiment: str, episodes: int) -> Iterator[Task]:
             for formula in FORMULAS:
                 for rule in ("min", "clause"):
                     yield ("forward_biased", formula, rule, "none", i, 20)
-            for formula in ("mixed", "mixed_sectors"):  # where a wall clause can mask
-                yield ("forward_biased", formula, "avoidable", "none", i, 20)
         elif experiment == "gates":
             for gate in ("none", "former", "default"):
                 yield ("forward_biased", "mixed", "clause", gate, i, 20)

@@ -10,17 +10,14 @@ Wrappers in this module (the paper's appendix "Shield mechanism"):
 
 **Clause-aware decisions** (the default, ``decision="clause"``). Robustness is computed per
 top-level clause for every candidate. A clause that no candidate satisfies at this step (a wall
-closer than a clearance floor, whatever the robot does) is *unavoidable* now: it must not mask
-the others, yet making it worse than necessary still counts. Candidates are ranked
-lexicographically: first whether they keep the avoidable clauses, then the unavoidable clauses,
-each measured against the best any candidate achieves (the least-violating candidate scores 0),
-then the avoidable clauses' margin (plus the ``alpha`` prior). The proposed action is vetoed
-when it violates an avoidable clause or does worse than necessary on an unavoidable one. With no
-unavoidable clause (or no avoidable one) this is the paper's rule, ``decision="min"``: veto when
-the min over all clauses is negative, substitute the argmax of the min. ``decision="avoidable"``
-lets only the avoidable clauses decide (unavoidable ones merely break ties); it is kept because
-it fails where a pedestrian clause itself becomes unavoidable (a person already inside the
-floor): measured in ``results/shield_effect.json``.
+closer than a clearance floor, whatever the robot does) is *unavoidable* now: it is reported,
+but it does not decide, so it cannot mask an avoidable pedestrian clause. The decision enforces
+the avoidable clauses: veto when the proposed action violates one, substitute by their
+robustness (ties broken by the unavoidable clauses). When no clause is avoidable, every clause
+is enforced: the least-violating candidate wins. Without unavoidable clauses this is exactly
+the paper's pure min-robustness rule, ``decision="min"``, kept so it can be reported beside it.
+Known limit (measured in ``results/shield_effect.json``): once a person is already inside a
+pedestrian clause's floor, that clause is unavoidable too and no longer decides.
 
 The env must implement :class:`~evoplan_gym.predictor.SignalPredictor`; the shield never steps
 the real env to look ahead and never touches its RNG. A predictor that raises or returns the
@@ -107,9 +104,8 @@ __all__ = [
 ObsType = TypeVar("ObsType")
 #: ``obs -> probabilities``: the policy's ``pi(b | obs)`` for every action ``b`` of the space.
 PriorFn = Callable[[Any], npt.ArrayLike]
-#: ``"clause"``: clause-aware (the default); ``"avoidable"``: only avoidable clauses decide;
-#: ``"min"``: the paper's min rule.
-Decision = Literal["clause", "avoidable", "min"]
+#: ``"clause"``: clause-aware (the default); ``"min"``: the paper's min rule.
+Decision = Literal["clause", "min"]
 #: What a predictor fault does: execute ``safe_action`` and report it, or raise.
 OnFault = Literal["safe_action", "raise"]
 _IntArray = npt.NDArray[np.int64]
@@ -220,8 +216,8 @@ class ShieldConfig:
     :param alpha: weight of the policy prior (0: pure robustness argmax).
     :param epsilon: floor of ``pi(b)`` inside the log.
     :param beam_width: ``null``: single-step MPC; B: beam search over K-step sequences.
-    :param decision: ``clause`` (clause-aware, the default), ``avoidable`` or ``min`` (the
-        paper's rule); see :mod:`evoplan_gym.wrappers.shield`.
+    :param decision: ``clause`` (clause-aware, the default) or ``min`` (the paper's rule);
+        see :mod:`evoplan_gym.wrappers.shield`.
     :param scales: signal -> scale its robustness is divided by (added to the formula file's
         ``# scales:`` header, overriding it per signal).
     :param margin: conformal robustness margin q (see
@@ -445,8 +441,8 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         It is pickled with the wrapper, so for SubprocVecEnv training use
         :class:`~evoplan_gym.integrations.sb3.ShieldedPolicy` instead, which computes
         probabilities in the main process.
-    :param decision: ``"clause"`` (clause-aware), ``"avoidable"`` or ``"min"`` (the paper's
-        rule); see the module docstring.
+    :param decision: ``"clause"`` (clause-aware) or ``"min"`` (the paper's rule); see the
+        module docstring.
     :param scales: signal -> positive scale; an atom's robustness is divided by its signal's
         scale (see :func:`rescale`). A formula file's ``# scales: name=value, ...`` header is
         read too; these override it per signal.
@@ -497,10 +493,8 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             raise ValueError(f"ShieldWrapper: alpha must be a finite number >= 0, got {alpha!r}")
         if not 0 < epsilon <= 1:
             raise ValueError(f"ShieldWrapper: epsilon must be in (0, 1], got {epsilon!r}")
-        if decision not in ("clause", "avoidable", "min"):
-            raise ValueError(
-                f"ShieldWrapper: decision must be 'clause', 'avoidable' or 'min', got {decision!r}"
-            )
+        if decision not in ("clause", "min"):
+            raise ValueError(f"ShieldWrapper: decision must be 'clause' or 'min', got {decision!r}")
         if on_fault not in ("safe_action", "raise"):
             raise ValueError(
                 f"ShieldWrapper: on_fault must be 'safe_action' or 'raise', got {on_fault!r}"
@@ -522,7 +516,6 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         self._names = tuple(sorted(self.formula.signals | set(self.imminence or ())))
         self._table = _ClauseTable(self._scored, self._names)
         self._all = np.ones(len(self.clauses), dtype=bool)
-        self._margins = np.full(len(self.clauses), self.margin)
         self._all_indices = tuple(range(len(self.clauses)))
         gate = self.imminence or {}
         self._gate_rows = (
@@ -704,32 +697,17 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
 
     def _keys(self, per_clause: _FloatArray, view: _View) -> tuple[_FloatArray, list[_FloatArray]]:
         """The decision's robustness of each candidate (veto when negative) and its ranking
-        keys, most significant first; the policy prior is added to ``keys[-1]``.
+        keys, most significant first; the policy prior is added to ``keys[0]``.
 
-        - ``min``: the min over the enforced clauses, less the margin.
-        - ``avoidable``: that over the avoidable clauses, ties broken by the others.
-        - ``clause``: avoidable clauses first (only whether they hold); then the unavoidable
-          ones, each relative to the best any candidate achieves (so the least-violating
-          candidate scores 0); then the avoidable clauses' margin.
+        - ``min``: the min over every clause, less the margin.
+        - ``clause``: that over the avoidable clauses, ties broken by the unavoidable ones.
         """
         if view.rule == "min":
             rho = per_clause.min(axis=0)
             rho = rho - self.margin if self.margin else rho
             return rho, [rho]
         avoidable = per_clause[view.avoidable].min(axis=0) - self.margin
-        if view.rule == "avoidable":
-            return avoidable, [avoidable, per_clause[~view.avoidable].min(axis=0)]
-        unavoidable = ~view.avoidable
-        relative = (per_clause[unavoidable] - view.best[unavoidable, None]).min(axis=0)
-        rho = np.minimum(avoidable, relative)
-        return rho, [np.minimum(avoidable, 0.0), relative, avoidable]
-
-    def _offsets(self, view: _View) -> _FloatArray:
-        """What each clause's robustness is judged against: the margin, or for an unavoidable
-        clause under ``clause`` the best any candidate achieves."""
-        if view.rule != "clause":
-            return self._margins
-        return np.where(view.avoidable, self.margin, view.best)
+        return avoidable, [avoidable, per_clause[~view.avoidable].min(axis=0)]
 
     def realised_robustness(
         self, signals: Sequence[Mapping[str, float]], decision: ShieldDecision
@@ -823,9 +801,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
                 enforced=enforced,
                 clause_rho=tuple(per_clause[:, index].tolist()),
             )
-        judged = per_clause[:, index] - self._offsets(view)
-        if view.rule == "avoidable":
-            judged = np.where(view.avoidable, judged, np.inf)
+        judged = np.where(view.avoidable, per_clause[:, index], np.inf)
         chosen, rho_chosen, clause_rho = self._substitute(index, self._held, per_clause, view)
         return ShieldDecision(
             int(self._actions[index]),
@@ -859,7 +835,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         rho, keys = self._keys(per_clause, view)
         if self.alpha > 0:
             prior = prior_bonus(self._probabilities(proposed), self.alpha, self.epsilon)
-            keys[-1] = keys[-1] + prior[plans[:, 0] - int(self._space.start)]
+            keys[0] = keys[0] + prior[plans[:, 0] - int(self._space.start)]
         best = _lexicographic_argmax(keys)
         return plans[best], float(rho[best]), per_clause[:, best]
 
@@ -933,7 +909,7 @@ class _View:
     clause is unavoidable, or none avoidable), which clauses are avoidable (some held
     candidate certifies them), and each clause's best robustness over the held candidates."""
 
-    rule: Literal["min", "avoidable", "clause"]
+    rule: Literal["min", "clause"]
     avoidable: npt.NDArray[np.bool_]
     best: _FloatArray
 

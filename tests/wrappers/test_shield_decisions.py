@@ -91,14 +91,14 @@ def avoidable_tables(draw: st.DrawFn) -> np.ndarray:
 
 @settings(max_examples=80)
 @given(table=avoidable_tables(), data=st.data())
-def test_without_an_unavoidable_clause_the_clause_rules_are_the_min_rule(
+def test_without_an_unavoidable_clause_the_clause_rule_is_the_min_rule(
     table: np.ndarray, data: st.DataObject
 ) -> None:
     proposed = data.draw(st.integers(0, len(table) - 1))
     alpha = data.draw(st.sampled_from([0.0, 0.5]))
     probabilities = data.draw(st.lists(st.floats(0, 1), min_size=len(table), max_size=len(table)))
     decisions = []
-    for rule in ("clause", "avoidable", "min"):
+    for rule in ("clause", "min"):
         env = ShieldWrapper(
             MultiTableEnv(table), _formula(table.shape[1]), alpha=alpha, decision=rule
         )
@@ -106,7 +106,7 @@ def test_without_an_unavoidable_clause_the_clause_rules_are_the_min_rule(
         env.set_action_probabilities(probabilities)
         d = env.decide(proposed)
         decisions.append((d.vetoed, d.executed, d.rho_proposed, d.rho_executed, d.unavoidable))
-    assert decisions[0] == decisions[1] == decisions[2]
+    assert decisions[0] == decisions[1]
     assert decisions[0][-1] == ()
 
 
@@ -129,12 +129,12 @@ def test_an_unavoidable_clause_never_flips_the_choice(
 
 @settings(max_examples=60)
 @given(table=avoidable_tables(), walls=st.lists(negative, min_size=5, max_size=5), data=st.data())
-def test_under_the_avoidable_rule_unavoidable_clauses_only_break_ties(
+def test_unavoidable_clauses_only_break_ties(
     table: np.ndarray, walls: list[float], data: st.DataObject
 ) -> None:
     proposed = data.draw(st.integers(0, len(table) - 1))
     with_wall = np.column_stack([table, walls[: len(table)]])
-    vetoed, executed = _decide(with_wall, proposed, decision="avoidable")
+    vetoed, executed = _decide(with_wall, proposed)
     assert vetoed == (table[proposed].min() < 0)  # the wall never causes a veto
     if vetoed:
         best = table.min(axis=1).max()
@@ -169,25 +169,10 @@ def test_the_masking_case_walls_everywhere_and_a_person_ahead() -> None:
     assert decision.enforced == (1,)
 
 
-@settings(max_examples=80)
-@given(table=avoidable_tables(), walls=st.lists(negative, min_size=5, max_size=5), data=st.data())
-def test_the_clause_rule_keeps_the_avoidable_clauses_then_minds_the_unavoidable_ones(
-    table: np.ndarray, walls: list[float], data: st.DataObject
-) -> None:
-    proposed = data.draw(st.integers(0, len(table) - 1))
-    wall = np.array(walls[: len(table)])
-    vetoed, executed = _decide(np.column_stack([table, wall]), proposed)
-    keeps = table.min(axis=1) >= 0  # satisfies every avoidable clause
-    assert vetoed == (not keeps[proposed] or wall[proposed] < wall.max())
-    if vetoed and keeps.any():
-        assert keeps[executed]  # never trades an avoidable clause for the unavoidable one
-        assert wall[executed] == wall[keeps].max()  # the least violation among those
-
-
-def test_a_person_already_inside_the_floor_still_stops_the_robot() -> None:
+def test_a_person_already_inside_the_floor_is_the_rules_known_limit() -> None:
     """Both pedestrian and wall clauses unavoidable (a person 0.3 m away, a wall 0.4 m):
-    FORWARD keeps every avoidable clause but walks into the person. The avoidable rule lets
-    it through; the clause rule stops, since stopping keeps the person clause at its best."""
+    FORWARD keeps every avoidable clause, so it is not vetoed although it walks into the
+    person; the min rule stops. Measured on CrowdNav in results/shield_effect.json."""
     #                  min_clearance  ped_clearance  jerk
     table = np.array(
         [
@@ -199,16 +184,14 @@ def test_a_person_already_inside_the_floor_still_stops_the_robot() -> None:
     )  # RIGHT: a jerky turn
     names = ("min_clearance", "ped_clearance", "jerk")
     formula = "G(min_clearance >= 0) & G(ped_clearance >= 0) & G(jerk >= 0)"
-    literal = ShieldWrapper(MultiTableEnv(table, names), formula, decision="avoidable")
     clause = ShieldWrapper(MultiTableEnv(table, names), formula)
-    for env in (literal, clause):
+    paper = ShieldWrapper(MultiTableEnv(table, names), formula, decision="min")
+    for env in (clause, paper):
         env.reset(seed=0)
-    assert not literal.decide(1).vetoed
     decision = clause.decide(1)
-    assert decision.vetoed and decision.executed == 0
-    assert decision.veto_clause == "G(ped_clearance >= 0.0)"
-    assert decision.enforced == (2,) and len(decision.unavoidable) == 2
-    assert decision.clause_rho == (-0.10, -0.10, 0.5)
+    assert not decision.vetoed and decision.enforced == (2,)
+    assert len(decision.unavoidable) == 2 and decision.clause_rho == (-0.10, -0.40, 0.5)
+    assert paper.decide(1).executed == 0
 
 
 def test_when_nothing_is_avoidable_the_least_violating_candidate_wins() -> None:
