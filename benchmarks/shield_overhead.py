@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from typing import Any
 
@@ -115,6 +116,7 @@ def main() -> None:
         "predict_signals_us_median": float(np.median(predict)),
         "shield_own_us_median": float(np.median(decide - predict)),
         "unshielded_steps_per_s": plain_sps,
+        "load_average_1_5_15min": list(os.getloadavg()),  # other processes share the cores
         "shielded_steps_per_s": shielded_sps,
     }
     atomic_write("results/shield_overhead.json", json.dumps(result, indent=2) + "\n")
