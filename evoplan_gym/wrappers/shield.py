@@ -690,7 +690,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
     def _view(self, per_clause: _FloatArray) -> _View:
         """How this step's decision reads the clauses, from the held candidates' robustness."""
         best = per_clause.max(axis=1)
-        avoidable = best >= self.margin
+        avoidable = best >= 0  # as predicted: a margin makes certifying harder, not clauses fewer
         if self.decision == "min" or avoidable.all() or not avoidable.any():
             return _View("min", self._all, best)  # no unavoidable clause, or nothing avoidable
         return _View(self.decision, avoidable, best)
@@ -778,7 +778,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         per_clause, stacked = self._predict(self._held)
         view = self._view(per_clause)
         rho, _ = self._keys(per_clause, view)
-        unavoidable = tuple(self._clause_texts[i] for i in np.flatnonzero(view.best < self.margin))
+        unavoidable = tuple(self._clause_texts[i] for i in np.flatnonzero(view.best < 0))
         enforced = (
             self._all_indices
             if view.avoidable is self._all

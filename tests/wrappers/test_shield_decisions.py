@@ -398,3 +398,16 @@ def test_the_clause_table_takes_its_fast_paths_on_the_paper_formula() -> None:
     stacked = rng.uniform(-2.0, 6.0, (len(names), 4, 5)).round(2)
     expected = clause_robustness(formula, dict(zip(names, stacked, strict=True)))
     np.testing.assert_array_equal(table(stacked), expected)
+
+
+@settings(max_examples=60)
+@given(table=avoidable_tables(), walls=st.lists(negative, min_size=5, max_size=5), data=st.data())
+def test_a_larger_margin_never_vetoes_less(
+    table: np.ndarray, walls: list[float], data: st.DataObject
+) -> None:
+    proposed = data.draw(st.integers(0, len(table) - 1))
+    low, high = sorted(data.draw(st.lists(st.floats(0.0, 2.0), min_size=2, max_size=2)))
+    with_wall = np.column_stack([table, walls[: len(table)]])
+    assert (
+        _decide(with_wall, proposed, margin=low)[0] <= _decide(with_wall, proposed, margin=high)[0]
+    )
