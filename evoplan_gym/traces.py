@@ -1,28 +1,51 @@
 """Signal traces on disk: ``.npz`` and ``.csv`` files of named signals.
 
 * ``.npz``: one array per signal, shape ``(T,)`` for one trace or ``(N, T)`` for N traces; an
-  optional ``trace_id`` array of N names.
+  optional ``trace_id`` array of N names, an optional ``trace_length`` array of N sample counts
+  (traces of different lengths: row ``i`` holds ``trace_length[i]`` samples, the rest is padding
+  and is dropped on load) and an optional 0-d ``metadata`` string of ``key: value`` lines.
 * ``.csv``: a header row of signal names, one row per sample; an optional ``trace_id`` column
   splits the rows into traces (consecutive rows with the same id), and an optional ``time`` column
-  is ignored (samples are taken in row order). Lines starting with ``#`` are comments.
+  is ignored (samples are taken in row order). Lines starting with ``#`` are comments; those
+  before the header of the form ``# key: value`` are the file's metadata.
 
-Both load to a list of :class:`Trace`; each trace's signals are arrays of shape ``(T,)``.
+Both load to a list of :class:`Trace` (:func:`load_traces`); each trace's signals are arrays of
+shape ``(T,)``, and traces may differ in length. :func:`save_traces` writes either format and
+:func:`load_trace_metadata` reads the metadata back.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
+import re
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ID_COLUMN", "TIME_COLUMN", "Trace", "TraceFileError", "load_traces"]
+from evoplan_gym.atomic_io import atomic_open, atomic_write
+
+__all__ = [
+    "ID_COLUMN",
+    "LENGTH_COLUMN",
+    "METADATA_KEY",
+    "TIME_COLUMN",
+    "Trace",
+    "TraceFileError",
+    "load_trace_metadata",
+    "load_traces",
+    "save_traces",
+]
 
 ID_COLUMN = "trace_id"
 TIME_COLUMN = "time"
+LENGTH_COLUMN = "trace_length"
+METADATA_KEY = "metadata"
+_META_LINE = re.compile(r"#\s*([A-Za-z_][\w-]*)\s*:\s*(.*?)\s*$")
 
 
 class TraceFileError(ValueError):
@@ -58,6 +81,8 @@ def _load_npz(path: Path) -> list[Trace]:
     with np.load(path, allow_pickle=False) as data:
         arrays = {name: data[name] for name in data.files}
     ids = arrays.pop(ID_COLUMN, None)
+    lengths = arrays.pop(LENGTH_COLUMN, None)
+    arrays.pop(METADATA_KEY, None)
     if not arrays:
         raise TraceFileError(f"{path}: holds no signal arrays")
     shapes = {name: values.shape for name, values in arrays.items()}
@@ -66,19 +91,34 @@ def _load_npz(path: Path) -> list[Trace]:
         listing = ", ".join(f"{name} {shape}" for name, shape in shapes.items())
         raise TraceFileError(f"{path}: signals must all be (T,) or all (N, T) alike; got {listing}")
     signals = {name: np.atleast_2d(values.astype(np.float64)) for name, values in arrays.items()}
-    for name, values in signals.items():
-        if np.isnan(values).any():
-            row = int(np.argwhere(np.isnan(values))[0, 0])
-            raise TraceFileError(f"{path}: signal {name!r} is NaN in trace {row}; fill or drop it")
-    count = next(iter(signals.values())).shape[0]
+    count, width = next(iter(signals.values())).shape
+    if lengths is None:
+        cut = np.full(count, width)
+    elif lengths.shape != (count,) or not np.issubdtype(lengths.dtype, np.integer):
+        raise TraceFileError(
+            f"{path}: '{LENGTH_COLUMN}' must be {count} integers, got {lengths.dtype} "
+            f"{lengths.shape}"
+        )
+    elif ((lengths < 1) | (lengths > width)).any():
+        row = int(np.flatnonzero((lengths < 1) | (lengths > width))[0])
+        raise TraceFileError(
+            f"{path}: '{LENGTH_COLUMN}'[{row}] = {int(lengths[row])} is outside 1..{width}"
+        )
+    else:
+        cut = lengths.astype(np.int64)
     if ids is None:
         names = [str(i) for i in range(count)]
     elif ids.shape != (count,):
         raise TraceFileError(f"{path}: '{ID_COLUMN}' has shape {ids.shape}, expected ({count},)")
     else:
         names = [str(name) for name in ids]
+    valid = np.arange(width) < cut[:, None]
+    for name, values in signals.items():
+        if np.isnan(values[valid]).any():
+            row = int(np.argwhere(np.isnan(values) & valid)[0, 0])
+            raise TraceFileError(f"{path}: signal {name!r} is NaN in trace {row}; fill or drop it")
     return [
-        Trace(name, {signal: values[row] for signal, values in signals.items()})
+        Trace(name, {signal: values[row, : cut[row]] for signal, values in signals.items()})
         for row, name in enumerate(names)
     ]
 
@@ -129,3 +169,79 @@ def _number(path: Path, line: int, column: str, text: str) -> float:
     if math.isnan(value):
         raise TraceFileError(f"{path}:{line}: column {column!r} is NaN; fill or drop the sample")
     return value
+
+
+def load_trace_metadata(path: str | os.PathLike[str]) -> dict[str, str]:
+    """The ``key: value`` metadata of a trace file (empty when it has none)."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"trace file {str(path)!r} does not exist")
+    if path.suffix.lower() == ".npz":
+        with np.load(path, allow_pickle=False) as data:
+            text = str(data[METADATA_KEY]) if METADATA_KEY in data.files else ""
+        lines = [f"# {line}" for line in text.split("\n") if line]
+    else:
+        lines = []
+        with path.open(encoding="utf-8") as handle:
+            for line in handle:
+                if not line.startswith("#"):
+                    break
+                lines.append(line)
+    return {m.group(1): m.group(2) for m in map(_META_LINE.match, lines) if m}
+
+
+def save_traces(
+    path: str | os.PathLike[str],
+    traces: Sequence[Trace],
+    *,
+    metadata: Mapping[str, str] | None = None,
+) -> Path:
+    """Write traces (of any lengths, the same signals) as ``.npz`` or ``.csv``, atomically.
+
+    ``.npz`` rows are padded to the longest trace by repeating each trace's last sample and cut
+    back on load by ``trace_length``; :func:`load_traces` returns exactly what was saved.
+    """
+    path = Path(path)
+    if not traces:
+        raise ValueError("save_traces: no traces to write")
+    names = list(traces[0].signals)
+    for trace in traces:
+        if sorted(trace.signals) != sorted(names):
+            raise ValueError(
+                f"save_traces: trace {trace.trace_id!r} has signals {sorted(trace.signals)}, "
+                f"the first has {sorted(names)}; every trace needs the same signals"
+            )
+    meta = dict(metadata or {})
+    for key, value in meta.items():
+        if not re.fullmatch(r"[A-Za-z_][\w-]*", key) or "\n" in value or value != value.strip():
+            raise ValueError(f"metadata {key!r}: keys are identifiers, values one unpadded line")
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        lengths = np.array([trace.length for trace in traces], dtype=np.int64)
+        width = int(lengths.max())
+        arrays: dict[str, np.ndarray] = {}
+        for name in names:
+            rows = np.empty((len(traces), width))
+            for row, trace in enumerate(traces):
+                values = np.asarray(trace.signals[name], dtype=np.float64)
+                rows[row, : len(values)] = values
+                rows[row, len(values) :] = values[-1]
+            arrays[name] = rows
+        arrays[ID_COLUMN] = np.array([trace.trace_id for trace in traces])
+        arrays[LENGTH_COLUMN] = lengths
+        arrays[METADATA_KEY] = np.array("\n".join(f"{k}: {v}" for k, v in meta.items()))
+        buffer = io.BytesIO()
+        np.savez_compressed(buffer, **arrays)
+        return atomic_write(path, buffer.getvalue())
+    if suffix == ".csv":
+        with atomic_open(path, "w", newline="") as handle:
+            for key, value in meta.items():
+                handle.write(f"# {key}: {value}\n")
+            writer = csv.writer(handle)
+            writer.writerow([ID_COLUMN, *names])
+            for trace in traces:
+                columns = [np.asarray(trace.signals[name], dtype=np.float64) for name in names]
+                for sample in range(trace.length):
+                    writer.writerow([trace.trace_id, *(repr(float(c[sample])) for c in columns)])
+        return path
+    raise TraceFileError(f"{path}: unknown trace format {suffix!r}; use .npz or .csv")

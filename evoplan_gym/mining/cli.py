@@ -1,0 +1,80 @@
+"""``evoplan collect`` (demonstrations from an env's expert) and ``evoplan mine`` (a formula).
+
+:func:`add_commands` adds them to the ``evoplan`` parser; the mining machinery is imported inside
+the handlers, so ``evoplan --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+__all__ = ["add_commands"]
+
+EXIT_OK = 0
+
+
+def _collect(args: argparse.Namespace) -> int:
+    from evoplan_gym.mining.collect import CollectConfig, collect, describe_collection
+
+    config = CollectConfig(
+        env=args.env,
+        split=args.split,
+        episodes=args.episodes,
+        seed=args.seed,
+        variation=not args.no_variation,
+    )
+    demos = collect(config, args.out)
+    counts = ", ".join(f"{k[9:]} {v}" for k, v in describe_collection(demos).items())
+    print(f"wrote {len(demos)} episodes to {args.out} ({counts}); hash {demos.content_hash}")
+    return EXIT_OK
+
+
+def _mine(args: argparse.Namespace) -> int:
+    from evoplan_gym.mining.run import run_mining
+
+    run_mining(args.config, seed=args.seed, delta=args.delta, progress=True)
+    return EXIT_OK
+
+
+def add_commands(groups: argparse._SubParsersAction) -> None:
+    """Add ``collect`` and ``mine`` to the ``evoplan`` subcommands."""
+    collect = groups.add_parser(
+        "collect",
+        help="record expert demonstrations (D+) of an env to a trace file",
+        description=(
+            "Run an env's expert policy on episodes spread over a split and write every "
+            "signal of every tick to OUT (.npz or .csv). The crowd expert gets human-like "
+            "variation (reaction delay, hesitation, speed preference) unless --no-variation; "
+            "episodes ending in a contact the expert did not cause are cut before it, ones it "
+            "caused are dropped. Checkpoints to OUT.partial.npz; rerun to resume."
+        ),
+    )
+    collect.add_argument("--env", choices=("crowdnav", "driving"), required=True)
+    collect.add_argument(
+        "--policy",
+        choices=("crowdnav-expert", "driving-expert"),
+        help="the demonstrator (the env's expert; the only choice per env)",
+    )
+    collect.add_argument("--split", default="train", help="episode split (train)")
+    collect.add_argument("--episodes", type=int, default=500, help="episodes to run (500)")
+    collect.add_argument("--seed", type=int, default=0, help="seed of the variation (0)")
+    collect.add_argument("--no-variation", action="store_true", help="the plain expert")
+    collect.add_argument("--out", type=Path, required=True, metavar="OUT", help=".npz or .csv")
+    collect.set_defaults(run=_collect)
+
+    mine = groups.add_parser(
+        "mine",
+        help="mine an STL formula (Φ_mob) from demonstrations, with conformal thresholds",
+        description=(
+            "Read a mining config (YAML: corpus, signals, role map, search and conformal "
+            "settings), fit a formula by evolutionary search against counterfactual negatives, "
+            "loosen it by a split-conformal margin, and write the .stl file (sample period, "
+            "scales, corpus hash, delta, margin), a JSON and Markdown report and a plot."
+        ),
+        epilog="Example: evoplan mine --config configs/mining/crowdnav.yaml",
+    )
+    mine.add_argument("--config", type=Path, required=True, help="a configs/mining/*.yaml file")
+    mine.add_argument("--seed", type=int, help="override the config's seed")
+    mine.add_argument("--delta", type=float, help="override the config's conformal delta")
+    mine.set_defaults(run=_mine)

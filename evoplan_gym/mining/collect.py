@@ -1,0 +1,302 @@
+"""Collect demonstrations (D+) from the envs' expert policies, resumably, with a progress bar.
+
+The crowd corpus stands in for teleoperation, so the privileged expert is given human-like
+variation drawn per episode (:class:`HumanLikeVariation`): a reaction delay (it executes the
+decision of one step earlier), hesitation near people (a short stop) and a speed preference
+(now and then a stop instead of walking on). Driving demonstrations vary the expert's
+headway, gap and time-to-collision margins per episode and the traffic through the reset seed.
+
+Episodes that end in a contact the demonstrator did not cause (a human walking into the robot,
+``collision_cause`` other than ``"avoidable"``) are cut ``cut_s`` seconds before the contact;
+episodes that end in a contact it caused are dropped, as are cut ones left shorter than
+``min_samples``. The counts go into the corpus metadata.
+
+Collection checkpoints every ``checkpoint_every`` episodes to ``<out>.partial.npz``; a rerun
+with the same arguments resumes from there, and the finished corpus is bit-identical to an
+uninterrupted run (each episode depends only on its index and the seed).
+
+Example::
+
+    python -m evoplan_gym.cli collect --env crowdnav --split train --episodes 500 \
+        --out results/mining_demos/crowdnav_train.npz
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections import Counter
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from tqdm import tqdm
+
+from evoplan_gym.mining.demonstrations import Demonstrations
+
+__all__ = [
+    "CollectConfig",
+    "HumanLikeVariation",
+    "collect",
+    "crowdnav_episode_ids",
+    "driving_episode_plan",
+]
+
+EnvName = Literal["crowdnav", "driving"]
+POLICIES: dict[str, str] = {"crowdnav": "crowdnav-expert", "driving": "driving-expert"}
+
+
+@dataclass(frozen=True)
+class HumanLikeVariation:
+    """Per-episode ranges of the crowd demonstrator's human-like variation."""
+
+    delay_probability: float = 0.5  # share of episodes acting on the previous step's decision
+    max_hesitation: float = 0.03  # per-step chance (drawn in [0, max]) of a stop near people
+    hesitation_range_m: float = 1.5  # ped_clearance under which it may hesitate
+    max_slowdown: float = 0.08  # per-step chance (drawn in [0, max]) of a stop instead of FORWARD
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """What to collect; see the module docstring."""
+
+    env: EnvName = "crowdnav"
+    split: str = "train"
+    episodes: int = 500
+    seed: int = 0
+    variation: bool = True
+    cut_s: float = 1.0
+    min_samples: int = 8
+    checkpoint_every: int = 10
+
+    def __post_init__(self) -> None:
+        if self.env not in POLICIES:
+            raise ValueError(f"env must be one of {sorted(POLICIES)}, got {self.env!r}")
+        if self.episodes < 1:
+            raise ValueError(f"episodes must be >= 1, got {self.episodes}")
+        if self.cut_s < 0 or self.min_samples < 1 or self.checkpoint_every < 1:
+            raise ValueError("cut_s must be >= 0, min_samples and checkpoint_every >= 1")
+
+
+def crowdnav_episode_ids(split: str, count: int) -> list[str]:
+    """``count`` episode ids spread evenly over the split's list (which runs layout by layout),
+    so every layout is represented, never the first ``count``."""
+    from evoplan_gym.envs.crowdnav.episodes import load_split
+
+    ids = load_split(split).ids
+    if count > len(ids):
+        raise ValueError(f"--episodes {count}: the {split} split has only {len(ids)} episodes")
+    picks = np.linspace(0, len(ids), count, endpoint=False)
+    return [ids[int(k)] for k in picks]
+
+
+def driving_episode_plan(split: str, count: int) -> list[tuple[str, int, int]]:
+    """``(layout, route_id, seed)`` per episode: layouts alternate, routes cycle, seeds differ."""
+    from evoplan_gym.envs.driving.routes import NUM_ROUTES
+
+    layouts = ("grid", "single")
+    return [(layouts[i % 2], (i // 2) % NUM_ROUTES, i) for i in range(count)]
+
+
+Episode = tuple[str, dict[str, np.ndarray] | None, str]  # id, signals (None: dropped), outcome
+
+
+def _crowdnav_episodes(config: CollectConfig, start: int) -> Iterator[Episode]:
+    from evoplan_gym.envs.crowdnav.env import CrowdNavEnv
+    from evoplan_gym.envs.crowdnav.robot import Action
+    from evoplan_gym.policies.crowdnav_experts import CrowdNavExpert
+
+    env = CrowdNavEnv(config={"split": config.split})
+    expert = CrowdNavExpert(env)
+    ids = crowdnav_episode_ids(config.split, config.episodes)
+    spec = HumanLikeVariation()
+    cut = round(config.cut_s / env.limits.step_s)
+    for index in range(start, config.episodes):
+        rng = np.random.default_rng([config.seed, index])
+        delay = config.variation and rng.random() < spec.delay_probability
+        hesitate = rng.uniform(0, spec.max_hesitation) if config.variation else 0.0
+        slow = rng.uniform(0, spec.max_slowdown) if config.variation else 0.0
+        observation, info = env.reset(seed=index, options={"episode_id": ids[index]})
+        rows = [info["signals"]]
+        previous = int(Action.STOP)
+        pause = 0
+        while True:
+            decision = expert(observation)
+            action = previous if delay else decision
+            previous = decision
+            if pause > 0:
+                action, pause = int(Action.STOP), pause - 1
+            elif rows[-1]["ped_clearance"] < spec.hesitation_range_m and rng.random() < hesitate:
+                action, pause = int(Action.STOP), int(rng.integers(0, 3))
+            elif action == Action.FORWARD and rng.random() < slow:
+                action = int(Action.STOP)
+            observation, _, terminated, truncated, info = env.step(action)
+            rows.append(info["signals"])
+            if terminated or truncated:
+                break
+        cause = info["episode_metrics"]["collision_cause"]
+        yield _finish(ids[index], rows, cause, cut, config.min_samples)
+
+
+def _driving_episodes(config: CollectConfig, start: int) -> Iterator[Episode]:
+    from evoplan_gym.envs.driving.env import DrivingEnv
+    from evoplan_gym.policies.driving_drivers import ExpertDriver
+
+    envs = {
+        layout: DrivingEnv(config={"split": config.split, "layout": layout})
+        for layout in ("grid", "single")
+    }
+    plan = driving_episode_plan(config.split, config.episodes)
+    for index in range(start, config.episodes):
+        layout, route_id, seed = plan[index]
+        env = envs[layout]
+        rng = np.random.default_rng([config.seed, index])
+        margins = (
+            {
+                "headway_s": float(rng.uniform(0.8, 1.6)),
+                "min_gap": float(rng.uniform(2.5, 4.0)),
+                "min_ttc": float(rng.uniform(2.0, 3.5)),
+            }
+            if config.variation
+            else {}
+        )
+        driver = ExpertDriver(env, **margins)
+        observation, info = env.reset(seed=seed, options={"route_id": route_id})
+        rows = [info["signals"]]
+        while True:
+            observation, _, terminated, truncated, info = env.step(driver(observation, info))
+            rows.append(info["signals"])
+            if terminated or truncated:
+                break
+        metrics = info["episode_metrics"]
+        collided = sum(
+            int(metrics[k])
+            for k in ("collisions_pedestrian", "collisions_vehicle", "collisions_layout")
+        )
+        # No cause attribution in Driving: a red light run is the driver's fault (dropped), a
+        # collision of the rule-keeping expert is traffic's (cut before it).
+        cause = "avoidable" if metrics["red_light"] else ("traffic" if collided else None)
+        yield _finish(f"{layout}-{route_id:02d}-s{seed}", rows, cause, 2, config.min_samples)
+
+
+def _finish(
+    episode_id: str, rows: list[dict[str, float]], cause: str | None, cut: int, min_samples: int
+) -> Episode:
+    if cause == "avoidable":
+        return episode_id, None, "dropped_caused_contact"
+    outcome = "kept"
+    if cause is not None:
+        rows, outcome = rows[: max(0, len(rows) - cut)], "cut_before_contact"
+    if len(rows) < min_samples:
+        return episode_id, None, "dropped_too_short"
+    return episode_id, {k: np.array([r[k] for r in rows]) for k in rows[0]}, outcome
+
+
+def _units(env: EnvName) -> tuple[float, dict[str, str]]:
+    if env == "crowdnav":
+        from evoplan_gym.envs.crowdnav.sensing import SIGNAL_NAMES
+
+        units = {
+            "speed": "m/s",
+            "yaw_rate": "rad/s",
+            "accel": "m/s^2",
+            "jerk": "m/s^3",
+            "lat_accel": "m/s^2",
+            "cmd_steer": "rad/s",
+            "ped_approach_rate": "m/s",
+            "ttc": "s",
+            "ped_ttc": "s",
+            "crowd_count": "1",
+        }
+        return 0.25, {name: units.get(name, "m") for name in SIGNAL_NAMES}
+    from evoplan_gym.envs.driving.env import SIGNAL_UNITS
+
+    unit = {name: text.split(",")[0].strip() for name, text in SIGNAL_UNITS.items()}
+    return 1.0, {name: "1" if text.startswith("1 if") else text for name, text in unit.items()}
+
+
+def collect(
+    config: CollectConfig,
+    out: str | os.PathLike[str],
+    *,
+    progress: bool = True,
+    on_episode: Callable[[int], None] | None = None,
+) -> Demonstrations:
+    """Collect ``config.episodes`` demonstrations into ``out`` (``.npz`` or ``.csv``).
+
+    Resumes from ``<out>.partial.npz`` when its settings match; removes it when done.
+    """
+    out = Path(out)
+    partial = out.with_name(out.name + ".partial.npz")
+    settings = json.dumps({k: str(v) for k, v in vars(config).items()}, sort_keys=True)
+    done: list[Episode] = []
+    if partial.exists():
+        previous = Demonstrations.load(partial)
+        if previous.metadata.get("collect_settings") == settings:
+            outcomes = json.loads(previous.metadata["outcomes"])
+            kept = iter(range(len(previous)))
+            for episode_id, outcome in outcomes:
+                signals = previous.episode(next(kept)) if outcome in _KEPT else None
+                done.append((episode_id, signals, outcome))
+    period, units = _units(config.env)
+    source = _crowdnav_episodes if config.env == "crowdnav" else _driving_episodes
+
+    def corpus(episodes: list[Episode]) -> Demonstrations:
+        kept = [(eid, sig) for eid, sig, _ in episodes if sig is not None]
+        counts = Counter(outcome for _, _, outcome in episodes)
+        metadata = {
+            "env": config.env,
+            "policy": POLICIES[config.env],
+            "split": config.split,
+            "seed": str(config.seed),
+            "variation": str(config.variation),
+            "episodes_run": str(len(episodes)),
+            **{f"episodes_{name}": str(counts[name]) for name in sorted(_OUTCOMES)},
+            "collect_settings": settings,
+            "outcomes": json.dumps([[eid, outcome] for eid, _, outcome in episodes]),
+        }
+        return Demonstrations.from_episodes(
+            [sig for _, sig in kept],
+            [eid for eid, _ in kept],
+            sample_period_s=period,
+            units={name: unit for name, unit in units.items() if name in kept[0][1]},
+            metadata=metadata,
+        )
+
+    bar = tqdm(
+        total=config.episodes,
+        initial=len(done),
+        desc=f"collect {config.env}/{config.split}",
+        unit="ep",
+        disable=not progress,
+    )
+    for episode in source(config, len(done)):
+        done.append(episode)
+        bar.update()
+        if on_episode is not None:
+            on_episode(len(done))
+        if len(done) % config.checkpoint_every == 0 and len(done) < config.episodes:
+            if any(sig is not None for _, sig, _ in done):
+                corpus(done).save(partial)
+    bar.close()
+    if not any(sig is not None for _, sig, _ in done):
+        raise RuntimeError(f"every one of {len(done)} episodes was dropped; nothing to write")
+    result = corpus(done)
+    result.save(out)
+    partial.unlink(missing_ok=True)
+    return result
+
+
+_KEPT = ("kept", "cut_before_contact")
+_OUTCOMES = (*_KEPT, "dropped_caused_contact", "dropped_too_short")
+
+
+def describe_collection(demos: Demonstrations) -> dict[str, Any]:
+    """The collection counts of a corpus's metadata, as numbers."""
+    return {
+        key: int(value)
+        for key, value in demos.metadata.items()
+        if key.startswith("episodes_")
+    }
