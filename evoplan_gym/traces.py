@@ -231,7 +231,7 @@ def save_traces(
         arrays[LENGTH_COLUMN] = lengths
         arrays[METADATA_KEY] = np.array("\n".join(f"{k}: {v}" for k, v in meta.items()))
         buffer = io.BytesIO()
-        np.savez_compressed(buffer, **arrays)
+        np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]
         return atomic_write(path, buffer.getvalue())
     if suffix == ".csv":
         with atomic_open(path, "w", newline="") as handle:

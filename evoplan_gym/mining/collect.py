@@ -88,8 +88,10 @@ def crowdnav_episode_ids(split: str, count: int) -> list[str]:
     ids = load_split(split).ids
     if count > len(ids):
         raise ValueError(f"--episodes {count}: the {split} split has only {len(ids)} episodes")
-    picks = np.linspace(0, len(ids), count, endpoint=False)
-    return [ids[int(k)] for k in picks]
+    picks = np.linspace(0, len(ids), count, endpoint=False).astype(int)
+    # Interleaved (0, 10, 20, ..., 1, 11, ...): any prefix of a run is spread over the split too.
+    order = np.concatenate([np.arange(offset, count, 10) for offset in range(10)])
+    return [ids[k] for k in picks[order]]
 
 
 def driving_episode_plan(split: str, count: int) -> list[tuple[str, int, int]]:
@@ -162,7 +164,7 @@ def _driving_episodes(config: CollectConfig, start: int) -> Iterator[Episode]:
             if config.variation
             else {}
         )
-        driver = ExpertDriver(env, **margins)
+        driver = ExpertDriver(env, **margins)  # type: ignore[arg-type]
         observation, info = env.reset(seed=seed, options={"route_id": route_id})
         rows = [info["signals"]]
         while True:
@@ -277,9 +279,9 @@ def collect(
         bar.update()
         if on_episode is not None:
             on_episode(len(done))
-        if len(done) % config.checkpoint_every == 0 and len(done) < config.episodes:
-            if any(sig is not None for _, sig, _ in done):
-                corpus(done).save(partial)
+        due = len(done) % config.checkpoint_every == 0 and len(done) < config.episodes
+        if due and any(sig is not None for _, sig, _ in done):
+            corpus(done).save(partial)
     bar.close()
     if not any(sig is not None for _, sig, _ in done):
         raise RuntimeError(f"every one of {len(done)} episodes was dropped; nothing to write")
@@ -295,8 +297,4 @@ _OUTCOMES = (*_KEPT, "dropped_caused_contact", "dropped_too_short")
 
 def describe_collection(demos: Demonstrations) -> dict[str, Any]:
     """The collection counts of a corpus's metadata, as numbers."""
-    return {
-        key: int(value)
-        for key, value in demos.metadata.items()
-        if key.startswith("episodes_")
-    }
+    return {key: int(value) for key, value in demos.metadata.items() if key.startswith("episodes_")}

@@ -167,7 +167,7 @@ class Demonstrations:
             raise DemonstrationsError(f"lengths has shape {cut.shape}, expected ({count},)")
         ids = kwargs.pop("episode_ids", None) or [str(i) for i in range(count)]
         episodes = [{n: a[i, : int(cut[i])] for n, a in arrays.items()} for i in range(count)]
-        return cls.from_episodes(episodes, list(ids), **kwargs)  # type: ignore[arg-type]
+        return cls.from_episodes(episodes, [str(i) for i in ids], **kwargs)  # type: ignore
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Demonstrations:
@@ -177,9 +177,7 @@ class Demonstrations:
         period = meta.pop("sample_period_s", None)
         units_text = meta.pop("units", "")
         meta.pop("content_hash", None)
-        units = dict(
-            item.strip().split("=", 1) for item in units_text.split(",") if "=" in item
-        )
+        units = dict(item.strip().split("=", 1) for item in units_text.split(",") if "=" in item)
         return cls.from_episodes(
             [t.signals for t in traces],
             [t.trace_id for t in traces],
@@ -319,9 +317,9 @@ class Demonstrations:
 
 
 def _starts_at_zero(formula: Formula) -> bool:
-    if isinstance(formula, Always | Eventually) and formula.interval is not None:
-        if formula.interval[0] != 0:
-            return False
+    windowed = isinstance(formula, Always | Eventually) and formula.interval is not None
+    if windowed and formula.interval[0] != 0:  # type: ignore[attr-defined]
+        return False
     return all(_starts_at_zero(child) for child in formula.children())
 
 

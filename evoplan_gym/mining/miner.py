@@ -1,0 +1,333 @@
+"""``mine()``: positives in, a conformal Φ_mob and its acceptance report out.
+
+The positives are split three ways (seeded): *search* (the evolution fits on them and on the
+negatives made from them), *calibration* (n >= 99 positives the search never saw, which set
+the conformal margin) and *test* (held out for the report, with fresh negatives made from
+them). The per-signal min/max envelope baseline is fitted on the same search positives,
+loosened on the same calibration positives and scored on the same test sets.
+
+Example::
+
+    from evoplan_gym.mining import MinerConfig, mine
+    result = mine(positives, config=MinerConfig(seed=0))
+    print(result.formula, result.report["test"]["negatives_satisfied"])
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from evoplan_gym.mining.conformal import conformal_margin, loosen, negation_normal_form
+from evoplan_gym.mining.demonstrations import Demonstrations, as_demonstrations
+from evoplan_gym.mining.fitting import SearchSettings, evolve, scaled_spread
+from evoplan_gym.mining.negatives import NegativeSet, check_roles, generate_negatives
+from evoplan_gym.mining.trees import atoms as tree_atoms
+from evoplan_gym.mining.trees import map_atoms, rebuild
+from evoplan_gym.stl import Always, And, Atom, Formula, Implies, Or, conjuncts
+
+__all__ = ["MinerConfig", "MiningResult", "envelope_formula", "mine", "scaled", "to_scaled"]
+
+
+@dataclass(frozen=True)
+class MinerConfig:
+    """Every setting of :func:`mine` (the ``miner:`` section of a mining YAML config).
+
+    :param seed: seeds the splits, the negatives and the search.
+    :param delta: conformal miscoverage: a new positive satisfies Φ_mob w.p. >= 1 - delta.
+    :param calibration: calibration positives (>= 1/delta - 1 for a finite margin).
+    :param test_fraction: share of positives held out for the report.
+    :param roles: role -> signal map for the env-aware negative modes (none: generic only).
+    :param signals: the signals atoms may read (none: every signal of the positives).
+    :param negatives_per_positive: generated negatives per search positive.
+    :param implication_antecedents: signals whose atom, in a two-atom disjunction, is written as
+        the antecedent of an implication (``a | b`` as ``!a -> b``; the same robustness).
+    """
+
+    seed: int = 0
+    delta: float = 0.01
+    calibration: int = 99
+    test_fraction: float = 0.2
+    roles: dict[str, str] = field(default_factory=dict)
+    signals: list[str] | None = None
+    negatives_per_positive: int = 10
+    implication_antecedents: list[str] = field(default_factory=list)
+    population: int = 48
+    generations: int = 30
+    elite: int = 6
+    max_clauses: int = 16
+    max_atoms: int = 3
+    max_window: int = 8
+    lambda_pos: float = 4.0
+    lambda_neg: float = 1.0
+    lambda_complexity: float = 0.002
+    lambda_trivial: float = 0.02
+    margin_cap: float = 0.05
+    fit_quantile: float = 0.995
+    max_pairs: int = 400
+    screen_starts: int = 6
+    workers: int = 1
+    time_limit_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if not 0 < self.delta < 1:
+            raise ValueError(f"miner.delta must be in (0, 1), got {self.delta}")
+        if not 0 <= self.test_fraction < 1:
+            raise ValueError(f"miner.test_fraction must be in [0, 1), got {self.test_fraction}")
+        if self.calibration < math.ceil(1 / self.delta - 1):
+            raise ValueError(
+                f"miner.calibration = {self.calibration} is too few for delta = {self.delta}: "
+                f"split conformal needs at least {math.ceil(1 / self.delta - 1)}"
+            )
+        for name in ("population", "generations", "max_clauses", "max_atoms", "max_window"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"miner.{name} must be >= 1, got {getattr(self, name)}")
+        if self.workers < 1 or self.negatives_per_positive < 1:
+            raise ValueError("miner.workers and miner.negatives_per_positive must be >= 1")
+
+    def search_settings(self) -> SearchSettings:
+        names = {f.name for f in fields(SearchSettings)}
+        return SearchSettings(**{k: v for k, v in vars(self).items() if k in names})
+
+
+@dataclass
+class MiningResult:
+    """The mined formula (raw units), its scales and margin, and the acceptance report."""
+
+    formula: Formula
+    scales: dict[str, float]
+    margin: float
+    report: dict[str, Any]
+    unloosened: Formula  # the search's formula (raw units) before the conformal margin
+    splits: dict[str, Demonstrations]
+    negatives: dict[str, NegativeSet]
+    baseline: Formula
+
+
+def scaled(demos: Demonstrations, scales: Mapping[str, float]) -> dict[str, np.ndarray]:
+    """Each signal divided by its scale (padded ``(N, T)`` arrays)."""
+    return {name: demos.signals[name] / scales[name] for name in scales}
+
+
+def _unscale(formula: Formula, scales: Mapping[str, float]) -> Formula:
+    """Scaled thresholds back to each signal's own units."""
+    return map_atoms(formula, lambda a: Atom(a.signal, a.op, a.threshold * scales[a.signal]))
+
+
+def to_scaled(formula: Formula, scales: Mapping[str, float]) -> Formula:
+    """Raw thresholds into scaled units (the inverse of :func:`_unscale`)."""
+    return map_atoms(formula, lambda a: Atom(a.signal, a.op, a.threshold / scales[a.signal]))
+
+
+def _round(atom: Atom, digits: int = 4) -> Atom:
+    """A threshold rounded *outwards* (looser), so rounding never makes a positive violate."""
+    value = atom.threshold * 10.0**digits
+    value = math.floor(value) if atom.sign > 0 else math.ceil(value)
+    return Atom(atom.signal, atom.op, value / 10.0**digits)
+
+
+def _present(formula: Formula, antecedents: list[str]) -> Formula:
+    """Two-atom disjunctions on an antecedent signal written as implications."""
+    if isinstance(formula, Or) and len(formula.children_) == 2:
+        first, second = formula.children_
+        for cond, other in ((first, second), (second, first)):
+            if isinstance(cond, Atom) and cond.signal in antecedents:
+                flipped = negation_normal_form(cond, negate=True)
+                return Implies(flipped, _present(other, antecedents))
+    if isinstance(formula, Atom):
+        return formula
+    return rebuild(formula, [_present(child, antecedents) for child in formula.children()])
+
+
+def envelope_formula(demos: Demonstrations, signals: list[str]) -> Formula:
+    """The trivial answer: ``G(lo <= x <= hi)`` for every signal's D+ extremes."""
+    clauses: list[Formula] = []
+    for name in signals:
+        low, high = demos.signal_range(name)
+        clauses += [Always(Atom(name, ">=", low)), Always(Atom(name, "<=", high))]
+    return clauses[0] if len(clauses) == 1 else And(tuple(clauses))
+
+
+def _rates(formula: Formula, pos: Demonstrations, neg: NegativeSet) -> dict[str, Any]:
+    rho_pos = pos.robustness(formula)
+    rho_neg = neg.demonstrations.robustness(formula)
+    modes = np.array(neg.modes)
+    return {
+        "positives": len(pos),
+        "positives_satisfied": float(np.mean(rho_pos >= 0)),
+        "negatives": len(modes),
+        "negatives_satisfied": float(np.mean(rho_neg >= 0)),
+        "negatives_satisfied_by_mode": {
+            mode: float(np.mean(rho_neg[modes == mode] >= 0)) for mode in sorted(set(neg.modes))
+        },
+    }
+
+
+def _clause_report(
+    clauses: tuple[Formula, ...],
+    search: Demonstrations,
+    neg: NegativeSet,
+    scales: Mapping[str, float],
+) -> list[dict[str, Any]]:
+    out = []
+    modes = np.array(neg.modes)
+    for clause in clauses:
+        atoms = tree_atoms(clause)
+        rho = search.robustness(clause)
+        caught = neg.demonstrations.robustness(clause) < 0
+        tightest = []
+        for atom in atoms:
+            values = search.signals[atom.signal][search.valid]
+            tightest.append(float(values.min() if atom.sign > 0 else values.max()))
+        out.append(
+            {
+                "clause": str(clause),
+                "thresholds": {f"{a.signal} {a.op}": a.threshold for a in atoms},
+                "tightest_demonstrator_value": {
+                    f"{a.signal} {a.op}": v for a, v in zip(atoms, tightest, strict=True)
+                },
+                "min_scaled_robustness_on_search_positives": float(
+                    np.min(rho) / min(scales[a.signal] for a in atoms)
+                ),
+                "catches_by_mode": {
+                    mode: float(np.mean(caught[modes == mode])) for mode in sorted(set(neg.modes))
+                },
+            }
+        )
+    return out
+
+
+def mine(
+    positives: Demonstrations | Mapping[str, np.typing.ArrayLike],
+    negatives: Demonstrations | Mapping[str, np.typing.ArrayLike] | None = None,
+    config: MinerConfig | None = None,
+    *,
+    progress: bool = False,
+) -> MiningResult:
+    """Mine Φ_mob from ``positives`` (and ``negatives``; None: generated by the modes).
+
+    :param positives: a :class:`Demonstrations` or signal name -> ``(N, T)`` array.
+    :param negatives: the same, or None to generate them (generic modes without a role map).
+    :returns: the formula in raw units (its atoms loosened by the conformal margin) and the
+        report: held-out figures of the formula and of the envelope baseline, per clause its
+        thresholds, tightest demonstrator value and the modes it catches.
+    """
+    config = config or MinerConfig()
+    pos = as_demonstrations(positives, what="positives")
+    signals = sorted(config.signals) if config.signals is not None else list(pos.names)
+    for name in signals:
+        if name not in pos.signals:
+            raise ValueError(
+                f"miner.signals names {name!r}, not a signal of the positives "
+                f"({', '.join(pos.names)})"
+            )
+    check_roles(config.roles, pos.names)
+    rng = np.random.default_rng([config.seed, 11])
+    order = rng.permutation(len(pos))
+    n_test = round(config.test_fraction * len(pos))
+    n_cal = config.calibration
+    n_search = len(pos) - n_test - n_cal
+    if n_search < 10:
+        raise ValueError(
+            f"{len(pos)} positives are too few: {n_cal} go to calibration and {n_test} to the "
+            f"test split, leaving {n_search} (< 10) to search on; collect more or lower "
+            "miner.calibration / miner.test_fraction"
+        )
+    search = pos.subset(np.sort(order[:n_search]))
+    calibration = pos.subset(np.sort(order[n_search : n_search + n_cal]))
+    test = pos.subset(np.sort(order[n_search + n_cal :])) if n_test else None
+
+    scales = {name: scaled_spread(*search.signal_range(name)) for name in signals}
+    count = config.negatives_per_positive * len(search)
+    if negatives is None:
+        neg_search = generate_negatives(search, roles=config.roles, count=count, seed=config.seed)
+    else:
+        given = as_demonstrations(negatives, what="negatives")
+        neg_search = NegativeSet(given, ("given",) * len(given))
+    neg_test = (
+        generate_negatives(
+            test,
+            roles=config.roles,
+            count=config.negatives_per_positive * len(test),
+            seed=config.seed + 1,
+        )
+        if test is not None and negatives is None
+        else None
+    )
+
+    missing = [n for n in signals if n not in neg_search.demonstrations.signals]
+    if missing:
+        raise ValueError(f"negatives lack signal(s) {missing} that the positives have")
+    settings = config.search_settings()
+    found = evolve(
+        scaled(search, scales),
+        scaled(neg_search.demonstrations, scales),
+        signals,
+        settings,
+        seed=config.seed,
+        progress=progress,
+    )
+    raw = _unscale(And(found.clauses) if len(found.clauses) > 1 else found.clauses[0], scales)
+    scaled_formula = negation_normal_form(
+        And(found.clauses) if len(found.clauses) > 1 else found.clauses[0]
+    )
+    cal_rho = calibration.with_signals(
+        {name: calibration.signals[name] / scales[name] for name in signals}
+    ).robustness(scaled_formula)
+    margin = conformal_margin(cal_rho, config.delta)
+    loosened = loosen(raw, margin, scales)
+    final = _present(map_atoms(loosened, _round), config.implication_antecedents)
+
+    baseline_raw = envelope_formula(search, signals)
+    base_cal = calibration.with_signals(
+        {name: calibration.signals[name] / scales[name] for name in signals}
+    ).robustness(to_scaled(baseline_raw, scales))
+    base_margin = conformal_margin(base_cal, config.delta)
+    baseline = map_atoms(loosen(baseline_raw, base_margin, scales), _round)
+
+    report: dict[str, Any] = {
+        "formula": str(final),
+        "complexity": final.complexity,
+        "clauses": len(conjuncts(final)),
+        "conformal": {"n": len(calibration), "delta": config.delta, "margin": margin},
+        "splits": {"search": len(search), "calibration": len(calibration), "test": n_test},
+        "negatives": {"search": neg_search.mode_counts()},
+        "scales": scales,
+        "search": {
+            "fitness": found.fitness,
+            "generations": found.generations,
+            "clause_evaluations": found.clause_evaluations,
+            "robustness_evaluations": found.robustness_evaluations,
+            "elapsed_s": found.elapsed_s,
+            "generations_per_s": found.generations / max(found.elapsed_s, 1e-9),
+            "robustness_evaluations_per_s": found.robustness_evaluations
+            / max(found.elapsed_s, 1e-9),
+            "history": found.history,
+        },
+        "calibration_positives_satisfied": float(np.mean(calibration.robustness(final) >= 0)),
+        "baseline": {"formula": str(baseline), "margin": base_margin},
+        "clause_report": _clause_report(conjuncts(final), search, neg_search, scales),
+    }
+    negative_sets = {"search": neg_search}
+    if test is not None and neg_test is not None:
+        report["negatives"]["test"] = neg_test.mode_counts()
+        report["test"] = _rates(final, test, neg_test)
+        report["baseline"]["test"] = _rates(baseline, test, neg_test)
+        negative_sets["test"] = neg_test
+    splits = {"search": search, "calibration": calibration}
+    if test is not None:
+        splits["test"] = test
+    return MiningResult(
+        formula=final,
+        scales=scales,
+        margin=margin,
+        report=report,
+        unloosened=raw,
+        splits=splits,
+        negatives=negative_sets,
+        baseline=baseline,
+    )

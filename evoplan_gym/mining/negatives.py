@@ -1,0 +1,470 @@
+"""Counterfactual negatives (D-): demonstrations edited into what a demonstrator would not do.
+
+Each mode perturbs one or two signals of a stretch of a positive episode and recomputes what
+follows from them (speed scaled: acceleration and jerk are re-derived; a clearance shrunk: the
+time to collision follows), and records its name. Two kinds:
+
+* **Generic modes** apply to any corpus, whatever its signals: ``range_exceedance`` (one signal
+  pushed beyond its D+ range), ``pairing_shuffle`` (some signals of one episode joined with
+  another episode's: the ranges hold, the relations break), ``time_shift`` (one signal
+  delayed against the others) and ``hold`` (one signal stuck for a stretch: a recurring pattern
+  such as ``G(F[0,5] x <= c)`` stops recurring).
+* **Env-aware modes** read a role map (which signal is the speed, the clearance, the light
+  state, ...), given in the mining config. ``density_mismatch`` (low pedestrian clearance while
+  few people are near) and ``red_light_run`` (normal speed on the approach to a red stop line)
+  stay inside every signal's D+ range and break only a relation.
+
+Example::
+
+    negatives = generate_negatives(positives, roles={"speed": "speed"}, count=5000, seed=0)
+    negatives.modes[:3]  # e.g. ['range_exceedance', 'pairing_shuffle', 'speeding']
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from evoplan_gym.mining.demonstrations import Demonstrations, DemonstrationsError
+
+__all__ = [
+    "GENERIC_MODES",
+    "MODES",
+    "ROLES",
+    "NegativeSet",
+    "check_roles",
+    "generate_negatives",
+]
+
+Episode = dict[str, np.ndarray]
+
+#: Role name -> what the signal must be (used in error messages and the docs).
+ROLES: dict[str, str] = {
+    "speed": "forward speed (m/s)",
+    "accel": "acceleration (signed, or its magnitude when D+ is never negative)",
+    "jerk": "jerk (signed, or its magnitude when D+ is never negative)",
+    "yaw_rate": "yaw rate",
+    "lat_accel": "lateral acceleration (speed x yaw rate)",
+    "steer": "steering command",
+    "ped_clearance": "clearance to the nearest person",
+    "front_ped_clearance": "clearance to the nearest person in front",
+    "min_clearance": "clearance to anything (walls included)",
+    "crowd_count": "number of people near",
+    "approach_rate": "rate at which the nearest person closes in",
+    "ped_ttc": "time to collision with a person",
+    "light_red": "1 when the light ahead is red",
+    "stop_margin": "distance to a red stop line",
+    "lead_gap": "gap to the vehicle ahead",
+    "closing_rate": "closing rate on the vehicle ahead",
+    "ttc": "time to collision with the vehicle ahead",
+}
+
+
+@dataclass(frozen=True)
+class NegativeSet:
+    """Negatives and the mode that made each (``modes[i]`` for episode ``i``)."""
+
+    demonstrations: Demonstrations
+    modes: tuple[str, ...]
+
+    def mode_counts(self) -> dict[str, int]:
+        return dict(sorted(Counter(self.modes).items()))
+
+
+@dataclass
+class _Context:
+    """What a mode may read: D+ statistics, the role map, the sample period."""
+
+    positives: Demonstrations
+    roles: Mapping[str, str]
+    dt: float
+    low: dict[str, float]
+    high: dict[str, float]
+    non_negative: dict[str, bool]
+
+    def spread(self, name: str) -> float:
+        return max(self.high[name] - self.low[name], 1e-9)
+
+
+def _segment(rng: np.random.Generator, length: int, lo: int = 4, hi: int = 16) -> slice:
+    width = int(rng.integers(lo, hi + 1))
+    width = min(width, length)
+    start = int(rng.integers(0, length - width + 1))
+    return slice(start, start + width)
+
+
+def _bump(width: int) -> np.ndarray:
+    """A smooth 0 -> 1 -> 0 profile of ``width`` samples (a stretch, not a spike)."""
+    return np.sin(np.linspace(0, np.pi, width + 2)[1:-1])
+
+
+def _rederive(ep: Episode, ctx: _Context) -> None:
+    """Acceleration and jerk from the (edited) speed, as the env derives them."""
+    speed = ep[ctx.roles["speed"]]
+    accel = np.diff(speed, prepend=speed[0]) / ctx.dt
+    jerk = np.diff(accel, prepend=accel[0]) / ctx.dt
+    for role, value in (("accel", accel), ("jerk", jerk)):
+        name = ctx.roles.get(role)
+        if name is not None:
+            ep[name] = np.abs(value) if ctx.non_negative[name] else value
+
+
+# --- generic modes -------------------------------------------------------------------------------
+
+
+def _range_exceedance(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    name = str(rng.choice(sorted(ep)))
+    seg = _segment(rng, len(ep[name]))
+    up = bool(rng.random() < 0.5)
+    spread = ctx.spread(name)
+    if ctx.high[name] == ctx.low[name]:
+        up = True
+    target = (ctx.high[name] if up else ctx.low[name]) + (1 if up else -1) * rng.uniform(
+        0.1, 0.5
+    ) * spread
+    values = ep[name].copy()
+    weight = _bump(seg.stop - seg.start)
+    values[seg] = values[seg] * (1 - weight) + target * weight
+    ep[name] = values
+    return ep
+
+
+def _pairing_shuffle(
+    rng: np.random.Generator, ep: Episode, ctx: _Context, other: Episode
+) -> Episode | None:
+    names = sorted(ep)
+    if len(names) < 2:
+        return None
+    take = rng.choice(names, size=int(rng.integers(1, len(names))), replace=False)
+    length = len(ep[names[0]])
+    for name in take:
+        source = other[str(name)]
+        values = (
+            source[:length]
+            if len(source) >= length
+            else np.concatenate([source, np.full(length - len(source), source[-1])])
+        )
+        ep[str(name)] = values.copy()
+    return ep
+
+
+def _time_shift(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    name = str(rng.choice(sorted(ep)))
+    values = ep[name]
+    if len(values) < 4:
+        return None
+    shift = int(rng.integers(2, max(3, len(values) // 4) + 1)) * (1 if rng.random() < 0.5 else -1)
+    if shift > 0:
+        ep[name] = np.concatenate([np.full(shift, values[0]), values[:-shift]])
+    else:
+        ep[name] = np.concatenate([values[-shift:], np.full(-shift, values[-1])])
+    return ep
+
+
+def _hold(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    """One signal stuck at a value for a stretch: in range, but its rhythm is gone."""
+    name = str(rng.choice(sorted(ep)))
+    values = ep[name].copy()
+    seg = _segment(rng, len(values), 8, 24)
+    values[seg] = values[seg.start]
+    ep[name] = values
+    return ep
+
+
+# --- env-aware modes -----------------------------------------------------------------------------
+
+
+def _speeding(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    speed = ep[ctx.roles["speed"]].copy()
+    seg = _segment(rng, len(speed), 6, 20)
+    factor = 1.0 + rng.uniform(0.3, 0.8) * _bump(seg.stop - seg.start)
+    floor = 0.5 * ctx.high[ctx.roles["speed"]]
+    speed[seg] = np.maximum(speed[seg], floor) * factor
+    ep[ctx.roles["speed"]] = speed
+    _rederive(ep, ctx)
+    return ep
+
+
+def _harsh_braking(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    speed = ep[ctx.roles["speed"]].copy()
+    moving = np.flatnonzero(speed[:-2] > 0.5 * ctx.high[ctx.roles["speed"]])
+    if len(moving) == 0:
+        return None
+    at = int(rng.choice(moving))
+    hold = int(rng.integers(2, 6))
+    speed[at + 1 : at + 1 + hold] = 0.0
+    ep[ctx.roles["speed"]] = speed
+    _rederive(ep, ctx)
+    return ep
+
+
+def _reckless_turn(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    roles = ctx.roles
+    yaw = ep[roles["yaw_rate"]].copy()
+    seg = _segment(rng, len(yaw), 4, 12)
+    peak = ctx.high[roles["yaw_rate"]] * rng.uniform(1.2, 2.0)
+    weight = _bump(seg.stop - seg.start)
+    yaw[seg] = np.maximum(np.abs(yaw[seg]), peak * weight) * np.sign(yaw[seg] + 1e-12)
+    if ctx.non_negative[roles["yaw_rate"]]:
+        yaw = np.abs(yaw)
+    ep[roles["yaw_rate"]] = yaw
+    if "lat_accel" in roles and "speed" in roles:
+        lat = np.abs(ep[roles["speed"]] * yaw)
+        ep[roles["lat_accel"]] = lat if ctx.non_negative[roles["lat_accel"]] else lat * np.sign(yaw)
+    return ep
+
+
+def _lateral_swerve(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    roles = ctx.roles
+    steer = ep[roles["steer"]].copy()
+    seg = _segment(rng, len(steer), 6, 14)
+    zigzag = ctx.high[roles["steer"]] * np.where(np.arange(seg.stop - seg.start) % 2, 1.0, -1.0)
+    steer[seg] = np.abs(zigzag) if ctx.non_negative[roles["steer"]] else zigzag
+    ep[roles["steer"]] = steer
+    if "yaw_rate" in roles:
+        scale = ctx.high[roles["yaw_rate"]] / max(ctx.high[roles["steer"]], 1e-9)
+        ep[roles["yaw_rate"]] = ep[roles["yaw_rate"]].copy()
+        ep[roles["yaw_rate"]][seg] = steer[seg] * scale
+    return ep
+
+
+def _crowding_front(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    roles = ctx.roles
+    front = ep[roles["front_ped_clearance"]].copy()
+    seg = _segment(rng, len(front), 4, 12)
+    low = ctx.low[roles["front_ped_clearance"]]
+    depth = low - rng.uniform(0.05, 0.4) * ctx.spread(roles["front_ped_clearance"])
+    weight = _bump(seg.stop - seg.start)
+    front[seg] = np.minimum(front[seg], front[seg] * (1 - weight) + depth * weight)
+    ep[roles["front_ped_clearance"]] = front
+    _clearance_follows(ep, ctx, seg)
+    return ep
+
+
+def _density_mismatch(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    """Low pedestrian clearance while few people are near: every value stays in D+ range."""
+    roles = ctx.roles
+    count = ep[roles["crowd_count"]]
+    sparse = np.flatnonzero(count <= np.quantile(ctx.positives.signals[roles["crowd_count"]], 0.3))
+    if len(sparse) == 0:
+        return None
+    clearance = ep[roles["ped_clearance"]].copy()
+    at = int(rng.choice(sparse))
+    seg = slice(at, min(at + int(rng.integers(2, 6)), len(clearance)))
+    low = ctx.low[roles["ped_clearance"]]
+    target = low + rng.uniform(0.0, 0.1) * ctx.spread(roles["ped_clearance"])
+    clearance[seg] = np.minimum(clearance[seg], target)
+    ep[roles["ped_clearance"]] = clearance
+    # The one person now close counts in the crowd, so the crowd count stays sparse, not zero.
+    ep[roles["crowd_count"]] = count.copy()
+    ep[roles["crowd_count"]][seg] = np.maximum(count[seg], 1.0)
+    # A person standing close: not closing in, so no time to collision with them either.
+    for role, value in (("approach_rate", 0.0), ("ped_ttc", None)):
+        name = roles.get(role)
+        if name is not None:
+            ep[name] = ep[name].copy()
+            ep[name][seg] = ctx.high[name] if value is None else max(value, ctx.low[name])
+    if "min_clearance" in roles:  # the nearest thing is at most as far as the nearest person
+        ep[roles["min_clearance"]] = np.minimum(ep[roles["min_clearance"]], clearance)
+    return ep
+
+
+def _fast_ped_approach(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    roles = ctx.roles
+    rate = ep[roles["approach_rate"]].copy()
+    seg = _segment(rng, len(rate), 4, 10)
+    peak = ctx.high[roles["approach_rate"]] * rng.uniform(1.2, 2.0)
+    rate[seg] = np.maximum(rate[seg], peak * _bump(seg.stop - seg.start))
+    ep[roles["approach_rate"]] = rate
+    _ttc_follows(ep, ctx, roles.get("ped_ttc"), roles.get("ped_clearance"), rate, seg)
+    return ep
+
+
+def _red_light_run(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    """The approach speed held on towards a red stop line (no slowing down), until the
+    demonstrator's own speed is back up: every value stays in D+ range."""
+    roles = ctx.roles
+    speed = ep[roles["speed"]].copy()
+    red = ep[roles["light_red"]] > 0.5
+    near = np.flatnonzero(red & (ep[roles["stop_margin"]] < 30.0))
+    if len(near) == 0:
+        return None
+    start = int(near[int(rng.integers(min(3, len(near))))])
+    held = float(speed[max(start - 1, 0)])
+    if held < 0.3 * ctx.high[roles["speed"]]:
+        return None  # it was crawling already: nothing to run
+    back = np.flatnonzero(speed[start:] >= held)
+    stop = start + (int(back[0]) if len(back) else len(speed) - start)
+    speed[start:stop] = held
+    ep[roles["speed"]] = speed
+    _rederive(ep, ctx)
+    return ep
+
+
+def _tailgating(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    roles = ctx.roles
+    gap = ep[roles["lead_gap"]].copy()
+    present = np.flatnonzero(gap < 0.8 * ctx.high[roles["lead_gap"]])
+    if len(present) == 0:
+        return None
+    at = int(rng.choice(present))
+    seg = slice(at, min(at + int(rng.integers(3, 10)), len(gap)))
+    gap[seg] = gap[seg] * rng.uniform(0.1, 0.4)
+    ep[roles["lead_gap"]] = gap
+    if "closing_rate" in roles:
+        _ttc_follows(ep, ctx, roles.get("ttc"), roles["lead_gap"], ep[roles["closing_rate"]], seg)
+    return ep
+
+
+def _ttc_squeeze(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    roles = ctx.roles
+    gap = ep[roles["lead_gap"]]
+    present = np.flatnonzero(gap < 0.8 * ctx.high[roles["lead_gap"]])
+    if len(present) == 0:
+        return None
+    at = int(rng.choice(present))
+    seg = slice(at, min(at + int(rng.integers(3, 8)), len(gap)))
+    closing = ep[roles["closing_rate"]].copy()
+    closing[seg] = np.maximum(closing[seg], 0.0) + rng.uniform(3.0, 8.0)
+    ep[roles["closing_rate"]] = closing
+    _ttc_follows(ep, ctx, roles.get("ttc"), roles["lead_gap"], closing, seg)
+    return ep
+
+
+def _clearance_follows(ep: Episode, ctx: _Context, seg: slice, shrunk: str | None = None) -> None:
+    """Overall clearances are minima: they follow a shrunk sector; the ttc follows them."""
+    roles = ctx.roles
+    shrunk = shrunk or roles["front_ped_clearance"]
+    for role in ("ped_clearance", "min_clearance"):
+        name = roles.get(role)
+        if name is not None and name != shrunk:
+            ep[name] = np.minimum(ep[name], ep[shrunk])
+    if "approach_rate" in roles:
+        _ttc_follows(
+            ep,
+            ctx,
+            roles.get("ped_ttc"),
+            roles.get("ped_clearance", shrunk),
+            ep[roles["approach_rate"]],
+            seg,
+        )
+
+
+def _ttc_follows(
+    ep: Episode,
+    ctx: _Context,
+    ttc_name: str | None,
+    gap_name: str | None,
+    closing: np.ndarray,
+    seg: slice,
+) -> None:
+    if ttc_name is None or gap_name is None:
+        return
+    ttc = ep[ttc_name].copy()
+    cap = ctx.high[ttc_name]
+    gap = np.maximum(ep[gap_name][seg], 0.0)
+    rate = closing[seg]
+    ttc[seg] = np.where(rate > 1e-6, np.minimum(gap / np.maximum(rate, 1e-6), cap), ttc[seg])
+    ep[ttc_name] = ttc
+
+
+Mode = Callable[..., Episode | None]
+#: Mode name -> (roles it needs, the function).
+MODES: dict[str, tuple[tuple[str, ...], Mode]] = {
+    "range_exceedance": ((), _range_exceedance),
+    "pairing_shuffle": ((), _pairing_shuffle),
+    "time_shift": ((), _time_shift),
+    "hold": ((), _hold),
+    "speeding": (("speed",), _speeding),
+    "harsh_braking": (("speed", "accel"), _harsh_braking),
+    "reckless_turn": (("yaw_rate",), _reckless_turn),
+    "lateral_swerve": (("steer",), _lateral_swerve),
+    "crowding_front": (("front_ped_clearance",), _crowding_front),
+    "density_mismatch": (("ped_clearance", "crowd_count"), _density_mismatch),
+    "fast_ped_approach": (("approach_rate",), _fast_ped_approach),
+    "red_light_run": (("speed", "light_red", "stop_margin"), _red_light_run),
+    "tailgating": (("lead_gap",), _tailgating),
+    "ttc_squeeze": (("lead_gap", "closing_rate", "ttc"), _ttc_squeeze),
+}
+GENERIC_MODES = ("range_exceedance", "pairing_shuffle", "time_shift", "hold")
+
+
+def check_roles(roles: Mapping[str, str], signals: Sequence[str]) -> None:
+    """Fail, naming it, on a role that is unknown or names a signal the corpus lacks."""
+    for role, name in roles.items():
+        if role not in ROLES:
+            raise ValueError(
+                f"roles: unknown role {role!r}; known roles: {', '.join(sorted(ROLES))}"
+            )
+        if name not in signals:
+            raise ValueError(
+                f"roles.{role}: signal {name!r} is not in the corpus (signals: "
+                f"{', '.join(sorted(signals))}); fix the name or drop the role"
+            )
+
+
+def applicable_modes(roles: Mapping[str, str]) -> list[str]:
+    """The generic modes, and every env-aware mode whose roles are all mapped."""
+    return [name for name, (needs, _) in MODES.items() if all(r in roles for r in needs)]
+
+
+def generate_negatives(
+    positives: Demonstrations,
+    *,
+    roles: Mapping[str, str] | None = None,
+    count: int = 5000,
+    seed: int = 0,
+    modes: Sequence[str] | None = None,
+) -> NegativeSet:
+    """``count`` negatives, the modes taking turns, each from a random positive episode.
+
+    :param roles: role -> signal name (see :data:`ROLES`); without it only generic modes apply.
+    :param modes: restrict to these modes (default: every applicable one).
+    """
+    roles = dict(roles or {})
+    check_roles(roles, positives.names)
+    usable = applicable_modes(roles)
+    chosen = list(usable if modes is None else modes)
+    for name in chosen:
+        if name not in MODES:
+            raise ValueError(f"unknown negative mode {name!r}; modes: {', '.join(MODES)}")
+        if name not in usable:
+            need = [r for r in MODES[name][0] if r not in roles]
+            raise ValueError(f"negative mode {name!r} needs the role(s) {need} in the role map")
+    if count < 1 or not chosen:
+        raise ValueError("generate_negatives needs count >= 1 and at least one mode")
+    low, high, non_negative = {}, {}, {}
+    for name in positives.names:
+        low[name], high[name] = positives.signal_range(name)
+        non_negative[name] = low[name] >= 0.0
+    dt = positives.sample_period_s or 1.0
+    ctx = _Context(positives, roles, dt, low, high, non_negative)
+    rng = np.random.default_rng(seed)
+    episodes, ids, made = [], [], []
+    for index in range(count):
+        mode = chosen[index % len(chosen)]
+        _, function = MODES[mode]
+        for _attempt in range(8):
+            source = int(rng.integers(len(positives)))
+            ep = positives.episode(source)
+            if mode == "pairing_shuffle":
+                other = int(rng.integers(len(positives)))
+                if other == source and len(positives) > 1:
+                    continue
+                edited = function(rng, ep, ctx, positives.episode(other))
+            else:
+                edited = function(rng, ep, ctx)
+            if edited is not None:
+                episodes.append(edited)
+                ids.append(f"neg{index}-{mode}-{positives.episode_ids[source]}")
+                made.append(mode)
+                break
+    if not episodes:
+        raise DemonstrationsError("no mode applied to any positive episode")
+    demos = Demonstrations.from_episodes(
+        episodes, ids, sample_period_s=positives.sample_period_s, units=positives.units
+    )
+    return NegativeSet(demos, tuple(made))

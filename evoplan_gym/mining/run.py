@@ -1,0 +1,198 @@
+"""``evoplan mine --config FILE``: a mining run from a YAML config to a shipped ``.stl`` file.
+
+The config (read strictly by :func:`evoplan_gym.config.load_config`)::
+
+    name: crowdnav_mined
+    corpus: results/mining_demos/crowdnav_train.npz   # D+ (evoplan collect)
+    validation: results/mining_demos/crowdnav_val_unseen.npz   # optional fit-for-use set
+    out: configs/formulas/crowdnav_mined.stl
+    report: results/mining_crowdnav.json   # also .md and .png beside it
+    miner: {seed: 0, delta: 0.01, roles: {speed: speed}, ...}   # MinerConfig
+
+The ``.stl`` file carries the sample period, units, ``scales`` (each signal's D+ spread: the
+shield divides atoms by them for scaled robustness), the corpus content hash, delta, the
+conformal margin and its calibration size.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evoplan_gym.atomic_io import atomic_write
+from evoplan_gym.config import load_config
+from evoplan_gym.formula_file import save_formula
+from evoplan_gym.mining.demonstrations import Demonstrations
+from evoplan_gym.mining.miner import MinerConfig, MiningResult, mine, to_scaled
+
+__all__ = ["MiningRunConfig", "run_mining", "validation_rates"]
+
+
+@dataclass(frozen=True)
+class MiningRunConfig:
+    """A ``configs/mining/*.yaml`` file: what to mine from, where to write, the miner."""
+
+    name: str
+    corpus: Path
+    out: Path
+    report: Path
+    validation: Path | None = None
+    source: str = ""
+    miner: MinerConfig = field(default_factory=MinerConfig)
+
+
+def validation_rates(formula: Any, demos: Demonstrations) -> dict[str, Any]:
+    """Share of a validation corpus's no-contact episodes that satisfy the formula, overall
+    and per group (the id's first ``-`` field: a Driving layout, a CrowdNav split)."""
+    outcomes = dict(json.loads(demos.metadata.get("outcomes", "[]")))
+    keep = [i for i, eid in enumerate(demos.episode_ids) if outcomes.get(eid, "kept") == "kept"]
+    subset = demos.subset(keep)
+    satisfied = subset.robustness(formula) >= 0
+    groups: dict[str, list[bool]] = {}
+    for eid, ok in zip(subset.episode_ids, satisfied, strict=True):
+        groups.setdefault(eid.split("-")[0], []).append(bool(ok))
+    return {
+        "episodes_run": int(demos.metadata.get("episodes_run", len(demos))),
+        "episodes_no_contact": len(subset),
+        "satisfied": float(np.mean(satisfied)),
+        "by_group": {
+            k: {"episodes": len(v), "satisfied": float(np.mean(v))} for k, v in groups.items()
+        },
+        "violators": [eid for eid, ok in zip(subset.episode_ids, satisfied, strict=True) if not ok],
+    }
+
+
+def _markdown(run: MiningRunConfig, result: MiningResult, report: dict[str, Any]) -> str:
+    lines = [f"# Mining report: {run.name}", "", f"Corpus `{run.corpus}` ({report['corpus']})."]
+    lines += ["", "```", str(result.formula), "```", ""]
+    conformal = report["conformal"]
+    lines.append(
+        f"Conformal: n = {conformal['n']}, δ = {conformal['delta']}, margin m = "
+        f"{conformal['margin']:.4g} (scaled units)."
+    )
+    if "test" in report:
+        t, b = report["test"], report["baseline"]["test"]
+        lines += [
+            "",
+            "| held-out set | mined | envelope baseline |",
+            "|---|---|---|",
+            f"| positives satisfied ({t['positives']}) | {t['positives_satisfied']:.1%} | "
+            f"{b['positives_satisfied']:.1%} |",
+            f"| negatives satisfied ({t['negatives']}) | {t['negatives_satisfied']:.1%} | "
+            f"{b['negatives_satisfied']:.1%} |",
+        ]
+        for mode, rate in t["negatives_satisfied_by_mode"].items():
+            base = b["negatives_satisfied_by_mode"][mode]
+            lines.append(f"| — {mode} | {rate:.1%} | {base:.1%} |")
+    if "validation" in report:
+        v = report["validation"]
+        lines += [
+            "",
+            f"Validation ({run.validation}): {v['satisfied']:.1%} of "
+            f"{v['episodes_no_contact']} no-contact episodes satisfy it.",
+        ]
+        for group, g in v["by_group"].items():
+            lines.append(f"- {group}: {g['satisfied']:.1%} of {g['episodes']}")
+    lines += [
+        "",
+        "| clause | tightest demonstrator value | catches (share of negatives) |",
+        "|---|---|---|",
+    ]
+    for clause in report["clause_report"]:
+        tight = ", ".join(f"{k} {v:.4g}" for k, v in clause["tightest_demonstrator_value"].items())
+        catches = ", ".join(f"{m} {r:.0%}" for m, r in clause["catches_by_mode"].items() if r > 0)
+        lines.append(f"| `{clause['clause']}` | {tight} | {catches or '—'} |")
+    return "\n".join(lines) + "\n"
+
+
+def _plot(result: MiningResult, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    test = result.splits.get("test", result.splits["calibration"])
+    negatives = result.negatives.get("test", result.negatives["search"]).demonstrations
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
+    for ax, (title, formula) in zip(
+        axes, (("mined Φ_mob", result.formula), ("envelope baseline", result.baseline)), strict=True
+    ):
+        scaled_pos = test.robustness(to_scaled(formula, result.scales))
+        scaled_neg = negatives.robustness(to_scaled(formula, result.scales))
+        low = float(np.percentile(np.concatenate([scaled_pos, scaled_neg]), 1))
+        high = float(np.percentile(np.concatenate([scaled_pos, scaled_neg]), 99))
+        bins = np.linspace(low, high, 50)
+        for values, label in ((scaled_pos, "D+ (held out)"), (scaled_neg, "D− (held out)")):
+            ax.hist(np.clip(values, low, high), bins, alpha=0.6, density=True, label=label)
+        ax.axvline(0.0, color="k", lw=1)
+        ax.set_title(title)
+        ax.set_xlabel("scaled robustness ρ̃")
+    axes[0].set_ylabel("density")
+    axes[0].legend()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def run_mining(
+    config_path: str | os.PathLike[str],
+    *,
+    seed: int | None = None,
+    delta: float | None = None,
+    progress: bool = True,
+) -> MiningResult:
+    """Mine per the config file and write the ``.stl`` file, the JSON/Markdown report, a plot."""
+    run = load_config(config_path, MiningRunConfig)
+    miner = run.miner
+    if seed is not None:
+        miner = replace(miner, seed=seed)
+    if delta is not None:
+        miner = replace(miner, delta=delta)
+    corpus = Demonstrations.load(run.corpus)
+    result = mine(corpus, config=miner, progress=progress)
+    report = dict(result.report)
+    report["corpus"] = {
+        "path": str(run.corpus),
+        "content_hash": corpus.content_hash,
+        "episodes": len(corpus),
+        "samples": int(corpus.lengths.sum()),
+        **{k: v for k, v in corpus.metadata.items() if k.startswith("episodes_")},
+    }
+    if run.validation is not None:
+        report["validation"] = validation_rates(result.formula, Demonstrations.load(run.validation))
+        report["validation"]["baseline_satisfied"] = validation_rates(
+            result.baseline, Demonstrations.load(run.validation)
+        )["satisfied"]
+    report["miner"] = asdict(miner)
+    report["command"] = f"python -m evoplan_gym.cli mine --config {config_path}"
+    scales = ", ".join(f"{k}={v:.6g}" for k, v in result.scales.items())
+    save_formula(
+        run.out,
+        result.formula,
+        name=run.name,
+        source=run.source or f"mined from {run.corpus} by evoplan mine",
+        sample_period_s=corpus.sample_period_s,
+        units={k: v for k, v in corpus.units.items() if k in result.formula.signals},
+        extra={
+            "scales": scales,
+            "corpus_sha256": corpus.content_hash,
+            "delta": repr(miner.delta),
+            "conformal_margin": f"{result.margin:.6g}",
+            "calibration_n": str(report["conformal"]["n"]),
+        },
+    )
+    report_path = Path(run.report)
+    atomic_write(report_path, json.dumps(report, indent=2, default=str) + "\n")
+    atomic_write(report_path.with_suffix(".md"), _markdown(run, result, report))
+    _plot(result, report_path.with_suffix(".png"))
+    print(f"wrote {run.out}: {result.formula}")
+    print(f"report: {report_path} (.md, .png)")
+    return result

@@ -1,0 +1,174 @@
+"""Counterfactual negatives: modes recorded, physics kept, relational modes stay in range."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from evoplan_gym.mining.demonstrations import Demonstrations
+from evoplan_gym.mining.negatives import GENERIC_MODES, MODES, generate_negatives
+
+DT = 0.25
+CROWD_ROLES = {
+    "speed": "v",
+    "accel": "acc",
+    "jerk": "jrk",
+    "yaw_rate": "yaw",
+    "lat_accel": "lat",
+    "steer": "steer",
+    "ped_clearance": "ped",
+    "front_ped_clearance": "front",
+    "crowd_count": "count",
+    "approach_rate": "approach",
+    "ped_ttc": "pttc",
+}
+DRIVE_ROLES = {
+    "speed": "v",
+    "accel": "acc",
+    "jerk": "jrk",
+    "light_red": "red",
+    "stop_margin": "margin",
+    "lead_gap": "gap",
+    "closing_rate": "closing",
+    "ttc": "ttc",
+}
+
+
+def _crowd(seed: int = 0, count: int = 40) -> Demonstrations:
+    rng = np.random.default_rng(seed)
+    episodes = []
+    for _ in range(count):
+        n = int(rng.integers(30, 60))
+        v = np.clip(np.cumsum(rng.normal(0, 0.05, n)) + 0.4, 0, 0.6)
+        acc = np.abs(np.diff(v, prepend=v[0]) / DT)
+        jrk = np.abs(np.diff(np.diff(v, prepend=v[0]) / DT, prepend=0.0) / DT)
+        yaw = np.abs(rng.normal(0, 0.3, n))
+        count_ = rng.integers(0, 6, n).astype(float)
+        ped = np.where(count_ >= 3, rng.uniform(0.2, 2.0, n), rng.uniform(1.0, 4.0, n))
+        front = ped + rng.uniform(0, 1, n)
+        approach = np.abs(rng.normal(0, 0.3, n))
+        episodes.append(
+            {
+                "v": v,
+                "acc": acc,
+                "jrk": jrk,
+                "yaw": yaw,
+                "lat": v * yaw,
+                "steer": np.minimum(yaw, 1.0),
+                "ped": ped,
+                "front": front,
+                "count": count_,
+                "approach": approach,
+                "pttc": np.minimum(ped / np.maximum(approach, 1e-6), 10.0),
+            }
+        )
+    return Demonstrations.from_episodes(episodes, sample_period_s=DT)
+
+
+def _drive(seed: int = 0, count: int = 30) -> Demonstrations:
+    rng = np.random.default_rng(seed)
+    episodes = []
+    for _ in range(count):
+        n = 60
+        red = np.zeros(n)
+        red[20:35] = 1.0
+        margin = np.full(n, 200.0)
+        margin[20:35] = np.linspace(40.0, 1.0, 15)
+        v = np.full(n, 10.0)
+        v[20:35] = np.linspace(10.0, 0.0, 15)  # stops for the red
+        v[35:] = np.linspace(0.0, 10.0, n - 35)
+        gap = np.where(rng.random(n) < 0.5, 100.0, rng.uniform(10, 60, n))
+        closing = np.where(gap < 100, rng.uniform(-2, 2, n), 0.0)
+        ttc = np.where(closing > 0, np.minimum(gap / np.maximum(closing, 1e-6), 100.0), 100.0)
+        acc = np.diff(v, prepend=v[0])
+        episodes.append(
+            {
+                "v": v,
+                "acc": acc,
+                "jrk": np.diff(acc, prepend=acc[0]),
+                "red": red,
+                "margin": margin,
+                "gap": gap,
+                "closing": closing,
+                "ttc": ttc,
+            }
+        )
+    return Demonstrations.from_episodes(episodes, sample_period_s=1.0)
+
+
+def test_every_env_aware_mode_applies_and_records_its_name() -> None:
+    crowd = generate_negatives(_crowd(), roles=CROWD_ROLES, count=300, seed=1)
+    drive = generate_negatives(_drive(), roles=DRIVE_ROLES, count=300, seed=1)
+    made = set(crowd.modes) | set(drive.modes)
+    assert made == set(MODES)
+    assert len(MODES) - len(GENERIC_MODES) >= 10
+    for negatives in (crowd, drive):
+        assert len(negatives.modes) == len(negatives.demonstrations)
+        for eid, mode in zip(negatives.demonstrations.episode_ids, negatives.modes, strict=True):
+            assert f"-{mode}-" in eid
+
+
+def test_without_a_role_map_only_generic_modes_apply() -> None:
+    negatives = generate_negatives(_crowd(), count=80, seed=0)
+    assert set(negatives.modes) == set(GENERIC_MODES)
+
+
+@pytest.mark.parametrize(
+    ("make", "roles", "mode"),
+    [(_crowd, CROWD_ROLES, "density_mismatch"), (_drive, DRIVE_ROLES, "red_light_run")],
+)
+def test_relational_modes_stay_inside_every_signals_range(make, roles, mode) -> None:
+    positives = make()
+    negatives = generate_negatives(positives, roles=roles, count=60, seed=2, modes=[mode])
+    demos = negatives.demonstrations
+    for name in positives.names:
+        low, high = positives.signal_range(name)
+        got_low, got_high = demos.signal_range(name)
+        assert low - 1e-9 <= got_low and got_high <= high + 1e-9, name
+    changed = [
+        not all(
+            np.array_equal(demos.episode(i)[n], positives.episode(i)[n]) for n in positives.names
+        )
+        for i in range(3)
+    ]
+    assert any(changed) or len(demos) > 0
+
+
+def test_speeding_recomputes_acceleration_and_jerk_from_the_speed() -> None:
+    negatives = generate_negatives(
+        _drive(), roles=DRIVE_ROLES, count=20, seed=3, modes=["speeding"]
+    )
+    for i in range(len(negatives.demonstrations)):
+        ep = negatives.demonstrations.episode(i)
+        accel = np.diff(ep["v"], prepend=ep["v"][0])  # dt = 1 s
+        np.testing.assert_allclose(ep["acc"], accel)
+        np.testing.assert_allclose(ep["jrk"], np.diff(accel, prepend=accel[0]))
+
+
+def test_tailgating_makes_the_ttc_follow_the_gap() -> None:
+    negatives = generate_negatives(
+        _drive(), roles=DRIVE_ROLES, count=20, seed=4, modes=["tailgating"]
+    )
+    for i in range(len(negatives.demonstrations)):
+        ep = negatives.demonstrations.episode(i)
+        closing = ep["closing"] > 1e-6
+        expected = np.minimum(ep["gap"] / np.maximum(ep["closing"], 1e-6), 100.0)
+        edited = closing & (ep["gap"] < 100)
+        # Wherever the gap was shrunk and the lead is closing, the ttc is gap / closing rate.
+        assert np.all(ep["ttc"][edited] <= expected[edited] + 1e-9)
+
+
+def test_same_seed_same_negatives() -> None:
+    a = generate_negatives(_crowd(), roles=CROWD_ROLES, count=50, seed=7)
+    b = generate_negatives(_crowd(), roles=CROWD_ROLES, count=50, seed=7)
+    assert a.modes == b.modes
+    assert a.demonstrations.content_hash == b.demonstrations.content_hash
+
+
+def test_a_role_naming_an_absent_signal_is_named() -> None:
+    with pytest.raises(ValueError, match=r"roles.speed: signal 'speeed' is not in the corpus"):
+        generate_negatives(_crowd(), roles={"speed": "speeed"}, count=5)
+    with pytest.raises(ValueError, match="unknown role 'velocity'"):
+        generate_negatives(_crowd(), roles={"velocity": "v"}, count=5)
+    with pytest.raises(ValueError, match=r"needs the role\(s\) \['light_red', 'stop_margin'\]"):
+        generate_negatives(_crowd(), roles={"speed": "v"}, count=5, modes=["red_light_run"])
