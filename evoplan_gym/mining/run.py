@@ -68,7 +68,14 @@ def validation_rates(formula: Any, demos: Demonstrations) -> dict[str, Any]:
 
 
 def _markdown(run: MiningRunConfig, result: MiningResult, report: dict[str, Any]) -> str:
-    lines = [f"# Mining report: {run.name}", "", f"Corpus `{run.corpus}` ({report['corpus']})."]
+    corpus = report["corpus"]
+    counts = ", ".join(f"{k[9:]} {v}" for k, v in corpus.items() if k.startswith("episodes_"))
+    lines = [
+        f"# Mining report: {run.name}",
+        "",
+        f"Corpus `{run.corpus}`: {corpus['episodes']} episodes, {corpus['samples']} samples "
+        f"({counts}); sha256 `{corpus['content_hash'][:16]}…`. Command: `{report['command']}`.",
+    ]
     lines += ["", "```", str(result.formula), "```", ""]
     conformal = report["conformal"]
     lines.append(

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from evoplan_gym.mining import MinerConfig, mine
+from evoplan_gym.mining import synthetic as planted
 from evoplan_gym.mining.demonstrations import Demonstrations, DemonstrationsError
 from evoplan_gym.stl import Atom, conjuncts
-from tests.mining import planted
 
 LENGTHS = (40, 70)  # variable-length episodes
 

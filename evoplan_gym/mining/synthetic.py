@@ -1,4 +1,4 @@
-"""A corpus generated from a known formula, for the planted-rules test.
+"""Corpora generated from known rules: what a miner must recover (tests, benchmarks, demos).
 
 Five smooth signals in [0, 1] under three planted clauses (names drawn by the caller):
 
@@ -14,12 +14,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from evoplan_gym.stl import parse
+from evoplan_gym.stl import Formula, parse
+
+__all__ = ["clause_violations", "planted_formula", "positives", "renamed"]
+
+Episode = dict[str, np.ndarray]
 
 A_MIN, B_MIN, C_MAX, D_MAX, E_MAX, WINDOW = 0.6, 0.5, 0.7, 0.3, 0.2, 5
 
 
-def planted_formula(names: dict[str, str]):
+def planted_formula(names: dict[str, str]) -> Formula:
+    """The planted formula over the given names for signals ``a`` .. ``e``."""
     a, b, c, d, e = (names[k] for k in "abcde")
     return parse(
         f"G({a} >= {A_MIN} | {b} >= {B_MIN}) & G({c} >= {C_MAX} -> {d} <= {D_MAX}) & "
@@ -35,7 +40,7 @@ def _walk(rng: np.random.Generator, length: int) -> np.ndarray:
     return x
 
 
-def positives(rng: np.random.Generator, count: int, lengths: tuple[int, int]) -> list[dict]:
+def positives(rng: np.random.Generator, count: int, lengths: tuple[int, int]) -> list[Episode]:
     """``count`` episodes of random lengths that satisfy the planted formula."""
     episodes = []
     for _ in range(count):
@@ -60,9 +65,9 @@ def positives(rng: np.random.Generator, count: int, lengths: tuple[int, int]) ->
 
 def clause_violations(
     rng: np.random.Generator, count: int, lengths: tuple[int, int]
-) -> dict[str, list[dict]]:
+) -> dict[str, list[Episode]]:
     """Per planted clause, fresh episodes that violate it (and only it), inside every range."""
-    out: dict[str, list[dict]] = {"disjunction": [], "implication": [], "eventually": []}
+    out: dict[str, list[Episode]] = {"disjunction": [], "implication": [], "eventually": []}
     for episode in positives(rng, 3 * count, lengths):
         kind = list(out)[sum(len(v) for v in out.values()) % 3]
         if len(out[kind]) >= count:
@@ -85,5 +90,6 @@ def clause_violations(
     return out
 
 
-def renamed(episodes: list[dict], names: dict[str, str]) -> list[dict]:
+def renamed(episodes: list[Episode], names: dict[str, str]) -> list[Episode]:
+    """Episodes with signals ``a`` .. ``e`` renamed."""
     return [{names[k]: v for k, v in ep.items()} for ep in episodes]

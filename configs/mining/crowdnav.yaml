@@ -1,0 +1,35 @@
+# Mining Φ_mob for evoplan/CrowdNav-v0 (evoplan mine --config configs/mining/crowdnav.yaml).
+# Demonstrations: python -m evoplan_gym.cli collect --env crowdnav --split train --episodes 300 \
+#   --out results/mining_demos/crowdnav_train.npz   (the expert with human-like variation)
+# Fit-for-use set: ... --split val_unseen --episodes 300 --no-variation \
+#   --out results/mining_demos/crowdnav_val_unseen.npz
+name: crowdnav_mined
+corpus: results/mining_demos/crowdnav_train.npz
+validation: results/mining_demos/crowdnav_val_unseen.npz
+out: configs/formulas/crowdnav_mined.stl
+report: results/mining_crowdnav.json
+source: CrowdNavExpert with human-like variation on CrowdNav-v0 train episodes (evoplan collect)
+miner:
+  seed: 0
+  delta: 0.01            # a new demonstration satisfies the formula w.p. >= 0.99
+  calibration: 99        # positives the search never sees, for the conformal margin
+  test_fraction: 0.2     # held out for the report
+  negatives_per_positive: 10
+  roles:                 # which signal plays which part, for the env-aware negative modes
+    speed: speed
+    accel: accel
+    jerk: jerk
+    yaw_rate: yaw_rate
+    lat_accel: lat_accel
+    steer: cmd_steer
+    ped_clearance: ped_clearance
+    front_ped_clearance: front_ped_clearance
+    min_clearance: min_clearance
+    crowd_count: crowd_count
+    approach_rate: ped_approach_rate
+    ped_ttc: ped_ttc
+  population: 48
+  generations: 30
+  max_pairs: 400
+  workers: 2
+  time_limit_s: 240

@@ -1,0 +1,32 @@
+# Mining Φ_mob for evoplan/Driving-v0 (evoplan mine --config configs/mining/driving.yaml).
+# Demonstrations: python -m evoplan_gym.cli collect --env driving --split train --episodes 320 \
+#   --out results/mining_demos/driving_train.npz   (the expert, varied margins, both layouts)
+# Fit-for-use set: ... --split eval --episodes 80 --no-variation \
+#   --out results/mining_demos/driving_eval.npz   (the 40 eval routes of each layout)
+name: driving_mined
+corpus: results/mining_demos/driving_train.npz
+validation: results/mining_demos/driving_eval.npz
+out: configs/formulas/driving_mined.stl
+report: results/mining_driving.json
+source: ExpertDriver with varied margins on Driving-v0 train routes, grid and single (evoplan collect)
+miner:
+  seed: 0
+  delta: 0.01
+  calibration: 99
+  test_fraction: 0.2
+  negatives_per_positive: 10
+  roles:
+    speed: speed
+    accel: accel
+    jerk: jerk
+    light_red: light_red_ahead
+    stop_margin: red_stop_margin
+    lead_gap: lead_gap
+    closing_rate: lead_closing_rate
+    ttc: ttc
+  implication_antecedents: [light_red_ahead, red_stop_margin]  # a | b written as !a -> b
+  population: 48
+  generations: 30
+  max_pairs: 400
+  workers: 2
+  time_limit_s: 240

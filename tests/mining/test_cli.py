@@ -1,0 +1,64 @@
+"""``evoplan collect`` and ``evoplan mine``: help, a mining run from a YAML config, bad config."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from evoplan_gym.cli import main
+from evoplan_gym.formula_file import read_formula_file
+from evoplan_gym.mining import synthetic as planted
+from evoplan_gym.mining.demonstrations import Demonstrations
+from evoplan_gym.mining.run import MiningRunConfig
+
+
+def test_help_lists_collect_and_mine(capsys) -> None:
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert "collect" in out and "mine" in out
+
+
+def test_mine_writes_the_formula_file_with_its_metadata_and_the_report(tmp_path) -> None:
+    rng = np.random.default_rng(0)
+    corpus = Demonstrations.from_episodes(
+        planted.positives(rng, 160, (20, 40)), sample_period_s=0.25, units={"a": "m"}
+    )
+    corpus.save(tmp_path / "demos.npz")
+    config = tmp_path / "mine.yaml"
+    config.write_text(
+        f"name: tiny\ncorpus: {tmp_path / 'demos.npz'}\nvalidation: {tmp_path / 'demos.npz'}\n"
+        f"out: {tmp_path / 'tiny.stl'}\nreport: {tmp_path / 'mining_tiny.json'}\n"
+        "miner: {seed: 0, population: 10, generations: 3, max_pairs: 8}\n"
+    )
+    assert main(["mine", "--config", str(config)]) == 0
+    saved = read_formula_file(tmp_path / "tiny.stl")
+    assert saved.sample_period_s == 0.25
+    assert saved.extra["corpus_sha256"] == corpus.content_hash
+    assert saved.extra["delta"] == "0.01" and saved.extra["calibration_n"] == "99"
+    scales = dict(item.split("=") for item in saved.extra["scales"].split(", "))
+    assert set(scales) == set("abcde")
+    report = json.loads((tmp_path / "mining_tiny.json").read_text())
+    assert report["formula"] == str(saved.formula)
+    assert report["baseline"]["test"]["positives"] == 32
+    assert (tmp_path / "mining_tiny.md").exists() and (tmp_path / "mining_tiny.png").exists()
+
+
+def test_a_config_typo_is_named(tmp_path, capsys) -> None:
+    config = tmp_path / "bad.yaml"
+    config.write_text("name: x\ncorpus: a.npz\nout: b.stl\nreport: c.json\nminer: {sed: 0}\n")
+    assert main(["mine", "--config", str(config)]) == 2
+    assert "miner.sed" in capsys.readouterr().err
+
+
+def test_shipped_configs_load() -> None:
+    from pathlib import Path
+
+    from evoplan_gym.config import load_config
+
+    root = Path(__file__).parents[2] / "configs" / "mining"
+    for name in ("crowdnav", "driving"):
+        run = load_config(root / f"{name}.yaml", MiningRunConfig)
+        assert run.miner.roles and run.out.name == f"{name}_mined.stl"
