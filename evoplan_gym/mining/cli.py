@@ -15,8 +15,17 @@ EXIT_OK = 0
 
 
 def _collect(args: argparse.Namespace) -> int:
-    from evoplan_gym.mining.collect import CollectConfig, collect, describe_collection
+    from evoplan_gym.mining.collect import (
+        CollectConfig,
+        collect,
+        describe_collection,
+        finish_partial,
+    )
 
+    if args.finish:
+        demos = finish_partial(args.out)
+        print(f"wrote {len(demos)} episodes of the checkpoint to {args.out}")
+        return EXIT_OK
     config = CollectConfig(
         env=args.env,
         split=args.split,
@@ -61,6 +70,11 @@ def add_commands(groups: argparse._SubParsersAction) -> None:
     collect.add_argument("--seed", type=int, default=0, help="seed of the variation (0)")
     collect.add_argument("--no-variation", action="store_true", help="the plain expert")
     collect.add_argument("--out", type=Path, required=True, metavar="OUT", help=".npz or .csv")
+    collect.add_argument(
+        "--finish",
+        action="store_true",
+        help="write OUT from an interrupted run's checkpoint as far as it got, and stop",
+    )
     collect.set_defaults(run=_collect)
 
     mine = groups.add_parser(

@@ -277,11 +277,11 @@ def collect(
     for episode in source(config, len(done)):
         done.append(episode)
         bar.update()
-        if on_episode is not None:
-            on_episode(len(done))
         due = len(done) % config.checkpoint_every == 0 and len(done) < config.episodes
         if due and any(sig is not None for _, sig, _ in done):
             corpus(done).save(partial)
+        if on_episode is not None:
+            on_episode(len(done))
     bar.close()
     if not any(sig is not None for _, sig, _ in done):
         raise RuntimeError(f"every one of {len(done)} episodes was dropped; nothing to write")
@@ -293,6 +293,22 @@ def collect(
 
 _KEPT = ("kept", "cut_before_contact")
 _OUTCOMES = (*_KEPT, "dropped_caused_contact", "dropped_too_short")
+
+
+def finish_partial(out: str | os.PathLike[str]) -> Demonstrations:
+    """Write an interrupted run's checkpoint as the corpus ``out``, as far as it got.
+
+    The corpus metadata keeps the planned settings and says how many episodes were run; for
+    CrowdNav the episodes run are interleaved over the split, so a prefix is spread too.
+    """
+    out = Path(out)
+    partial = out.with_name(out.name + ".partial.npz")
+    if not partial.exists():
+        raise FileNotFoundError(f"no checkpoint {str(partial)!r} to finish")
+    demos = Demonstrations.load(partial)
+    demos.save(out)
+    partial.unlink()
+    return demos
 
 
 def describe_collection(demos: Demonstrations) -> dict[str, Any]:
