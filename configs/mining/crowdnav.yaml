@@ -28,8 +28,9 @@ miner:
     crowd_count: crowd_count
     approach_rate: ped_approach_rate
     ped_ttc: ped_ttc
+  screen_starts: 4
   population: 48
   generations: 30
-  max_pairs: 400
+  max_pairs: 240
   workers: 2
   time_limit_s: 240

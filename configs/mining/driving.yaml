@@ -25,8 +25,9 @@ miner:
     closing_rate: lead_closing_rate
     ttc: ttc
   implication_antecedents: [light_red_ahead, red_stop_margin]  # a | b written as !a -> b
+  screen_starts: 4
   population: 48
   generations: 30
-  max_pairs: 400
+  max_pairs: 240
   workers: 2
   time_limit_s: 240

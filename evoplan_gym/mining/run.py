@@ -180,7 +180,8 @@ def run_mining(
         )["satisfied"]
     report["miner"] = asdict(miner)
     report["command"] = f"python -m evoplan_gym.cli mine --config {config_path}"
-    scales = ", ".join(f"{k}={v:.6g}" for k, v in result.scales.items())
+    used = sorted(result.formula.signals)
+    scales = ", ".join(f"{k}={result.scales[k]!r}" for k in used)
     save_formula(
         run.out,
         result.formula,

@@ -39,7 +39,9 @@ def test_mine_writes_the_formula_file_with_its_metadata_and_the_report(tmp_path)
     assert saved.extra["corpus_sha256"] == corpus.content_hash
     assert saved.extra["delta"] == "0.01" and saved.extra["calibration_n"] == "99"
     scales = dict(item.split("=") for item in saved.extra["scales"].split(", "))
-    assert set(scales) == set("abcde")
+    assert set(scales) == set(saved.formula.signals)
+    report_scales = json.loads((tmp_path / "mining_tiny.json").read_text())["scales"]
+    assert all(float(scales[k]) == report_scales[k] for k in scales)
     report = json.loads((tmp_path / "mining_tiny.json").read_text())
     assert report["formula"] == str(saved.formula)
     assert report["baseline"]["test"]["positives"] == 32
