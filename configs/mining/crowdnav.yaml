@@ -14,7 +14,7 @@ miner:
   delta: 0.01            # a new demonstration satisfies the formula w.p. >= 0.99
   calibration: 99        # positives the search never sees, for the conformal margin
   test_fraction: 0.2     # held out for the report
-  negatives_per_positive: 10
+  negatives_per_positive: 17   # >= 5,000 negatives from 500 demonstrations
   roles:                 # which signal plays which part, for the env-aware negative modes
     speed: speed
     accel: accel
@@ -29,6 +29,7 @@ miner:
     approach_rate: ped_approach_rate
     ped_ttc: ped_ttc
   screen_starts: 4
+  max_clauses: 44
   population: 48
   generations: 30
   max_pairs: 240

@@ -14,7 +14,7 @@ miner:
   delta: 0.01
   calibration: 99
   test_fraction: 0.2
-  negatives_per_positive: 10
+  negatives_per_positive: 17   # >= 5,000 negatives from 500 demonstrations
   roles:
     speed: speed
     accel: accel
@@ -26,6 +26,7 @@ miner:
     ttc: ttc
   implication_antecedents: [light_red_ahead, red_stop_margin]  # a | b written as !a -> b
   screen_starts: 4
+  max_clauses: 44
   population: 48
   generations: 30
   max_pairs: 240

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm import tqdm
 
-from evoplan_gym.mining.trees import rebuild
+from evoplan_gym.mining.trees import rebuild, simplify
 from evoplan_gym.stl import Always, And, Atom, Comparison, Eventually, Formula, Implies, Not, Or
 
 __all__ = ["SearchResult", "SearchSettings", "evolve"]
@@ -48,12 +48,12 @@ class SearchSettings:
     generations: int = 30
     elite: int = 6
     tournament: int = 3
-    max_clauses: int = 16
+    max_clauses: int = 32
     max_atoms: int = 3
     max_window: int = 8
     lambda_pos: float = 4.0
     lambda_neg: float = 1.0
-    lambda_complexity: float = 0.002
+    lambda_complexity: float = 0.0005
     lambda_trivial: float = 0.02
     margin_cap: float = 0.05
     fit_quantile: float = 0.995
@@ -184,6 +184,7 @@ def _evaluate(task: Task) -> tuple[Formula | None, np.ndarray, np.ndarray]:
         if clause is None:
             return None, np.empty(0), np.empty(0)
     assert clause is not None
+    clause = simplify(clause)
     return clause, _rho(clause, "pos"), _rho(clause, "neg")
 
 
@@ -209,6 +210,7 @@ class _Search:
         }
         self.cache: dict[Formula, tuple[np.ndarray, np.ndarray]] = {}
         self.seeds: list[Formula] = []
+        self.envelope: list[Formula] = []
         self.clause_evaluations = 0
         self.robustness_evaluations = 0
         shared = (pos, neg, settings.fit_quantile, settings.margin_cap)
@@ -313,7 +315,7 @@ class _Search:
         rho_neg = np.minimum.reduce([r[1] for r in rows])
         pos = float(np.mean(np.clip(rho_pos, -cap, 0.0))) / cap
         neg = float(np.mean(np.clip(rho_neg + cap, 0.0, cap))) / cap
-        trivial = sum(float(np.mean(r[1] < -cap)) < 0.002 for r in rows)
+        trivial = sum(float(np.mean(r[1] < -cap)) < 0.0005 for r in rows)
         complexity = sum(c.complexity for c in clauses)
         return (
             s.lambda_pos * pos
@@ -352,9 +354,23 @@ class _Search:
         seeds = [c for c, _ in ranked[: self.s.population]]
         self.seeds = [c for c in self.evaluate([(c, ()) for c in seeds]) if c is not None]
 
+    def screen_envelope(self) -> None:
+        """``G(x >= lo)`` and ``G(x <= hi)`` fitted for every signal: the envelope's clauses,
+        the most catching first, seed one individual and clause addition."""
+        tasks: list[Task] = []
+        for name in self.signals:
+            for op, level in ((">=", 0), ("<=", 40)):
+                atom = Atom(name, op, float(self.quantiles[name][level]))  # type: ignore[arg-type]
+                tasks.append((Always(atom), ((0,),)))
+        fitted = [c for c in self.evaluate(tasks) if c is not None]
+        caught = {c: float(np.mean(self.cache[c][1] < -self.s.margin_cap)) for c in fitted}
+        self.envelope = sorted((c for c in fitted if caught[c] > 0), key=lambda c: -caught[c])
+
     def new_clause(self) -> Task:
         """``G(a)``, a screened relation, or a random ``G(a | b)`` with both thresholds fitted."""
         roll = self.rng.random()
+        if roll < 0.15 and self.envelope:
+            return self.envelope[int(self.rng.integers(len(self.envelope)))], ()
         if roll < 0.4:
             return Always(self.atom()), ((0,),)
         if roll < 0.7 and self.seeds:
@@ -446,6 +462,11 @@ def evolve(
                 population[key] = (search.fitness(unique), unique)
 
         search.screen_relations()
+        search.screen_envelope()
+        # One individual starts as the envelope plus the best relations (within max_clauses).
+        start_clauses = (search.envelope + search.seeds[:4])[: settings.max_clauses]
+        if start_clauses:
+            admit(start_clauses, [])
         attempts = 0
         while len(population) < settings.population and attempts < 20 * settings.population:
             attempts += 1

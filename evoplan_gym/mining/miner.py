@@ -59,12 +59,12 @@ class MinerConfig:
     population: int = 48
     generations: int = 30
     elite: int = 6
-    max_clauses: int = 16
+    max_clauses: int = 32
     max_atoms: int = 3
     max_window: int = 8
     lambda_pos: float = 4.0
     lambda_neg: float = 1.0
-    lambda_complexity: float = 0.002
+    lambda_complexity: float = 0.0005
     lambda_trivial: float = 0.02
     margin_cap: float = 0.05
     fit_quantile: float = 0.995

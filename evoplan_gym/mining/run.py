@@ -164,6 +164,11 @@ def run_mining(
     if delta is not None:
         miner = replace(miner, delta=delta)
     corpus = Demonstrations.load(run.corpus)
+    if run.validation is not None and not Path(run.validation).exists():
+        raise FileNotFoundError(
+            f"validation corpus {str(run.validation)!r} does not exist: collect it first "
+            "(see the config's comments) or drop 'validation'"
+        )
     result = mine(corpus, config=miner, progress=progress)
     report = dict(result.report)
     report["corpus"] = {

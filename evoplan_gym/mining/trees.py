@@ -6,7 +6,7 @@ from collections.abc import Callable, Sequence
 
 from evoplan_gym.stl import Always, And, Atom, Eventually, Formula, Implies, Not, Or
 
-__all__ = ["atoms", "map_atoms", "rebuild"]
+__all__ = ["atoms", "map_atoms", "rebuild", "simplify"]
 
 
 def rebuild(node: Formula, children: Sequence[Formula]) -> Formula:
@@ -34,3 +34,14 @@ def atoms(formula: Formula) -> list[Atom]:
     if isinstance(formula, Atom):
         return [formula]
     return [atom for child in formula.children() for atom in atoms(child)]
+
+
+def simplify(formula: Formula) -> Formula:
+    """Repeated children of ``&``/``|`` dropped (``a | b | b`` is ``a | b``): same robustness."""
+    if isinstance(formula, Atom):
+        return formula
+    kids = [simplify(child) for child in formula.children()]
+    if isinstance(formula, And | Or):
+        unique = list(dict.fromkeys(kids))
+        return unique[0] if len(unique) == 1 else type(formula)(tuple(unique))
+    return rebuild(formula, kids)

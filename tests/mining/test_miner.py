@@ -45,7 +45,7 @@ def test_planted_rules_are_recovered_with_generic_modes_only() -> None:
         # The envelope baseline lets these in-range relational violations through.
         assert np.mean(negatives.robustness(result.baseline) >= 0) >= 0.9, kind
     # Planted thresholds within 5% of the signal's D+ range (every range is [0, 1] here).
-    atoms = {(a.signal, a.op): a.threshold for a in _atoms(formula)}
+    atoms = [(a.signal, a.op, a.threshold) for a in _atoms(formula)]
     expected = {
         (names["a"], ">="): planted.A_MIN,
         (names["b"], ">="): planted.B_MIN,
@@ -54,7 +54,7 @@ def test_planted_rules_are_recovered_with_generic_modes_only() -> None:
         (names["e"], "<="): planted.E_MAX,
     }
     for key, value in expected.items():
-        near = [t for (s, op), t in atoms.items() if s == key[0] and op.startswith(key[1][0])]
+        near = [t for s, op, t in atoms if s == key[0] and op.startswith(key[1][0])]
         assert any(abs(t - value) <= 0.05 for t in near), (key, near, str(formula))
     report = result.report
     assert report["conformal"]["n"] == 99 and report["conformal"]["delta"] == 0.01
