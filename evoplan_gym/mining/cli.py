@@ -16,12 +16,18 @@ EXIT_OK = 0
 
 def _collect(args: argparse.Namespace) -> int:
     from evoplan_gym.mining.collect import (
+        POLICIES,
         CollectConfig,
         collect,
         describe_collection,
         finish_partial,
     )
 
+    expected = POLICIES[args.env]
+    if args.policy is not None and args.policy != expected:
+        raise ValueError(
+            f"--policy {args.policy} does not drive --env {args.env}; use --policy {expected}"
+        )
     if args.finish:
         demos = finish_partial(args.out)
         print(f"wrote {len(demos)} episodes of the checkpoint to {args.out}")

@@ -64,3 +64,9 @@ def test_shipped_configs_load() -> None:
     for name in ("crowdnav", "driving"):
         run = load_config(root / f"{name}.yaml", MiningRunConfig)
         assert run.miner.roles and run.out.name == f"{name}_mined.stl"
+
+
+def test_collect_refuses_a_policy_of_another_env(tmp_path, capsys) -> None:
+    args = ["collect", "--env", "crowdnav", "--policy", "driving-expert", "--out", "x.npz"]
+    assert main(args) == 2
+    assert "use --policy crowdnav-expert" in capsys.readouterr().err
