@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from evoplan_gym import __version__
+from evoplan_gym.eval.cli import add_commands as add_eval_commands
 from evoplan_gym.formula_file import as_formula
 from evoplan_gym.planner.cli import add_commands as add_planner_commands
 from evoplan_gym.stl import MissingSignalError, clause_robustness, conjuncts
@@ -126,6 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("formula", metavar="FORMULA_OR_FILE", help=formula_help)
     show.set_defaults(run=_stl_show)
     add_planner_commands(groups)
+    add_eval_commands(groups)
     return parser
 
 

@@ -1,0 +1,8 @@
+# evoplan eval --config configs/eval/crowdnav_forward_greedy_mpc.yaml: the crowdnav-forward-greedy policy, shield mpc, on the 120-episode val_unseen subset
+# (2 episodes from each of the 60 layouts). Results: results/eval_crowdnav_experts.md.
+env: crowdnav
+policy: crowdnav-forward-greedy
+subset: val_unseen_120
+shield: configs/shield/crowdnav.yaml
+profile: privileged  # both policies read ground truth
+out: results/runs/crowdnav_forward_greedy_mpc.jsonl

@@ -1,0 +1,9 @@
+# evoplan eval --config configs/eval/crowdnav_forward_greedy_stop.yaml: the crowdnav-forward-greedy policy, shield stop, on the 120-episode val_unseen subset
+# (2 episodes from each of the 60 layouts). Results: results/eval_crowdnav_experts.md.
+env: crowdnav
+policy: crowdnav-forward-greedy
+subset: val_unseen_120
+shield: configs/shield/crowdnav.yaml
+profile: privileged  # both policies read ground truth
+shield_baseline: stop
+out: results/runs/crowdnav_forward_greedy_stop.jsonl

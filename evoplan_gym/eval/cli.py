@@ -1,0 +1,178 @@
+"""``evoplan eval`` (one condition into a resumable run file) and ``evoplan compare``.
+
+:func:`add_commands` adds them to the ``evoplan`` parser; the evaluation machinery is imported
+inside the handlers, so ``evoplan --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+__all__ = ["EXIT_INTERRUPTED", "add_commands"]
+
+EXIT_OK, EXIT_INTERRUPTED = 0, 130
+# flag -> EvalConfig key, for the flags that override a --config file
+_KEYS = (
+    "env",
+    "policy",
+    "out",
+    "split",
+    "episodes",
+    "subset",
+    "shield",
+    "shield_baseline",
+    "profile",
+    "formula",
+    "alpha",
+    "seed",
+    "workers",
+)
+
+
+def _eval(args: argparse.Namespace) -> int:
+    import json
+
+    from evoplan_gym.config import load_config
+    from evoplan_gym.eval.runner import (
+        EvalConfig,
+        condition_from_config,
+        load_eval_config,
+        run_eval,
+    )
+
+    overrides: dict[str, Any] = {
+        key: str(value) if isinstance(value, Path) else value
+        for key in _KEYS
+        if (value := getattr(args, key)) is not None
+    }
+    for chosen, other in (("episodes", "subset"), ("subset", "episodes")):
+        if chosen in overrides:  # the flag replaces the config file's choice of episodes
+            overrides.setdefault(other, None)
+    if args.env_config is not None:
+        try:
+            overrides["env_config"] = json.loads(args.env_config)
+        except ValueError as error:
+            raise ValueError(f"--env-config must be a JSON object: {error}") from None
+    if args.config is not None:
+        config = load_eval_config(args.config, overrides)
+    else:
+        missing = [f"--{key}" for key in ("env", "policy", "out") if key not in overrides]
+        if missing:
+            raise ValueError(f"{', '.join(missing)} required (or --config F naming them)")
+        config = load_config(overrides, EvalConfig)
+    condition = condition_from_config(config)
+    try:
+        result = run_eval(
+            condition,
+            config.out,
+            episodes=config.episodes,
+            subset=config.subset,
+            workers=config.workers,
+        )
+    except KeyError as error:  # an episode ID of a subset missing from the split
+        raise ValueError(error.args[0]) from None
+    done = len(result.records)
+    if result.interrupted:
+        print(
+            f"interrupted: {done} of {result.selected} episodes recorded in {result.path}; "
+            "rerun the same command to resume"
+        )
+        return EXIT_INTERRUPTED
+    print(
+        f"{result.path}: {done} of {result.selected} episodes recorded "
+        f"({result.ran} run now, {result.resumed} already there)"
+    )
+    return EXIT_OK
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from evoplan_gym.atomic_io import atomic_write
+    from evoplan_gym.eval.report import (
+        compare_runs,
+        format_markdown,
+        format_text,
+        load_runs,
+        write_json,
+    )
+
+    runs = load_runs(args.runs, args.labels)
+    table = compare_runs(runs)
+    print(format_text(table))
+    if args.markdown is not None:
+        atomic_write(args.markdown, format_markdown(table))
+    if args.json is not None:
+        write_json(table, args.json)
+    if args.figure is not None:
+        from evoplan_gym.eval.figures import comparison_figure
+
+        comparison_figure(runs, table, args.figure)
+    return EXIT_OK
+
+
+def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add ``eval`` and ``compare`` to the ``evoplan`` subcommands."""
+    ev = groups.add_parser(
+        "eval",
+        help="evaluate a policy (shield on or off) on paired episodes into a resumable run file",
+        description=(
+            "Run one condition (env, policy, shield) on episodes chosen by ID, one JSON line per "
+            "episode into --out. Rerunning the identical command resumes: recorded episodes are "
+            "skipped, a torn last line is dropped. Compare conditions with `evoplan compare`."
+        ),
+        epilog=(
+            "Example: evoplan eval --env crowdnav --policy crowdnav-expert --shield "
+            "configs/shield/crowdnav.yaml --profile privileged --subset val_unseen_120 "
+            "--out results/runs/expert_mpc.jsonl --workers 2. Exit status: 0 done, 2 bad input, "
+            "130 interrupted (rerun to resume)."
+        ),
+    )
+    ev.add_argument("--config", type=Path, metavar="YAML", help="a configs/eval/*.yaml run")
+    ev.add_argument("--env", help="crowdnav, driving, or a registered Gymnasium ID")
+    ev.add_argument(
+        "--policy",
+        help="crowdnav-expert, crowdnav-forward-greedy, driving-expert (or a checkpoint path)",
+    )
+    ev.add_argument("--out", type=Path, metavar="JSONL", help="run file, e.g. results/runs/x.jsonl")
+    ev.add_argument(
+        "--env-config", metavar="JSON", help="gym.make config overrides, e.g. '{\"num_humans\": 20}'"
+    )
+    ev.add_argument("--split", help="episode split (crowdnav: val_unseen | train; driving: eval)")
+    pick = ev.add_mutually_exclusive_group()
+    pick.add_argument(
+        "--episodes", type=int, metavar="N", help="N episodes drawn evenly over layouts/scenarios"
+    )
+    pick.add_argument(
+        "--subset", help="a shipped list: val_unseen_60, val_unseen_120, val_unseen_300"
+    )
+    ev.add_argument("--shield", type=Path, metavar="YAML", help="shield file (configs/shield/)")
+    ev.add_argument(
+        "--shield-baseline",
+        choices=["stop"],
+        help="STOP-on-veto: the same veto, substituting the env's safe action",
+    )
+    ev.add_argument("--profile", help="the shield file's imminence profile (default: default)")
+    ev.add_argument("--formula", metavar="F", help="formula (.stl path or text) for the shield")
+    ev.add_argument("--alpha", type=float, help="policy-prior weight of the MPC substitute")
+    ev.add_argument("--seed", type=int, help="base seed (episode seed = base + split index)")
+    ev.add_argument("--workers", type=int, metavar="K", help="processes (default 1)")
+    ev.set_defaults(run=_eval)
+
+    cmp = groups.add_parser(
+        "compare",
+        help="paired table of run files: SR, CT, McNemar 95%% CIs, per-cause; DS for driving",
+        description=(
+            "Pair run files by episode ID. Each run is compared with the unshielded run of the "
+            "same policy and env config among the files (else the first file): ΔSR, ΔCT and "
+            "agent-initiated ΔCT with McNemar paired 95%% CIs ('ns': the CI contains 0) and "
+            "per-cause collisions; for Driving, DS, RC, Coll, RL, Infr, Vetoes, Succ and ΔDS "
+            "with a paired bootstrap CI."
+        ),
+    )
+    cmp.add_argument("runs", nargs="+", metavar="RUN.jsonl", help="run files of `evoplan eval`")
+    cmp.add_argument("--labels", nargs="+", help="row names (default: the file names)")
+    cmp.add_argument("--markdown", type=Path, metavar="MD", help="also write Markdown tables")
+    cmp.add_argument("--json", type=Path, metavar="JSON", help="also write the numbers as JSON")
+    cmp.add_argument("--figure", type=Path, metavar="PNG", help="also draw the comparison")
+    cmp.set_defaults(run=_compare)
