@@ -1,8 +1,8 @@
-# evoplan eval --config configs/eval/crowdnav_expert_stop.yaml: the crowdnav-expert policy, shield stop, on the 120-episode val_unseen subset
-# (2 episodes from each of the 60 layouts). Results: results/eval_crowdnav_experts.md.
+# evoplan eval --config configs/eval/crowdnav_expert_stop.yaml: the crowdnav-expert policy, shield stop, on the 60-episode val_unseen subset
+# (1 episode from each of the 60 layouts). Results: results/eval_crowdnav_experts.md.
 env: crowdnav
 policy: crowdnav-expert
-subset: val_unseen_120
+subset: val_unseen_60  # 1 per layout: the shielded expert runs ~4x longer
 shield: configs/shield/crowdnav.yaml
 profile: privileged  # both policies read ground truth
 shield_baseline: stop

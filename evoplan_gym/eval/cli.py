@@ -90,6 +90,7 @@ def _eval(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from evoplan_gym.atomic_io import atomic_write
     from evoplan_gym.eval.report import (
+        common_episodes,
         compare_runs,
         format_markdown,
         format_text,
@@ -97,8 +98,10 @@ def _compare(args: argparse.Namespace) -> int:
         write_json,
     )
 
-    runs = load_runs(args.runs, args.labels)
+    runs, dropped = common_episodes(load_runs(args.runs, args.labels))
     table = compare_runs(runs)
+    cut = ", ".join(f"{label} -{k}" for label, k in dropped.items() if k)
+    print(f"{len(runs[0].records)} episodes common to all runs" + (f" ({cut})" if cut else ""))
     print(format_text(table))
     if args.markdown is not None:
         atomic_write(args.markdown, format_markdown(table))
@@ -136,7 +139,9 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     ev.add_argument("--out", type=Path, metavar="JSONL", help="run file, e.g. results/runs/x.jsonl")
     ev.add_argument(
-        "--env-config", metavar="JSON", help="gym.make config overrides, e.g. '{\"num_humans\": 20}'"
+        "--env-config",
+        metavar="JSON",
+        help="gym.make config overrides, e.g. '{\"num_humans\": 20}'",
     )
     ev.add_argument("--split", help="episode split (crowdnav: val_unseen | train; driving: eval)")
     pick = ev.add_mutually_exclusive_group()
@@ -163,7 +168,8 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "compare",
         help="paired table of run files: SR, CT, McNemar 95%% CIs, per-cause; DS for driving",
         description=(
-            "Pair run files by episode ID. Each run is compared with the unshielded run of the "
+            "Pair run files by episode ID, on the episodes all of them hold. Each run is "
+            "compared with the unshielded run of the "
             "same policy and env config among the files (else the first file): ΔSR, ΔCT and "
             "agent-initiated ΔCT with McNemar paired 95%% CIs ('ns': the CI contains 0) and "
             "per-cause collisions; for Driving, DS, RC, Coll, RL, Infr, Vetoes, Succ and ΔDS "

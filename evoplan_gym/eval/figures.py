@@ -32,8 +32,11 @@ def _crowdnav(figure: Any, runs: Sequence[Run], table: Mapping[str, Any]) -> Non
     x = np.arange(len(runs))
     axes = figure.subplots(2, 2).ravel()
     summaries = [row["summary"] for row in table["runs"]]
-    for offset, key, name in ((-0.27, "SR_pct", "SR"), (0.0, "CT_pct", "CT"),
-                              (0.27, "CT_agent_pct", "CT agent")):
+    for offset, key, name in (
+        (-0.27, "SR_pct", "SR"),
+        (0.0, "CT_pct", "CT"),
+        (0.27, "CT_agent_pct", "CT agent"),
+    ):
         axes[0].bar(x + offset, [s[key] for s in summaries], 0.27, label=name)
     axes[0].set(ylabel="% of episodes", title="Success and collision-termination")
     axes[0].legend(fontsize=8)

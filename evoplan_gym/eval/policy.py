@@ -21,7 +21,7 @@ import numpy.typing as npt
 
 from evoplan_gym.eval.records import file_sha256
 
-__all__ = ["POLICY_NAMES", "EvalPolicy", "PolicySource", "resolve_policy"]
+__all__ = ["EvalPolicy", "PolicySource", "resolve_policy"]
 
 
 class EvalPolicy(Protocol):
@@ -53,7 +53,7 @@ class PolicySource:
     sha256: str
 
 
-# ==== MERGE POINT ==================================================================================
+# ==== MERGE POINT ================================================================================
 # Until evoplan_gym.policies.load_policy lands, the reference policies are adapted here. At merge,
 # replace _load_policy's body by ``return load_policy(name_or_path, env=env)`` and delete the
 # _ReferenceAdapter and _EXPERTS; resolve_policy and the runner stay as they are.
@@ -125,9 +125,7 @@ def _load_policy(name_or_path: str, env: gym.Env[Any, Any]) -> EvalPolicy:
         raise ValueError(f"--policy {name_or_path}: {error}") from None
 
 
-#: Policy names ``--policy`` accepts (besides paths, once load_policy is merged).
-POLICY_NAMES: tuple[str, ...] = tuple(_EXPERTS)
-# ==== END MERGE POINT ==============================================================================
+# ==== END MERGE POINT ============================================================================
 
 
 def resolve_policy(name_or_path: str, env: gym.Env[Any, Any]) -> tuple[EvalPolicy, PolicySource]:

@@ -22,7 +22,7 @@ import hashlib
 import json
 import math
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -162,10 +162,6 @@ class RecordWriter:
         os.fsync(self._fd)
         self.episode_ids.add(episode)
         self.records.append(dict(record))
-
-    def extend(self, records: Iterable[Mapping[str, Any]]) -> None:
-        for record in records:
-            self.append(record)
 
     def close(self) -> None:
         if self._fd >= 0:

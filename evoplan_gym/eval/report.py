@@ -25,7 +25,15 @@ from evoplan_gym.eval.stats import (
     driving_summary,
 )
 
-__all__ = ["Run", "compare_runs", "format_markdown", "format_text", "load_runs"]
+__all__ = [
+    "Run",
+    "common_episodes",
+    "compare_runs",
+    "format_markdown",
+    "format_text",
+    "load_runs",
+    "write_json",
+]
 
 _CROWDNAV, _DRIVING = "evoplan/CrowdNav-v0", "evoplan/Driving-v0"
 
@@ -63,15 +71,32 @@ def load_runs(paths: Sequence[str | Path], labels: Sequence[str] | None = None) 
     return runs
 
 
+def common_episodes(runs: Sequence[Run]) -> tuple[list[Run], dict[str, int]]:
+    """The runs restricted to the episodes all of them hold (every row then has the same n),
+    and how many episodes each run lost to that.
+
+    :raises ValueError: the runs share no episode.
+    """
+    shared = set.intersection(*({r["episode_id"] for r in run.records} for run in runs))
+    if not shared:
+        raise ValueError("the runs share no episode ID: they cannot be paired")
+    kept = [
+        Run(run.label, run.path, [r for r in run.records if r["episode_id"] in shared])
+        for run in runs
+    ]
+    dropped = {run.label: len(run.records) - len(shared) for run in runs}
+    return kept, dropped
+
+
 def _control(run: Run, runs: Sequence[Run]) -> Run | None:
     """The unshielded run of the same env config and policy, else the first run."""
     if run.condition["shield"] is None and run is runs[0]:
         return None
     same = ("env_config_sha256", "policy", "policy_sha256", "seed")
     for other in runs:
-        if other is not run and other.condition["shield"] is None:
-            if all(other.condition[key] == run.condition[key] for key in same):
-                return other
+        unshielded = other is not run and other.condition["shield"] is None
+        if unshielded and all(other.condition[key] == run.condition[key] for key in same):
+            return other
     return None if run is runs[0] else runs[0]
 
 
@@ -108,9 +133,7 @@ def _ci(delta: Mapping[str, Any] | None) -> str:
     if delta is None:
         return "-"
     mark = "" if delta["significant"] else " ns"
-    return (
-        f"{delta['delta_pp']:+.1f} [{delta['ci_low_pp']:+.1f}, {delta['ci_high_pp']:+.1f}]{mark}"
-    )
+    return f"{delta['delta_pp']:+.1f} [{delta['ci_low_pp']:+.1f}, {delta['ci_high_pp']:+.1f}]{mark}"
 
 
 def _cut(value: float | None) -> str:
@@ -219,8 +242,10 @@ def format_text(table: Mapping[str, Any]) -> str:
         if not rows:
             continue
         widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
-        lines = ["  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)).rstrip()
-                 for r in [head, *rows]]
+        lines = [
+            "  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)).rstrip()
+            for r in [head, *rows]
+        ]
         parts.append(f"{title}:\n" + "\n".join(lines))
     notes = "ns: the 95% CI contains 0. CT-agent: without human_into_static contacts."
     return "\n\n".join(parts) + ("\n" + notes if table["env_id"] == _CROWDNAV else "")

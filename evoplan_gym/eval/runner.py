@@ -323,9 +323,7 @@ def run_eval(
         resumed = len(refs) - len(todo)
         selected_ids = {ref.episode_id for ref in refs}
         chosen = [r for r in writer.records if r["episode_id"] in selected_ids]
-        bar = tqdm(
-            total=len(refs), initial=resumed, disable=not progress, unit="ep", desc=out.name
-        )
+        bar = tqdm(total=len(refs), initial=resumed, disable=not progress, unit="ep", desc=out.name)
         bar.set_postfix(_running(chosen))
         ran, interrupted = 0, False
         tasks = _tasks(todo, condition.seed)
