@@ -75,8 +75,8 @@ class Condition:
 
     def make_env(self) -> gym.Env[Any, Any]:
         """The env, under the shield if any."""
-        env = gym.make(self.env_id, config=dict(self.env_config)) if self.env_config else None
-        env = env if env is not None else gym.make(self.env_id)
+        kwargs: dict[str, Any] = {"config": dict(self.env_config)} if self.env_config else {}
+        env = gym.make(self.env_id, **kwargs)
         return env if self.shield is None else wrap_shield(env, self.shield)
 
 
@@ -236,7 +236,10 @@ class RunResult:
     interrupted: bool = False
 
 
-def _condition_record(condition: Condition, policy_sha: str, meta: Mapping[str, Any]) -> dict:
+def _condition_record(
+    condition: Condition, policy_sha: str, meta: Mapping[str, Any]
+) -> dict[str, Any]:
+    """The condition as records carry it (the shield without its formula text: its hash)."""
     shield = None
     if condition.shield is not None:
         shield = {k: v for k, v in dataclasses.asdict(condition.shield).items() if k != "formula"}
@@ -251,7 +254,10 @@ def _condition_record(condition: Condition, policy_sha: str, meta: Mapping[str, 
     }
 
 
-def _check_condition(path: Path, records: Sequence[Mapping[str, Any]], current: dict, sha: str):
+def _check_condition(
+    path: Path, records: Sequence[Mapping[str, Any]], current: Mapping[str, Any], sha: str
+) -> None:
+    """Refuse to resume a file holding records of another condition."""
     for record in records:
         if record.get("condition_sha256") != sha:
             theirs = record.get("condition", {})
