@@ -1,5 +1,5 @@
 # evoplan eval --config configs/eval/crowdnav_forward_greedy_mpc.yaml: the crowdnav-forward-greedy policy, shield mpc, on the 120-episode val_unseen subset
-# (2 episodes from each of the 60 layouts). Results: results/eval_crowdnav_experts.md.
+# (2 episodes from each of the 60 layouts). Results: results/eval_crowdnav_forward_greedy.md.
 env: crowdnav
 policy: crowdnav-forward-greedy
 subset: val_unseen_120

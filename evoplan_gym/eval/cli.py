@@ -100,6 +100,8 @@ def _compare(args: argparse.Namespace) -> int:
 
     runs, dropped = common_episodes(load_runs(args.runs, args.labels))
     table = compare_runs(runs)
+    labels = [] if args.labels is None else ["--labels", *args.labels]
+    table["command"] = " ".join(["evoplan compare", *map(str, args.runs), *labels])
     cut = ", ".join(f"{label} -{k}" for label, k in dropped.items() if k)
     print(f"{len(runs[0].records)} episodes common to all runs" + (f" ({cut})" if cut else ""))
     print(format_text(table))

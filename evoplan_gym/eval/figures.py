@@ -38,14 +38,16 @@ def _crowdnav(figure: Any, runs: Sequence[Run], table: Mapping[str, Any]) -> Non
         (0.27, "CT_agent_pct", "CT agent"),
     ):
         axes[0].bar(x + offset, [s[key] for s in summaries], 0.27, label=name)
-    axes[0].set(ylabel="% of episodes", title="Success and collision-termination")
+    axes[0].set(ylabel="% of episodes", title="Success and collision-termination", ylim=(0, 115))
     axes[0].legend(fontsize=8)
     bottom = np.zeros(len(runs))
     for cause in COLLISION_CAUSES:
         counts = np.array([s["collisions"][cause] for s in summaries], dtype=float)
         axes[1].bar(x, counts, 0.6, bottom=bottom, label=cause.replace("_", " "))
         bottom += counts
-    axes[1].set(ylabel="episodes", title="Collisions by cause")
+    axes[1].set(
+        ylabel="episodes", title="Collisions by cause", ylim=(0, 1.3 * max(bottom.max(), 1))
+    )
     axes[1].legend(fontsize=8)
     for ax, metric, title, unit in (
         (axes[2], "min_clearance", "Min clearance to humans", "m, surface to surface"),

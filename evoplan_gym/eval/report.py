@@ -260,7 +260,9 @@ def format_markdown(table: Mapping[str, Any]) -> str:
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         lines += ["| " + " | ".join(r) + " |" for r in rows]
         parts.append(f"**{title}**\n\n" + "\n".join(lines))
-    return "\n\n".join(parts) + "\n"
+    made = f"Made by `{table['command']}`.\n\n" if "command" in table else ""
+    notes = "\n\nns: the 95% CI contains 0. CT-agent: without human_into_static contacts."
+    return made + "\n\n".join(parts) + (notes if table["env_id"] == _CROWDNAV else "") + "\n"
 
 
 def write_json(table: Mapping[str, Any], path: str | Path) -> Path:
