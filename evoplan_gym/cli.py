@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from evoplan_gym import __version__
+from evoplan_gym.eval.cli import add_commands as add_eval_commands
 from evoplan_gym.formula_file import as_formula
 from evoplan_gym.mining.cli import add_commands as add_mining_commands
 from evoplan_gym.planner.cli import add_commands as add_planner_commands
@@ -128,6 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
     show.set_defaults(run=_stl_show)
     add_planner_commands(groups)
     add_mining_commands(groups)
+    add_eval_commands(groups)
     return parser
 
 
