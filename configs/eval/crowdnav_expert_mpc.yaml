@@ -4,5 +4,5 @@ env: crowdnav
 policy: crowdnav-expert
 subset: val_unseen_60  # 1 per layout: the shielded expert runs ~4x longer
 shield: configs/shield/crowdnav.yaml
-profile: privileged  # both policies read ground truth
+profile: default
 out: results/runs/crowdnav_expert_mpc.jsonl

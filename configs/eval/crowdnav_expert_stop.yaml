@@ -4,6 +4,6 @@ env: crowdnav
 policy: crowdnav-expert
 subset: val_unseen_60  # 1 per layout: the shielded expert runs ~4x longer
 shield: configs/shield/crowdnav.yaml
-profile: privileged  # both policies read ground truth
+profile: default
 shield_baseline: stop
 out: results/runs/crowdnav_expert_stop.jsonl

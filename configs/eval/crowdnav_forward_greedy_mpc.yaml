@@ -4,5 +4,5 @@ env: crowdnav
 policy: crowdnav-forward-greedy
 subset: val_unseen_120
 shield: configs/shield/crowdnav.yaml
-profile: privileged  # both policies read ground truth
+profile: default
 out: results/runs/crowdnav_forward_greedy_mpc.jsonl

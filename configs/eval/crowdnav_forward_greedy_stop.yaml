@@ -4,6 +4,6 @@ env: crowdnav
 policy: crowdnav-forward-greedy
 subset: val_unseen_120
 shield: configs/shield/crowdnav.yaml
-profile: privileged  # both policies read ground truth
+profile: default
 shield_baseline: stop
 out: results/runs/crowdnav_forward_greedy_stop.jsonl

@@ -159,7 +159,7 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         choices=["stop"],
         help="STOP-on-veto: the same veto, substituting the env's safe action",
     )
-    ev.add_argument("--profile", help="the shield file's imminence profile (default: default)")
+    ev.add_argument("--profile", help="the shield file's gate profile (default: default)")
     ev.add_argument("--formula", metavar="F", help="formula (.stl path or text) for the shield")
     ev.add_argument("--alpha", type=float, help="policy-prior weight of the MPC substitute")
     ev.add_argument("--seed", type=int, help="base seed (episode seed = base + split index)")

@@ -93,7 +93,7 @@ class EvalConfig:
     subset: str | None = None  # a shipped list, e.g. val_unseen_300
     shield: Path | None = None  # a configs/shield/*.yaml file
     shield_baseline: Literal["stop"] | None = None  # STOP-on-veto instead of MPC
-    profile: str = "default"  # the shield file's imminence profile
+    profile: str = "default"  # the shield file's gate profile
     formula: str | None = None  # overrides the shield file's formula
     alpha: float | None = None  # overrides the shield file's alpha
     seed: int = 0

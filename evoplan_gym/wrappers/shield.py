@@ -98,6 +98,7 @@ __all__ = [
     "StopOnVetoWrapper",
     "prior_bonus",
     "read_margin",
+    "resolve_config_path",
     "rescale",
 ]
 
@@ -255,6 +256,14 @@ class ShieldConfig:
                 f"no gate profile {profile!r}; {hint}profiles: {', '.join(self.profiles)}"
             )
         return self.profiles[profile]
+
+
+def resolve_config_path(config: str | os.PathLike[str], value: str) -> str:
+    """A file a shield config names (``.stl``, ``.json``), relative to the config file;
+    formula text is returned unchanged."""
+    if value.strip().endswith((".stl", ".json")):
+        return str(Path(config).parent / value)
+    return value
 
 
 def read_margin(path: str | os.PathLike[str], formula: Formula | None = None) -> float:
@@ -553,10 +562,9 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         :raises KeyError: ``profile`` is not one of the file's ``profiles``.
         """
         config = load_config(path, ShieldConfig)
-        base = Path(path).parent
 
         def resolve(value: str) -> str:
-            return str(base / value) if value.strip().endswith((".stl", ".json")) else value
+            return resolve_config_path(path, value)
 
         settings: dict[str, Any] = {
             "formula": resolve(config.formula),

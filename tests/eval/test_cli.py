@@ -37,7 +37,7 @@ def test_help_does_not_import_the_evaluation_machinery() -> None:
         (
             ["--env", "crowdnav", "--policy", "crowdnav-expert", "--out", "x.jsonl",
              "--shield", "configs/shield/crowdnav.yaml", "--profile", "typo"],
-            "imminence: unknown imminence profile 'typo'; fix: pass --profile with one of",
+            "profiles: no gate profile 'typo'",
         ),
         (
             ["--env", "crowdnav", "--policy", "crowdnav-expert", "--out", "x.jsonl",
@@ -76,7 +76,7 @@ def test_compare_prints_and_writes_the_paired_table(
     off, stop = tmp_path / "off.jsonl", tmp_path / "stop.jsonl"
     common = ["--env", "crowdnav", "--policy", "crowdnav-forward-greedy", "--episodes"]
     assert main(["eval", *common, "3", "--out", str(off)]) == EXIT_OK
-    shield = ["--shield", str(ROOT / "configs/shield/crowdnav.yaml"), "--profile", "privileged"]
+    shield = ["--shield", str(ROOT / "configs/shield/crowdnav.yaml"), "--profile", "default"]
     shield += ["--formula", str(ROOT / "configs/formulas/paper_scand.stl")]
     shield += ["--env-config", '{"max_episode_steps": 60}']
     assert main(["eval", *common, "2", *shield, "--out", str(stop)]) == EXIT_OK

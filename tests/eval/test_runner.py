@@ -62,21 +62,17 @@ def test_shield_settings_in_the_record(tmp_path: Path) -> None:
         out=tmp_path / "stop.jsonl",
         shield=SHIELD,
         shield_baseline="stop",
-        profile="privileged",
+        profile="default",
         formula=str(FORMULA),
     )
     condition = condition_from_config(config)
     record = run_eval(condition, config.out, episodes=1, progress=False).records[0]
     shield = record["condition"]["shield"]
     assert shield["kind"] == "stop" and shield["alpha"] is None
-    assert shield["imminence"] == {
-        "min_clearance": 0.7,
-        "front_ped_clearance": 0.7,
-        "front_obstacle_clearance": 0.7,
-    }
+    assert shield["imminence"] == {"min_clearance": 0.3, "front_ped_clearance": 0.3}
     assert shield["formula_sha256"] == formula_hash(load_formula(config.formula))
     assert record["shield"]["steps"] == record["metrics"]["steps"]
-    with pytest.raises(ValueError, match="unknown imminence profile 'nope'"):
+    with pytest.raises(ValueError, match="no gate profile 'nope'"):
         condition_from_config(EvalConfig(**{**vars(config), "profile": "nope"}))
 
 
@@ -92,7 +88,7 @@ def _cli(out: Path) -> list[str]:
     return [
         sys.executable, "-m", "evoplan_gym.cli", "eval", "--env", "crowdnav",
         "--env-config", '{"max_episode_steps": 80}', "--policy", "crowdnav-forward-greedy",
-        "--shield", str(SHIELD), "--shield-baseline", "stop", "--profile", "privileged",
+        "--shield", str(SHIELD), "--shield-baseline", "stop", "--profile", "default",
         "--formula", str(FORMULA), "--episodes", "6", "--out", str(out),
     ]  # fmt: skip
 
@@ -129,7 +125,7 @@ def test_killed_midway_the_rerun_resumes(tmp_path: Path) -> None:
         env_config={"max_episode_steps": 80},
         shield=SHIELD,
         shield_baseline="stop",
-        profile="privileged",
+        profile="default",
         formula=str(FORMULA),
     )
     straight = run_eval(condition_from_config(config), config.out, episodes=6, progress=False)
