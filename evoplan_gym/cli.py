@@ -17,6 +17,7 @@ import numpy as np
 from evoplan_gym import __version__
 from evoplan_gym.formula_file import as_formula
 from evoplan_gym.planner.cli import add_commands as add_planner_commands
+from evoplan_gym.policies.cli import add_commands as add_policy_commands
 from evoplan_gym.stl import MissingSignalError, clause_robustness, conjuncts
 from evoplan_gym.traces import load_traces
 
@@ -126,6 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("formula", metavar="FORMULA_OR_FILE", help=formula_help)
     show.set_defaults(run=_stl_show)
     add_planner_commands(groups)
+    add_policy_commands(groups)
     return parser
 
 

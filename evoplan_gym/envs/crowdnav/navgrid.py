@@ -171,53 +171,109 @@ class NavGrid:
 def _offsets(row: int) -> tuple[np.ndarray, np.ndarray]:
     """Flat index offsets and lengths (cells) of the 8 steps in a padded grid of ``row`` cols."""
     offsets = np.array([dy * row + dx for dy, dx, _ in _STEPS], dtype=np.intp)
-    return offsets, np.array([length for _, _, length in _STEPS])
+    return offsets, np.array([length for _, _, length in _STEPS], dtype=np.float64)
 
 
 def _wavefront(pad_free: np.ndarray, goal: int) -> tuple[np.ndarray, np.ndarray]:
     """Exact 8-connected Dijkstra from flat index ``goal`` over ``pad_free``, settling a whole
-    one-cell-wide distance bucket per iteration. Returns flat (distance in cells, parent)."""
-    blocked = ~pad_free.ravel()
+    one-cell-wide distance bucket per iteration. Returns flat (distance in cells, parent).
+
+    Compiled (a reset computes one field per goal); within a bucket every candidate is tested
+    against the distances at the bucket's start and ties go to the last candidate, in
+    (settled cell, step) order, so fields are those of the vectorised wavefront bit for bit."""
     offsets, lengths = _offsets(pad_free.shape[1])
+    return _bucket_dijkstra(pad_free.ravel(), goal, offsets, lengths)
+
+
+@nb.njit(cache=True)
+def _bucket_dijkstra(
+    free: np.ndarray, goal: int, offsets: np.ndarray, lengths: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    n = free.size
+    k8 = len(offsets)
     # Blocked cells hold -inf while the wave runs, so "candidate < dist" alone rejects them.
-    dist = np.where(blocked, -np.inf, np.inf)
-    parent = np.full(dist.size, -1, dtype=np.intp)
+    dist = np.where(free, np.inf, -np.inf)
+    parent = np.full(n, -1, dtype=np.intp)
     dist[goal], parent[goal] = 0.0, goal
-    queued = np.zeros(dist.size, dtype=bool)  # keeps every cell at most once in the frontier
-    frontier = np.array([goal], dtype=np.intp)
-    while frontier.size:
-        d = dist[frontier]
-        settle = d < d.min() + 1.0
-        current = frontier[settle]
-        neighbours = (current[:, None] + offsets).ravel()
-        candidate = (d[settle][:, None] + lengths).ravel()
-        better = np.flatnonzero(candidate < dist[neighbours])
-        neighbours, candidate = neighbours[better], candidate[better]
-        np.minimum.at(dist, neighbours, candidate)
-        won = dist[neighbours] == candidate
-        parent[neighbours[won]] = current[better[won] // len(offsets)]
-        queued[current] = False
-        fresh = np.unique(neighbours[won])
-        fresh = fresh[~queued[fresh]]
-        queued[fresh] = True
-        frontier = np.concatenate((frontier[~settle], fresh))
-    dist[blocked] = np.inf
+    queued = np.zeros(n, dtype=np.bool_)  # keeps every cell at most once in the frontier
+    frontier = np.empty(n, dtype=np.intp)
+    waiting = np.empty(n, dtype=np.intp)
+    frontier[0], size = goal, 1
+    while size:
+        d = dist[frontier[:size]]  # a copy: the bucket's start
+        limit = d.min() + 1.0
+        settle = d < limit
+        current, start = frontier[:size][settle], d[settle]
+        rest = frontier[:size][~settle]
+        waiting[: len(rest)] = rest
+        count = len(current)
+        target = np.empty(count * k8, dtype=np.intp)
+        value = np.empty(count * k8)
+        source = np.empty(count * k8, dtype=np.intp)
+        m = 0
+        for i in range(count):
+            for k in range(k8):
+                j = current[i] + offsets[k]
+                candidate = start[i] + lengths[k]
+                if candidate < dist[j]:
+                    target[m], value[m], source[m] = j, candidate, current[i]
+                    m += 1
+        for q in range(m):
+            dist[target[q]] = min(dist[target[q]], value[q])
+        won = np.empty(m, dtype=np.intp)
+        w = 0
+        for q in range(m):
+            if dist[target[q]] == value[q]:
+                parent[target[q]] = source[q]
+                won[w] = target[q]
+                w += 1
+        for i in range(count):
+            queued[current[i]] = False
+        size = len(rest)
+        frontier[:size] = waiting[:size]
+        last = -1
+        for f in np.sort(won[:w]):  # new frontier cells in index order, once each
+            if f != last and not queued[f]:
+                queued[f] = True
+                frontier[size] = f
+                size += 1
+            last = f
+    for i in range(n):
+        if not free[i]:
+            dist[i] = np.inf
     return dist, parent
 
 
 def _extend(dist: np.ndarray, parent: np.ndarray, band: np.ndarray, steps: int, row: int) -> None:
     """Give the ``band`` cells within ``steps`` steps of reached cells a distance and parent
-    (in place): nearest reached neighbour plus the step, relaxed ``steps`` times."""
+    (in place): nearest reached neighbour plus the step (first step on a tie), relaxed
+    ``steps`` times, each pass reading the distances as they were at its start."""
     offsets, lengths = _offsets(row)
-    targets = np.flatnonzero(band.ravel())
+    _relax(dist, parent, np.flatnonzero(band.ravel()), steps, offsets, lengths)
+
+
+@nb.njit(cache=True)
+def _relax(
+    dist: np.ndarray,
+    parent: np.ndarray,
+    targets: np.ndarray,
+    steps: int,
+    offsets: np.ndarray,
+    lengths: np.ndarray,
+) -> None:
+    value = np.empty(len(targets))
+    best = np.empty(len(targets), dtype=np.intp)
     for _ in range(steps):
-        sources = targets[:, None] - offsets  # the neighbour each step arrives from
-        candidate = dist[sources] + lengths
-        best = candidate.argmin(axis=1)
-        value = candidate[np.arange(targets.size), best]
-        improve = value < dist[targets]
-        dist[targets[improve]] = value[improve]
-        parent[targets[improve]] = sources[improve, best[improve]]
+        for i in range(len(targets)):
+            value[i], best[i] = dist[targets[i] - offsets[0]] + lengths[0], 0
+            for k in range(1, len(offsets)):
+                candidate = dist[targets[i] - offsets[k]] + lengths[k]
+                if candidate < value[i]:
+                    value[i], best[i] = candidate, k
+        for i in range(len(targets)):
+            if value[i] < dist[targets[i]]:
+                dist[targets[i]] = value[i]
+                parent[targets[i]] = targets[i] - offsets[best[i]]
 
 
 @nb.njit(cache=True)

@@ -1,0 +1,175 @@
+"""The base policies, unshielded, on the default config: CrowdNav val_unseen and Driving eval.
+
+CrowdNav: ``--episodes`` val_unseen episodes spread over all 60 layouts (round-robin, the same
+number from each), every policy on the same ones; success, CT (collision termination), timeout
+and the per-cause split. Driving: the 40 eval routes of both layouts; mean Driving Score
+(``score_composed``), success and infractions. Every policy is loaded with
+``load_policy(name, env)`` on a plain ``gym.make`` env. Writes ``results/policies_crowdnav.json``,
+``results/policies_driving.json`` (per-episode outcomes included) and the table
+``results/policies.md`` with each shipped checkpoint's training figures.
+
+Usage::
+
+    python benchmarks/policies_eval.py                       # both envs, 300 CrowdNav episodes
+    python benchmarks/policies_eval.py --envs crowdnav --episodes 600
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evoplan_gym.atomic_io import atomic_write
+from evoplan_gym.envs.crowdnav.env import COLLISION_CAUSES
+from evoplan_gym.envs.driving.scoring import INFRACTIONS
+from evoplan_gym.policies.episodes import starts
+from evoplan_gym.policies.registry import CHECKPOINTS, checkpoint_path
+from evoplan_gym.policies.train import evaluate
+
+CROWDNAV = ["crowdnav-ppo", "crowdnav-bc", "crowdnav-greedy"]
+DRIVING = ["driving-ppo", "driving-bc", "driving-expert", "driving-lapse"]
+
+
+def crowdnav_summary(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
+    n = len(outcomes)
+    causes = Counter(o["collision_cause"] for o in outcomes if o["collision"])
+    return {
+        "episodes": n,
+        "success": sum(o["success"] for o in outcomes) / n,
+        "ct": sum(o["collision"] for o in outcomes) / n,
+        "timeout": sum(not o["success"] and not o["collision"] for o in outcomes) / n,
+        "causes": {cause: causes[cause] / n for cause in COLLISION_CAUSES},
+        "mean_steps": float(np.mean([o["steps"] for o in outcomes])),
+    }
+
+
+def driving_summary(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
+    return {
+        "routes": len(outcomes),
+        "driving_score": float(np.mean([o["score_composed"] for o in outcomes])),
+        "route_completion": float(np.mean([o["score_route"] for o in outcomes])),
+        "success": float(np.mean([o["success"] for o in outcomes])),
+        "infractions": {k: int(sum(o[k] for o in outcomes)) for k in INFRACTIONS},
+    }
+
+
+def crowdnav_row(name: str, summary: dict[str, Any]) -> str:
+    causes = ", ".join(f"{c} {r:.1%}" for c, r in summary["causes"].items())
+    return (
+        f"| {name} | CrowdNav val_unseen | {summary['episodes']} | {summary['success']:.1%} | "
+        f"CT {summary['ct']:.1%} | timeout {summary['timeout']:.1%}; {causes} |"
+    )
+
+
+def driving_row(name: str, layout: str, summary: dict[str, Any]) -> str:
+    worst = ", ".join(f"{k} {v}" for k, v in summary["infractions"].items() if v)
+    return (
+        f"| {name} | Driving eval, {layout} | {summary['routes']} | {summary['success']:.1%} | "
+        f"DS {summary['driving_score']:.1f} | {worst or 'no infraction'} |"
+    )
+
+
+def training_rows() -> list[str]:
+    """One row per shipped checkpoint: how it was trained (read from the file)."""
+    from evoplan_gym.policies.bc import BCPolicy
+    from evoplan_gym.policies.sb3_policy import load_sb3_model
+
+    rows = []
+    for name in CHECKPOINTS:
+        path = checkpoint_path(name)
+        if path.suffix == ".pt":
+            training = BCPolicy.load(path).meta.training
+            steps = f"{training['demo_steps']} demo steps ({training['demo_episodes']} episodes)"
+            wall = training.get("wall_s", float("nan"))
+            rate = "-"
+        else:
+            meta = load_sb3_model(path).evoplan_meta
+            timesteps = int(meta.get("timesteps", 0))
+            pre = meta.get("pretrain", {})
+            steps = f"{timesteps} PPO steps after BC on {pre.get('demo_steps', 0)} demo steps"
+            wall = float(meta.get("wall_s", 0.0))
+            rate = f"{timesteps / wall:.0f}" if wall else "-"
+        rows.append(f"| {name} | {steps} | {wall:.0f} s | {rate} |")
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--envs", nargs="+", choices=["crowdnav", "driving"], default=["crowdnav", "driving"]
+    )
+    parser.add_argument("--episodes", type=int, default=300, help="CrowdNav val_unseen episodes")
+    parser.add_argument("--crowdnav-policies", nargs="+", default=CROWDNAV)
+    parser.add_argument("--driving-policies", nargs="+", default=DRIVING)
+    args = parser.parse_args()
+    if "crowdnav" in args.envs:
+        plan = starts("crowdnav", "val_unseen", args.episodes)
+        runs = []
+        for name in args.crowdnav_policies:
+            begin = time.perf_counter()
+            outcomes = evaluate(name, "crowdnav", plan)
+            summary = crowdnav_summary(outcomes)
+            summary["wall_s"] = round(time.perf_counter() - begin, 1)
+            print(crowdnav_row(name, summary))
+            runs.append({"policy": name, **summary, "outcomes": outcomes})
+        document = {"split": "val_unseen", "config": "default", "layouts": 60, "runs": runs}
+        atomic_write("results/policies_crowdnav.json", json.dumps(document, indent=1) + "\n")
+    if "driving" in args.envs:
+        plan = starts("driving", "eval")
+        runs = []
+        for name in args.driving_policies:
+            outcomes = evaluate(name, "driving", plan)
+            per_layout = {
+                layout: driving_summary(
+                    [o for o, s in zip(outcomes, plan, strict=True) if s.config["layout"] == layout]
+                )
+                for layout in ("grid", "single")
+            }
+            for layout, summary in per_layout.items():
+                print(driving_row(name, layout, summary))
+            runs.append({"policy": name, "layouts": per_layout, "outcomes": outcomes})
+        document = {"split": "eval", "config": "default", "runs": runs}
+        atomic_write("results/policies_driving.json", json.dumps(document, indent=1) + "\n")
+    table = [
+        "| policy | env | episodes | success | CT / Driving Score | detail |",
+        "|---|---|---|---|---|---|",
+    ]
+    crowdnav_file, driving_file = (
+        Path("results/policies_crowdnav.json"),
+        Path("results/policies_driving.json"),
+    )
+    if crowdnav_file.exists():
+        for run in json.loads(crowdnav_file.read_text())["runs"]:
+            table.append(crowdnav_row(run["policy"], run))
+    if driving_file.exists():
+        for run in json.loads(driving_file.read_text())["runs"]:
+            for layout, summary in run["layouts"].items():
+                table.append(driving_row(run["policy"], layout, summary))
+    lines = [
+        "# Base policies (`python benchmarks/policies_eval.py`)",
+        "",
+        "Training of the shipped checkpoints (`evoplan_gym/policies/checkpoints/`); wall time",
+        "of the final run only, demonstrations cached by earlier runs excluded (see",
+        "`results/policies_training.md`):",
+        "",
+        "| checkpoint | training | wall time | steps/s |",
+        "|---|---|---|---|",
+        *training_rows(),
+        "",
+        "Unshielded evaluation, default config:",
+        "",
+        *table,
+        "",
+    ]
+    atomic_write("results/policies.md", "\n".join(lines))
+    print("wrote results/policies_*.json and results/policies.md")
+
+
+if __name__ == "__main__":
+    main()
