@@ -19,6 +19,7 @@ from evoplan_gym.eval.cli import add_commands as add_eval_commands
 from evoplan_gym.formula_file import as_formula
 from evoplan_gym.mining.cli import add_commands as add_mining_commands
 from evoplan_gym.planner.cli import add_commands as add_planner_commands
+from evoplan_gym.policies.cli import add_commands as add_policy_commands
 from evoplan_gym.stl import MissingSignalError, clause_robustness, conjuncts
 from evoplan_gym.traces import load_traces
 
@@ -128,6 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("formula", metavar="FORMULA_OR_FILE", help=formula_help)
     show.set_defaults(run=_stl_show)
     add_planner_commands(groups)
+    add_policy_commands(groups)
     add_mining_commands(groups)
     add_eval_commands(groups)
     return parser
