@@ -1,7 +1,7 @@
-# evoplan eval --config configs/eval/crowdnav_forward_greedy_mpc.yaml: the crowdnav-forward-greedy policy, shield mpc, on the 120-episode val_unseen subset
+# evoplan eval --config configs/eval/crowdnav_forward_greedy_mpc.yaml: the crowdnav-greedy policy, shield mpc, on the 120-episode val_unseen subset
 # (2 episodes from each of the 60 layouts). Results: results/eval_crowdnav_forward_greedy.md.
 env: crowdnav
-policy: crowdnav-forward-greedy
+policy: crowdnav-greedy
 subset: val_unseen_120
 shield: configs/shield/crowdnav.yaml
 profile: default

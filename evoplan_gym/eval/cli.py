@@ -137,7 +137,8 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     ev.add_argument("--env", help="crowdnav, driving, or a registered Gymnasium ID")
     ev.add_argument(
         "--policy",
-        help="crowdnav-expert, crowdnav-forward-greedy, driving-expert (or a checkpoint path)",
+        help="a registered policy (evoplan_gym.policies.POLICY_NAMES: crowdnav-ppo, crowdnav-bc, "
+        "crowdnav-expert, driving-expert, ...) or the path of an SB3 .zip / BC .pt checkpoint",
     )
     ev.add_argument("--out", type=Path, metavar="JSONL", help="run file, e.g. results/runs/x.jsonl")
     ev.add_argument(

@@ -30,7 +30,7 @@ import numpy as np
 import evoplan_gym
 from evoplan_gym.config import load_config, to_dict
 from evoplan_gym.eval.episodes import EpisodeRef, catalogue, select
-from evoplan_gym.eval.policy import EvalPolicy, resolve_policy
+from evoplan_gym.eval.policy import resolve_policy
 from evoplan_gym.eval.records import (
     SCHEMA,
     RecordFileError,
@@ -39,6 +39,7 @@ from evoplan_gym.eval.records import (
     file_sha256,
 )
 from evoplan_gym.eval.shield import ShieldSpec, shield_spec, wrap_shield
+from evoplan_gym.policies import Policy
 
 __all__ = [
     "ENV_ALIASES",
@@ -154,7 +155,7 @@ def _env_metadata(env: gym.Env[Any, Any]) -> dict[str, Any]:
 
 
 def _run_episode(
-    env: gym.Env[Any, Any], policy: EvalPolicy, ref: EpisodeRef, seed: int, prior: bool
+    env: gym.Env[Any, Any], policy: Policy, ref: EpisodeRef, seed: int, prior: bool
 ) -> dict[str, Any]:
     """Roll one episode out; the part of its record that the episode decides."""
     start = time.perf_counter()

@@ -71,7 +71,9 @@ def shield_spec(
     try:
         gate = settings.gate(profile)
     except KeyError as exc:
-        raise ConfigError(str(exc.args[0]), "profiles", "pass --profile with one of them", path)
+        raise ConfigError(
+            str(exc.args[0]), "profiles", "pass --profile with one of them", path
+        ) from None
     source = formula if formula is not None else resolve_config_path(path, settings.formula)
     parsed = as_formula(Path(source) if Path(source).is_file() else source)
     if kind == "stop" and alpha is not None:

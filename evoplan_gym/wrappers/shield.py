@@ -98,8 +98,8 @@ __all__ = [
     "StopOnVetoWrapper",
     "prior_bonus",
     "read_margin",
-    "resolve_config_path",
     "rescale",
+    "resolve_config_path",
 ]
 
 ObsType = TypeVar("ObsType")

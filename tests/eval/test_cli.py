@@ -59,13 +59,13 @@ def test_config_file_with_flag_overrides(
 ) -> None:
     config = tmp_path / "run.yaml"
     config.write_text(
-        "env: crowdnav\npolicy: crowdnav-forward-greedy\nsubset: val_unseen_60\n"
+        "env: crowdnav\npolicy: crowdnav-greedy\nsubset: val_unseen_60\n"
         f"out: {tmp_path / 'from_file.jsonl'}\n"
     )
     out = tmp_path / "flag.jsonl"
     assert main(["eval", "--config", str(config), "--episodes", "2", "--out", str(out)]) == 0
     assert "2 of 2 episodes recorded (2 run now, 0 already there)" in capsys.readouterr().out
-    config.write_text("env: crowdnav\npolicy: crowdnav-forward-greedy\nepisodes: '2'\nout: x\n")
+    config.write_text("env: crowdnav\npolicy: crowdnav-greedy\nepisodes: '2'\nout: x\n")
     assert main(["eval", "--config", str(config)]) == EXIT_BAD_INPUT
     assert "episodes: expected int or null, got str '2'" in capsys.readouterr().err
 
@@ -74,7 +74,7 @@ def test_compare_prints_and_writes_the_paired_table(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     off, stop = tmp_path / "off.jsonl", tmp_path / "stop.jsonl"
-    common = ["--env", "crowdnav", "--policy", "crowdnav-forward-greedy", "--episodes"]
+    common = ["--env", "crowdnav", "--policy", "crowdnav-greedy", "--episodes"]
     assert main(["eval", *common, "3", "--out", str(off)]) == EXIT_OK
     shield = ["--shield", str(ROOT / "configs/shield/crowdnav.yaml"), "--profile", "default"]
     shield += ["--formula", str(ROOT / "configs/formulas/paper_scand.stl")]

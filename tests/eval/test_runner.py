@@ -18,7 +18,7 @@ from evoplan_gym.formula_file import formula_hash, load_formula
 
 ROOT = Path(__file__).parents[2]
 SHIELD, FORMULA = ROOT / "configs/shield/crowdnav.yaml", ROOT / "configs/formulas/paper_scand.stl"
-GREEDY = Condition("evoplan/CrowdNav-v0", {"split": "val_unseen"}, "crowdnav-forward-greedy")
+GREEDY = Condition("evoplan/CrowdNav-v0", {"split": "val_unseen"}, "crowdnav-greedy")
 
 
 def _stable(records: list[dict]) -> list[dict]:
@@ -33,7 +33,7 @@ def test_records_carry_provenance_and_resume(tmp_path: Path) -> None:
     record = read_records(out)[0]
     assert record["schema"] == "evoplan-eval-record/1"
     assert record["seed"] == int(record["episode_id"].split("-")[1])  # base 0 + split index
-    assert record["condition"]["policy"] == "crowdnav-forward-greedy"
+    assert record["condition"]["policy"] == "crowdnav-greedy"
     assert len(record["condition"]["policy_sha256"]) == 64
     assert record["condition"]["shield"] is None
     assert {"package_version", "gymnasium_version", "env_version", "episodes_sha256"} <= set(
@@ -58,7 +58,7 @@ def test_other_condition_in_the_file_is_refused(tmp_path: Path) -> None:
 def test_shield_settings_in_the_record(tmp_path: Path) -> None:
     config = EvalConfig(
         env="crowdnav",
-        policy="crowdnav-forward-greedy",
+        policy="crowdnav-greedy",
         out=tmp_path / "stop.jsonl",
         shield=SHIELD,
         shield_baseline="stop",
@@ -87,7 +87,7 @@ def _cli(out: Path) -> list[str]:
     """A STOP-shielded run of 6 short episodes (truncated at 80 steps, ~0.3 s each)."""
     return [
         sys.executable, "-m", "evoplan_gym.cli", "eval", "--env", "crowdnav",
-        "--env-config", '{"max_episode_steps": 80}', "--policy", "crowdnav-forward-greedy",
+        "--env-config", '{"max_episode_steps": 80}', "--policy", "crowdnav-greedy",
         "--shield", str(SHIELD), "--shield-baseline", "stop", "--profile", "default",
         "--formula", str(FORMULA), "--episodes", "6", "--out", str(out),
     ]  # fmt: skip
@@ -120,7 +120,7 @@ def test_killed_midway_the_rerun_resumes(tmp_path: Path) -> None:
     assert f"({6 - done} run now, {done} already there)" in rerun.stdout
     config = EvalConfig(
         env="crowdnav",
-        policy="crowdnav-forward-greedy",
+        policy="crowdnav-greedy",
         out=tmp_path / "straight.jsonl",
         env_config={"max_episode_steps": 80},
         shield=SHIELD,
@@ -149,7 +149,8 @@ def test_expert_on_the_wrong_env_is_a_clear_error(tmp_path: Path) -> None:
     condition = condition_from_config(
         EvalConfig(env="driving", policy="crowdnav-expert", out=tmp_path / "x.jsonl")
     )
-    with pytest.raises(ValueError, match="--policy crowdnav-expert: needs a CrowdNav-v0 env"):
+    expected = "--policy crowdnav-expert: needs an evoplan/CrowdNav-v0 env"
+    with pytest.raises(ValueError, match=expected):
         run_eval(condition, tmp_path / "x.jsonl", episodes=1, progress=False)
     with pytest.raises(ValueError, match="unknown policy 'ppo'"):
         run_eval(
