@@ -1,31 +1,38 @@
 """The ``evoplan`` command line.
 
-Each capability adds a subcommand group here; ``evoplan --help`` lists what exists.
+Each capability adds a subcommand group here (or through its package's ``cli.add_commands``);
+``evoplan --help`` lists what exists. A handler imports its own machinery, so that building the
+parser (and ``--help``) loads neither numpy nor gymnasium, the planner or openai.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from evoplan_gym import __version__
-from evoplan_gym.formula_file import as_formula
 from evoplan_gym.planner.cli import add_commands as add_planner_commands
-from evoplan_gym.stl import MissingSignalError, clause_robustness, conjuncts
-from evoplan_gym.traces import load_traces
 
 __all__ = ["main"]
 
 EXIT_OK, EXIT_VIOLATED, EXIT_BAD_INPUT = 0, 1, 2
+#: What a shell reports for a process that SIGPIPE ended (128 + 13), as ``head`` users expect.
+EXIT_BROKEN_PIPE = 141
 
 
 def _stl_check(args: argparse.Namespace) -> int:
+    import json
+
+    import numpy as np
+
+    from evoplan_gym.formula_file import as_formula
+    from evoplan_gym.stl import clause_robustness, conjuncts
+    from evoplan_gym.traces import load_traces
+
     formula = as_formula(args.formula)
     clauses = conjuncts(formula)
     rows: list[dict[str, Any]] = []
@@ -65,6 +72,9 @@ def _stl_check(args: argparse.Namespace) -> int:
 
 
 def _stl_show(args: argparse.Namespace) -> int:
+    from evoplan_gym.formula_file import as_formula
+    from evoplan_gym.stl import conjuncts
+
     formula = as_formula(args.formula)
     clauses = conjuncts(formula)
     print(formula)
@@ -132,12 +142,21 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``evoplan`` console script; returns the exit status."""
     args = build_parser().parse_args(argv)
+    from evoplan_gym.stl import MissingSignalError
+
     try:
-        return args.run(args)
+        status: int = args.run(args)
+        sys.stdout.flush()  # here, so that a closed pipe is caught below rather than at exit
+    except BrokenPipeError:
+        # The reader left (`evoplan stl check ... --json | head`): as the Python docs advise for
+        # SIGPIPE, point stdout at devnull so the interpreter's final flush cannot fail again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except (ValueError, MissingSignalError, FileNotFoundError) as error:
         # Bad input (formula syntax, file format, missing signals): a message, not a traceback.
         print(f"evoplan: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    return status
 
 
 if __name__ == "__main__":

@@ -38,9 +38,10 @@ import re
 import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
-import openai
+if TYPE_CHECKING:  # imported by LLMClient when it is built: openai alone takes ~0.8 s to load
+    import openai
 
 __all__ = [
     "ENV_API_KEY",
@@ -340,6 +341,8 @@ class LLMClient:
         self._model_lock = threading.Lock()
         self._client: openai.OpenAI | None = None
         if self.config.base_url is not None:
+            import openai
+
             self._client = openai.OpenAI(
                 base_url=self.config.base_url,
                 api_key=self.config.api_key or PLACEHOLDER_API_KEY,
@@ -391,6 +394,8 @@ class LLMClient:
         max_tokens = max_tokens if max_tokens is not None else self.config.max_tokens
         if max_tokens is not None:
             params["max_tokens"] = max_tokens
+        import openai  # loaded already: a client exists
+
         try:
             completion = client.chat.completions.create(**params, **extra)
         except (openai.OpenAIError, json.JSONDecodeError) as exc:
@@ -464,6 +469,8 @@ class LLMClient:
 
     def _resolve_model(self, client: openai.OpenAI) -> str:
         """The configured model, else the first one the server lists (asked once, then kept)."""
+        import openai  # loaded already: a client exists
+
         with self._model_lock:
             if self._model is None:
                 try:
@@ -486,6 +493,8 @@ class LLMClient:
         A ``JSONDecodeError`` means a 200 reply that is not JSON at all, typically a web page
         served because ``base_url`` lacks the ``/v1`` suffix.
         """
+        import openai  # loaded already: a client exists
+
         where = self.config.base_url
         retries = self.config.max_retries
         if isinstance(exc, json.JSONDecodeError):

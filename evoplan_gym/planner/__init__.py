@@ -15,12 +15,28 @@ Modules, in the order data flows through them:
   :mod:`~evoplan_gym.planner.planbench`: the PlanBench benchmark.
 """
 
-from evoplan_gym.planner.cascade import Cascade, CascadeResult, STLStage
-from evoplan_gym.planner.evolution import EvolutionConfig, EvolutionResult, evolve
-from evoplan_gym.planner.pddl import SUPPORTED_REQUIREMENTS, PDDLError, PlanStep, load_problem
-from evoplan_gym.planner.solve import PlanningRun, solve_files, solve_problem
-from evoplan_gym.planner.symbolic_proposer import SymbolicProposer
-from evoplan_gym.planner.validator import ValidationReport, validate
+from evoplan_gym._lazy import lazy_exports
+
+# Each name loads its module (and unified-planning) on first access only, so that the CLI and
+# `import evoplan_gym.planner.blocksworld` do not pay for the whole planner.
+_EXPORTS = {
+    "Cascade": "cascade",
+    "CascadeResult": "cascade",
+    "STLStage": "cascade",
+    "EvolutionConfig": "evolution",
+    "EvolutionResult": "evolution",
+    "evolve": "evolution",
+    "SUPPORTED_REQUIREMENTS": "pddl",
+    "PDDLError": "pddl",
+    "PlanStep": "pddl",
+    "load_problem": "pddl",
+    "PlanningRun": "solve",
+    "solve_files": "solve",
+    "solve_problem": "solve",
+    "SymbolicProposer": "symbolic_proposer",
+    "ValidationReport": "validator",
+    "validate": "validator",
+}
 
 __all__ = [
     "SUPPORTED_REQUIREMENTS",
@@ -40,3 +56,7 @@ __all__ = [
     "solve_problem",
     "validate",
 ]
+
+__getattr__, __dir__ = lazy_exports(
+    __name__, {name: f"{__name__}.{module}" for name, module in _EXPORTS.items()}
+)

@@ -1,6 +1,7 @@
 """``evoplan plan``, ``evoplan planbench`` and ``evoplan blocksworld generate``.
 
 :func:`add_commands` adds them to the ``evoplan`` parser (``evoplan_gym.cli.build_parser``).
+Handlers import the planner (unified-planning, ~1 s) themselves, so ``evoplan --help`` stays fast.
 """
 
 from __future__ import annotations
@@ -11,13 +12,8 @@ from dataclasses import asdict
 from pathlib import Path
 
 from evoplan_gym.atomic_io import atomic_write
-from evoplan_gym.llm import LLMClient, LLMConfig
 from evoplan_gym.planner.blocksworld import VARIANTS, write_instances
 from evoplan_gym.planner.evolution import EvolutionConfig
-from evoplan_gym.planner.llm_proposer import LLMProposer
-from evoplan_gym.planner.pddl import format_plan, load_problem, write_plan
-from evoplan_gym.planner.planbench import EVOPLAN, FAST_DOWNWARD, run_planbench
-from evoplan_gym.planner.solve import solve_problem
 
 __all__ = ["add_commands"]
 
@@ -34,6 +30,11 @@ def _config(args: argparse.Namespace) -> EvolutionConfig:
 
 
 def _plan(args: argparse.Namespace) -> int:
+    from evoplan_gym.llm import LLMClient, LLMConfig
+    from evoplan_gym.planner.llm_proposer import LLMProposer
+    from evoplan_gym.planner.pddl import format_plan, load_problem, write_plan
+    from evoplan_gym.planner.solve import solve_problem
+
     problem = load_problem(args.domain, args.problem)
     proposer = None
     if args.llm:
@@ -66,6 +67,8 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def _planbench(args: argparse.Namespace) -> int:
+    from evoplan_gym.planner.planbench import EVOPLAN, FAST_DOWNWARD, run_planbench
+
     report = run_planbench(
         args.directory,
         variant=args.variant,

@@ -22,13 +22,15 @@ import random
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from evoplan_gym.atomic_io import atomic_write
 from evoplan_gym.llm import TokenUsage
-from evoplan_gym.planner.cascade import Cascade, CascadeResult
-from evoplan_gym.planner.proposer import Proposal, Proposer
-from evoplan_gym.planner.relaxed import RelaxedPlanner
+
+if TYPE_CHECKING:  # only annotations: EvolutionConfig (the CLI's defaults) stays light
+    from evoplan_gym.planner.cascade import Cascade, CascadeResult
+    from evoplan_gym.planner.proposer import Proposal, Proposer
+    from evoplan_gym.planner.relaxed import RelaxedPlanner
 
 __all__ = [
     "Candidate",
@@ -40,7 +42,7 @@ __all__ = [
     "prefix_progress",
 ]
 
-Rank = Callable[[CascadeResult], tuple[float, ...]]
+Rank = Callable[["CascadeResult"], tuple[float, ...]]
 
 
 @dataclass(frozen=True)

@@ -9,14 +9,7 @@ SB3 glue (the prior from the main process, which action enters the buffer) lives
 :mod:`evoplan_gym.integrations.sb3`, imported on its own so this package stays light.
 """
 
-from evoplan_gym.wrappers.monitor import STLMonitor
-from evoplan_gym.wrappers.shield import (
-    PriorFn,
-    ShieldDecision,
-    ShieldWrapper,
-    StopOnVetoWrapper,
-    prior_bonus,
-)
+from evoplan_gym._lazy import lazy_exports
 
 __all__ = [
     "PriorFn",
@@ -26,3 +19,11 @@ __all__ = [
     "StopOnVetoWrapper",
     "prior_bonus",
 ]
+
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        name: f"{__name__}.monitor" if name == "STLMonitor" else f"{__name__}.shield"
+        for name in __all__
+    },
+)
