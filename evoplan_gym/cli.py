@@ -37,7 +37,8 @@ def _stl_check(args: argparse.Namespace) -> int:
     clauses = conjuncts(formula)
     rows: list[dict[str, Any]] = []
     for trace in load_traces(args.traces):
-        formula.require_signals(trace.signals, where=f"trace {trace.trace_id!r} of {args.traces}")
+        where = f"trace {trace.trace_id!r} of {args.traces}"
+        formula.require_signals(trace.signals, where=where, fixed=False)  # the header may be wrong
         if not -trace.length <= args.at < trace.length:
             raise ValueError(
                 f"--at {args.at} is outside trace {trace.trace_id!r} ({trace.length} samples)"

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evoplan_gym.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_VIOLATED, main
+from evoplan_gym.cli import EXIT_BAD_INPUT, EXIT_BROKEN_PIPE, EXIT_OK, EXIT_VIOLATED, main
 from evoplan_gym.formula_file import save_formula
 from evoplan_gym.stl import parse
 from evoplan_gym.traces import TraceFileError, load_traces
@@ -70,7 +70,7 @@ def test_check_reads_stl_files_and_csv_and_exits_zero_when_satisfied(tmp_path, c
     ("formula", "message"),
     [
         ("G(speed <= )", "line 1, column 12: expected a number"),
-        ("G(sped <= 1)", "'sped' (did you mean 'speed'?)"),
+        ("G(sped <= 1)", "given: crowd_count, min_clearance, speed ('sped' vs 'speed': one of"),
         ("missing.stl", "formula file 'missing.stl' does not exist"),
     ],
 )
@@ -79,6 +79,41 @@ def test_bad_input_is_a_message_and_exit_two(npz, capsys, formula, message):
     err = capsys.readouterr().err
     assert err.startswith("evoplan: error: ") and message in err
     assert "Traceback" not in err
+
+
+def test_misspelt_csv_column_is_not_proposed_as_the_formula_fix(tmp_path, capsys):
+    csv = tmp_path / "walks.csv"
+    csv.write_text("trace_id,sped,min_clearence\na,1.0,2.0\n")
+    assert (
+        main(["stl", "check", "G(speed <= 3) & G(min_clearance >= 1)", str(csv)]) == EXIT_BAD_INPUT
+    )
+    err = capsys.readouterr().err
+    assert "did you mean" not in err
+    assert err.rstrip().endswith(
+        "formula reads 'min_clearance', 'speed', not in trace 'a' of "
+        f"{csv}; given: min_clearence, sped "
+        "('min_clearance' vs 'min_clearence', 'speed' vs 'sped': one of each pair is misspelt)"
+    )
+
+
+def test_json_into_a_closed_pipe_exits_quietly(tmp_path):
+    """`evoplan stl check ... --json | head -1`: no BrokenPipeError traceback, exit 141."""
+    many = tmp_path / "many.npz"  # ~600 kB of JSON: more than a pipe buffers
+    np.savez(many, speed=np.ones((3000, 3)), crowd_count=np.zeros((3000, 3)))
+    command = [sys.executable, "-m", "evoplan_gym.cli", "stl", "check", "G(speed <= 2)"]
+    with subprocess.Popen(
+        [*command, str(many), "--json"],
+        cwd=Path(__file__).parents[1],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    ) as process:
+        assert process.stdout is not None and process.stderr is not None
+        assert process.stdout.readline() == "{\n"
+        process.stdout.close()  # what `head -1` does after one line
+        err = process.stderr.read()
+        assert process.wait(timeout=60) == EXIT_BROKEN_PIPE
+    assert err == ""
 
 
 def test_sample_outside_a_trace_is_bad_input(npz, capsys):
@@ -120,6 +155,7 @@ def test_show_prints_canonical_form_and_clauses(capsys):
 def test_console_script_help_lists_subcommands():
     result = subprocess.run(
         [sys.executable, "-m", "evoplan_gym.cli", "stl", "--help"],
+        cwd=Path(__file__).parents[1],
         capture_output=True,
         text=True,
         check=True,

@@ -48,7 +48,13 @@ _IMPLIES, _OR, _AND, _UNARY = 1, 2, 3, 4
 
 
 class MissingSignalError(KeyError):
-    """A formula reads a signal that the trace (or env) does not provide."""
+    """A formula reads a signal that the trace (or env) does not provide.
+
+    A near miss between a missing name and an unused given one is named in the message: as the
+    formula's fix (``did you mean``) when the given names are ``fixed`` (an env's signals), or
+    as a pair either side of which may be misspelt when they are not (a trace file's header,
+    which a user wrote as much as the formula).
+    """
 
     def __init__(
         self,
@@ -57,17 +63,25 @@ class MissingSignalError(KeyError):
         *,
         where: str,
         used: Iterable[str] = (),
+        fixed: bool = True,
     ) -> None:
         self.missing = tuple(sorted(missing))
         self.available = tuple(sorted(available))
         # Suggest only names the formula does not already read: those may be misspellings.
         unused = sorted(set(self.available) - set(used))
-        hints = []
+        hints, pairs = [], []
         for name in self.missing:
             close = difflib.get_close_matches(name, unused, n=1)
-            hints.append(f"{name!r} (did you mean {close[0]!r}?)" if close else repr(name))
+            if close and fixed:
+                hints.append(f"{name!r} (did you mean {close[0]!r}?)")
+            else:
+                hints.append(repr(name))
+                pairs += [f"{name!r} vs {close[0]!r}"] if close else []
         given = ", ".join(self.available) or "none"
         self.message = f"formula reads {', '.join(hints)}, not in {where}; given: {given}"
+        if pairs:
+            which = "one of the two is" if len(pairs) == 1 else "one of each pair is"
+            self.message += f" ({', '.join(pairs)}: {which} misspelt)"
         super().__init__(self.message)
 
     def __str__(self) -> str:
@@ -108,13 +122,19 @@ class Formula:
         return 1 + max((child.depth for child in self.children()), default=0)
 
     def require_signals(
-        self, available: Iterable[str], *, where: str = "the given signals"
+        self, available: Iterable[str], *, where: str = "the given signals", fixed: bool = True
     ) -> None:
-        """Raise :class:`MissingSignalError` unless every signal the formula reads is available."""
+        """Raise :class:`MissingSignalError` unless every signal the formula reads is available.
+
+        ``fixed=False`` says the available names may be misspelt too (a trace file's header), so
+        that a near miss is not proposed as the formula's fix.
+        """
         available = set(available)
         missing = self.signals - available
         if missing:
-            raise MissingSignalError(missing, available, where=where, used=self.signals)
+            raise MissingSignalError(
+                missing, available, where=where, used=self.signals, fixed=fixed
+            )
 
     def robustness(self, signals: Mapping[str, np.typing.ArrayLike], t: int = 0) -> np.ndarray:
         """Robustness at sample ``t`` for each trace of a batch.
