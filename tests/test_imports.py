@@ -89,4 +89,3 @@ def test_ids_are_registered_in_either_import_order(imports):
         "print(json.dumps(sorted(i for i in gym.registry if i.startswith('evoplan/'))))"
     )
     assert run_python(code) == sorted(ENV_IDS)
-
