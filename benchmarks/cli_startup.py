@@ -1,19 +1,19 @@
 """Start-up time of the ``evoplan`` command against a bare interpreter, in one run.
 
-Times, interleaved round by round so machine load hits all alike, the wall-clock of:
+Times, interleaved round by round so that machine load hits all alike, the wall-clock of:
 
 - ``python -c pass`` (the floor: interpreter start and ``site``);
 - ``python -m evoplan_gym.cli --help``;
 - ``python -m evoplan_gym.cli stl show 'G(x <= 1)'``;
 
-and reports each one's minimum and median over ``--repeats`` rounds, and how much each command
-costs beyond the bare interpreter (issue 10's target: at most 0.3 s). The commands run in
-``--tree`` (default: this checkout), so ``-m`` loads that tree's package; point it at another
-checkout to measure a before/after pair.
+and reports each one's minimum and median over ``--repeats`` rounds, and what each command costs
+beyond the bare interpreter (issue 10's target: at most 0.3 s). The commands run in this checkout
+(``-m`` loads its package); ``--before DIR`` also times them in another checkout, e.g. an older
+commit unpacked with ``git archive COMMIT | tar -x -C DIR``, in the same rounds.
 
 Usage::
 
-    python benchmarks/cli_startup.py [--repeats 20] [--tree .] [--out results/cli_startup.json]
+    python benchmarks/cli_startup.py [--repeats 20] [--before DIR] [--out results/cli_startup.json]
 """
 
 from __future__ import annotations
@@ -27,17 +27,17 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from evoplan_gym.atomic_io import atomic_write
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGET_S = 0.3
+BASELINE = "python -c pass"
 COMMANDS = {
-    "python -c pass": ["-c", "pass"],
     "evoplan --help": ["-m", "evoplan_gym.cli", "--help"],
     "evoplan stl show 'G(x <= 1)'": ["-m", "evoplan_gym.cli", "stl", "show", "G(x <= 1)"],
 }
-BASELINE = "python -c pass"
 
 
 def wall_s(args: list[str], tree: Path) -> float:
@@ -47,48 +47,58 @@ def wall_s(args: list[str], tree: Path) -> float:
     return time.perf_counter() - start
 
 
+def summary(samples: list[float], baseline: list[float]) -> dict[str, float]:
+    low, mid = min(samples), statistics.median(samples)
+    return {
+        "min_s": round(low, 4),
+        "median_s": round(mid, 4),
+        "beyond_pass_min_s": round(low - min(baseline), 4),
+        "beyond_pass_median_s": round(mid - statistics.median(baseline), 4),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=20, help="rounds of all commands (20)")
-    parser.add_argument("--tree", type=Path, default=ROOT, help="checkout to run in (this one)")
+    parser.add_argument("--before", type=Path, metavar="DIR", help="another checkout to time too")
     parser.add_argument("--out", type=Path, help="write the figures here as JSON")
     args = parser.parse_args()
-    tree = args.tree.resolve()
+    trees = {"this checkout": ROOT}
+    if args.before is not None:
+        trees["before"] = args.before.resolve()
 
-    times: dict[str, list[float]] = {name: [] for name in COMMANDS}
+    baseline: list[float] = []
+    times: dict[str, dict[str, list[float]]] = {t: {c: [] for c in COMMANDS} for t in trees}
     for _ in range(args.repeats):
-        for name, command in COMMANDS.items():
-            times[name].append(wall_s(command, tree))
+        baseline.append(wall_s(["-c", "pass"], ROOT))
+        for tree_name, tree in trees.items():
+            for name, command in COMMANDS.items():
+                times[tree_name][name].append(wall_s(command, tree))
 
-    base_min = min(times[BASELINE])
-    base_median = statistics.median(times[BASELINE])
-    rows = {}
-    print(f"{'command':<30} {'min s':>7} {'median s':>9} {'beyond pass (min / median)':>28}")
-    for name, samples in times.items():
-        low, mid = min(samples), statistics.median(samples)
-        rows[name] = {
-            "min_s": round(low, 4),
-            "median_s": round(mid, 4),
-            "beyond_pass_min_s": round(low - base_min, 4),
-            "beyond_pass_median_s": round(mid - base_median, 4),
-        }
-        extra = f"{low - base_min:.3f} / {mid - base_median:.3f}" if name != BASELINE else "-"
-        print(f"{name:<30} {low:>7.3f} {mid:>9.3f} {extra:>28}")
-    missed = [
-        name
-        for name in COMMANDS
-        if name != BASELINE and rows[name]["beyond_pass_median_s"] > TARGET_S
-    ]
-    print(f"target: <= {TARGET_S} s beyond `python -c pass`: " + (", ".join(missed) or "all met"))
+    results: dict[str, Any] = {BASELINE: summary(baseline, baseline)}
+    print(f"{'tree':<14} {'command':<30} {'min s':>7} {'median s':>9} {'beyond pass':>12}")
+    print(f"{'':<14} {BASELINE:<30} {min(baseline):>7.3f} {statistics.median(baseline):>9.3f}")
+    missed = []
+    for tree_name, per_command in times.items():
+        rows = {name: summary(samples, baseline) for name, samples in per_command.items()}
+        results[tree_name] = rows
+        for name, row in rows.items():
+            print(
+                f"{tree_name:<14} {name:<30} {row['min_s']:>7.3f} {row['median_s']:>9.3f} "
+                f"{row['beyond_pass_median_s']:>12.3f}"
+            )
+            if tree_name == "this checkout" and row["beyond_pass_median_s"] > TARGET_S:
+                missed.append(name)
+    print(f"target, medians <= {TARGET_S} s beyond `{BASELINE}`: {', '.join(missed) or 'met'}")
     if args.out is not None:
         payload = {
-            "command": "python benchmarks/cli_startup.py " + " ".join(sys.argv[1:]),
-            "tree": "this checkout" if tree == ROOT else str(tree),
+            "command": " ".join(["python benchmarks/cli_startup.py", *sys.argv[1:]]),
             "python": platform.python_version(),
             "cpus": os.cpu_count(),
             "repeats": args.repeats,
             "target_beyond_pass_s": TARGET_S,
-            "commands": rows,
+            "target_met": not missed,
+            "results": results,
         }
         atomic_write(args.out, json.dumps(payload, indent=2) + "\n")
 

@@ -20,9 +20,17 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
-import torch as th
-from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import VecEnv
+
+try:
+    import torch as th
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecEnv
+except ModuleNotFoundError as missing:  # the [sb3] extra is not installed
+    raise ModuleNotFoundError(
+        f"evoplan_gym.integrations.sb3 needs {missing.name!r}, which comes with the sb3 extra: "
+        "python -m pip install 'evoplan-gym[sb3]'",
+        name=missing.name,
+    ) from missing
 
 __all__ = ["ShieldBufferCallback", "ShieldedPolicy", "action_probabilities"]
 
