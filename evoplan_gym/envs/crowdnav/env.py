@@ -20,16 +20,16 @@ Example::
 
 Observation (``observation: "vector"``, a ``Box`` of float32, every element in its bounds):
 
-======================  =====================================================================
+======================  =========================================================================
 index                   meaning
-======================  =====================================================================
+======================  =========================================================================
 0                       Euclidean distance to the goal / ``goal_distance_scale``, clipped to 1
 1, 2                    cos and sin of the goal's bearing from the heading
 3                       forward speed / ``robot.cruise_speed`` (0–1)
 4                       yaw rate / ``robot.turn_rate`` (−1–1, counter-clockwise positive)
-5 … 5+R−1               wall and furniture ranges from the robot's surface / ``sensing_range``
-5+R … 5+2R−1            human ranges from the robot's surface / ``sensor_range``
-======================  =====================================================================
+5 … 5+R−1               wall/furniture ranges from the robot's surface / ``sensing.sensor_range``
+5+R … 5+2R−1            human ranges from the robot's surface / ``sensing.sensor_range``
+======================  =========================================================================
 
 R = ``sensing.num_rays`` (default 32), rays evenly spaced counter-clockwise from straight ahead.
 ``observation: "dict"`` gives ``{"vector": <the above>, "robot": [x, y, yaw, speed, yaw_rate],
