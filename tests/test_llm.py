@@ -540,9 +540,11 @@ def test_parse_json_reply_failures(text: str, reason: str) -> None:
 
 
 def test_parse_json_reply_is_fast_on_a_repetition_loop() -> None:
+    # ~0.1-0.4 s with the scan's cap of failed starts, ~20 s without it; 5 s leaves room for a
+    # loaded 2-core CI machine (1 s failed there at load 14) and still catches a lost cap.
     start = time.monotonic()
     assert isinstance(parse_json_reply("[1," * 50_000), JSONFailure)
-    assert time.monotonic() - start < 1.0
+    assert time.monotonic() - start < 5.0
 
 
 json_values = st.recursive(
