@@ -2,7 +2,7 @@
 
 Each capability adds a subcommand group here (or through its package's ``cli.add_commands``);
 ``evoplan --help`` lists what exists. A handler imports its own machinery, so that building the
-parser (and ``--help``) loads neither numpy nor gymnasium, the planner or openai.
+parser (and ``--help``) loads none of numpy, gymnasium, the planner or openai.
 """
 
 from __future__ import annotations

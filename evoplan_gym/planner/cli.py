@@ -12,6 +12,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from evoplan_gym.atomic_io import atomic_write
+from evoplan_gym.llm import LLMClient, LLMConfig
 from evoplan_gym.planner.blocksworld import VARIANTS, write_instances
 from evoplan_gym.planner.evolution import EvolutionConfig
 
@@ -30,7 +31,6 @@ def _config(args: argparse.Namespace) -> EvolutionConfig:
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from evoplan_gym.llm import LLMClient, LLMConfig
     from evoplan_gym.planner.llm_proposer import LLMProposer
     from evoplan_gym.planner.pddl import format_plan, load_problem, write_plan
     from evoplan_gym.planner.solve import solve_problem
