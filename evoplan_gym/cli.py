@@ -114,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
             "'trace_id' array; or .csv with a header of signal names, one row per sample, an "
             "optional 'trace_id' column and an ignored 'time' column. "
             "Exit status: 0 if every trace satisfies the formula, 1 if any violates it, "
-            "2 on bad input."
+            "2 on bad input, 141 when the reader of the output left early (e.g. | head)."
         ),
     )
     check.add_argument("formula", metavar="FORMULA_OR_FILE", help=formula_help)
