@@ -7,7 +7,10 @@ Times, interleaved round by round so that machine load hits all alike, the wall-
 - ``python -m evoplan_gym.cli stl show 'G(x <= 1)'``;
 
 and reports each one's minimum and median over ``--repeats`` rounds, and what each command costs
-beyond the bare interpreter (issue 10's target: at most 0.3 s). The commands run in this checkout
+beyond the bare interpreter (issue 10's target: at most 0.3 s). Wall-clock is what a user waits
+for, but on a shared machine it grows with the load of other processes (recorded as the load
+average); the CPU time (user + system) of the command barely does, so both are reported and the
+target is judged on the wall-clock medians. The commands run in this checkout
 (``-m`` loads its package); ``--before DIR`` also times them in another checkout, e.g. an older
 commit unpacked with ``git archive COMMIT | tar -x -C DIR``, in the same rounds.
 
@@ -22,6 +25,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -40,21 +44,31 @@ COMMANDS = {
 }
 
 
-def wall_s(args: list[str], tree: Path) -> float:
-    """Seconds from spawning ``python ARGS`` in ``tree`` to its exit; fails on a non-zero exit."""
+def timed(args: list[str], tree: Path) -> tuple[float, float]:
+    """Wall-clock and CPU seconds of ``python ARGS`` run in ``tree``; fails on a non-zero exit."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run([sys.executable, *args], cwd=tree, check=True, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+    return wall, cpu
 
 
-def summary(samples: list[float], baseline: list[float]) -> dict[str, float]:
-    low, mid = min(samples), statistics.median(samples)
-    return {
-        "min_s": round(low, 4),
-        "median_s": round(mid, 4),
-        "beyond_pass_min_s": round(low - min(baseline), 4),
-        "beyond_pass_median_s": round(mid - statistics.median(baseline), 4),
-    }
+def summary(samples: list[tuple[float, float]], baseline: list[tuple[float, float]]) -> Any:
+    """Min and median of wall-clock and CPU seconds, and each beyond the baseline's."""
+    row = {}
+    for index, kind in enumerate(("wall", "cpu")):
+        own = [sample[index] for sample in samples]
+        base = [sample[index] for sample in baseline]
+        low, mid = min(own), statistics.median(own)
+        row[kind] = {
+            "min_s": round(low, 4),
+            "median_s": round(mid, 4),
+            "beyond_pass_min_s": round(low - min(base), 4),
+            "beyond_pass_median_s": round(mid - statistics.median(base), 4),
+        }
+    return row
 
 
 def main() -> None:
@@ -67,35 +81,47 @@ def main() -> None:
     if args.before is not None:
         trees["before"] = args.before.resolve()
 
-    baseline: list[float] = []
-    times: dict[str, dict[str, list[float]]] = {t: {c: [] for c in COMMANDS} for t in trees}
+    load_before = os.getloadavg()[0]
+    baseline: list[tuple[float, float]] = []
+    times: dict[str, dict[str, list[tuple[float, float]]]] = {
+        tree: {name: [] for name in COMMANDS} for tree in trees
+    }
     for _ in range(args.repeats):
-        baseline.append(wall_s(["-c", "pass"], ROOT))
+        baseline.append(timed(["-c", "pass"], ROOT))
         for tree_name, tree in trees.items():
             for name, command in COMMANDS.items():
-                times[tree_name][name].append(wall_s(command, tree))
+                times[tree_name][name].append(timed(command, tree))
+    load = [round(load_before, 2), round(os.getloadavg()[0], 2)]
 
     results: dict[str, Any] = {BASELINE: summary(baseline, baseline)}
-    print(f"{'tree':<14} {'command':<30} {'min s':>7} {'median s':>9} {'beyond pass':>12}")
-    print(f"{'':<14} {BASELINE:<30} {min(baseline):>7.3f} {statistics.median(baseline):>9.3f}")
+    print(f"1-minute load average {load[0]} before, {load[1]} after; medians, s:")
+    print(f"{'tree':<14} {'command':<30} {'wall':>6} {'beyond':>7} {'cpu':>6} {'beyond':>7}")
+    base = results[BASELINE]
+    print(
+        f"{'':<14} {BASELINE:<30} {base['wall']['median_s']:>6.3f} {'':>7} "
+        f"{base['cpu']['median_s']:>6.3f}"
+    )
     missed = []
     for tree_name, per_command in times.items():
         rows = {name: summary(samples, baseline) for name, samples in per_command.items()}
         results[tree_name] = rows
         for name, row in rows.items():
+            wall, cpu = row["wall"], row["cpu"]
             print(
-                f"{tree_name:<14} {name:<30} {row['min_s']:>7.3f} {row['median_s']:>9.3f} "
-                f"{row['beyond_pass_median_s']:>12.3f}"
+                f"{tree_name:<14} {name:<30} {wall['median_s']:>6.3f} "
+                f"{wall['beyond_pass_median_s']:>7.3f} {cpu['median_s']:>6.3f} "
+                f"{cpu['beyond_pass_median_s']:>7.3f}"
             )
-            if tree_name == "this checkout" and row["beyond_pass_median_s"] > TARGET_S:
+            if tree_name == "this checkout" and wall["beyond_pass_median_s"] > TARGET_S:
                 missed.append(name)
-    print(f"target, medians <= {TARGET_S} s beyond `{BASELINE}`: {', '.join(missed) or 'met'}")
+    print(f"target, wall medians <= {TARGET_S} s beyond `{BASELINE}`: {', '.join(missed) or 'met'}")
     if args.out is not None:
         payload = {
             "command": " ".join(["python benchmarks/cli_startup.py", *sys.argv[1:]]),
             "python": platform.python_version(),
             "cpus": os.cpu_count(),
             "repeats": args.repeats,
+            "load_average_1min_before_after": load,
             "target_beyond_pass_s": TARGET_S,
             "target_met": not missed,
             "results": results,
