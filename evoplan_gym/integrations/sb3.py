@@ -20,9 +20,15 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
-import torch as th
-from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import VecEnv
+
+from evoplan_gym.extras import require
+
+require("torch", "sb3", __name__)
+require("stable_baselines3", "sb3", __name__)
+
+import torch as th  # noqa: E402 (after the check that names the extra)
+from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
+from stable_baselines3.common.vec_env import VecEnv  # noqa: E402
 
 __all__ = ["ShieldBufferCallback", "ShieldedPolicy", "action_probabilities"]
 

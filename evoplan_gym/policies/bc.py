@@ -24,9 +24,9 @@ import numpy as np
 import numpy.typing as npt
 
 from evoplan_gym.atomic_io import atomic_write
+from evoplan_gym.extras import require
 from evoplan_gym.policies.base import BasePolicy
 from evoplan_gym.policies.features import crowdnav_env, with_hint
-from evoplan_gym.policies.torch_support import require
 
 __all__ = ["FORMAT", "BCMeta", "BCPolicy", "mlp"]
 
@@ -37,7 +37,7 @@ EnvKind = Literal["crowdnav", "driving"]
 
 def mlp(inputs: int, outputs: int) -> Any:
     """Two hidden layers of 256 with ReLU: the paper's BC network (a ``torch.nn.Sequential``)."""
-    nn = require("torch.nn")
+    nn = require("torch.nn", "sb3", "the learned policies")
     return nn.Sequential(
         nn.Linear(inputs, HIDDEN[0]),
         nn.ReLU(),
@@ -85,7 +85,7 @@ class BCPolicy(BasePolicy):
         return observations
 
     def logits(self, observations: npt.NDArray[np.float32]) -> npt.NDArray[np.float64]:
-        torch = require("torch")
+        torch = require("torch", "sb3", "the learned policies")
         with torch.no_grad():
             out = self.network(torch.as_tensor(self.inputs(observations)))
         return np.asarray(out.numpy(), dtype=np.float64)
@@ -97,7 +97,7 @@ class BCPolicy(BasePolicy):
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the weights and :class:`BCMeta` to ``path`` (atomically)."""
-        torch = require("torch")
+        torch = require("torch", "sb3", "the learned policies")
         buffer = io.BytesIO()
         torch.save(
             {
@@ -113,7 +113,7 @@ class BCPolicy(BasePolicy):
     @classmethod
     def load(cls, path: str | os.PathLike[str], env: gym.Env[Any, Any] | None = None) -> BCPolicy:
         """A policy saved by :meth:`save` (weights only: nothing in the file is executed)."""
-        torch = require("torch")
+        torch = require("torch", "sb3", "the learned policies")
         document = torch.load(Path(path), map_location="cpu", weights_only=True)
         if not isinstance(document, dict) or document.get("format") != FORMAT:
             raise ValueError(f"{path}: not a BC policy file (format {FORMAT!r} expected)")

@@ -30,10 +30,10 @@ import numpy as np
 import numpy.typing as npt
 
 from evoplan_gym.atomic_io import atomic_write
+from evoplan_gym.extras import require
 from evoplan_gym.policies.bc import BCMeta, BCPolicy, mlp
 from evoplan_gym.policies.demos import Demos, collect
 from evoplan_gym.policies.episodes import FAST_DRIVING, EnvKind, Start, make_env, starts
-from evoplan_gym.policies.torch_support import require
 
 __all__ = [
     "BCTrainConfig",
@@ -120,7 +120,7 @@ class BCTrainConfig:
 # ---------------------------------------------------------------------- helpers
 def _torch_seed(seed: int) -> Any:
     """torch, seeded, deterministic and on one thread (more only fight over two shared cores)."""
-    torch = require("torch")
+    torch = require("torch", "sb3", "the learned policies")
     torch.set_num_threads(1)
     torch.manual_seed(seed)
     torch.use_deterministic_algorithms(True)
@@ -233,7 +233,8 @@ def evaluate(
     from evoplan_gym.policies.episodes import ENV_IDS
     from evoplan_gym.policies.registry import load_policy
 
-    require("torch").set_num_threads(1)  # one observation at a time: threads only contend
+    # one observation at a time: threads only contend
+    require("torch", "sb3", "the learned policies").set_num_threads(1)
 
     envs: dict[str, tuple[Any, Any]] = {}
     outcomes = []
@@ -446,7 +447,8 @@ def train_ppo(
 ) -> Path:
     """Train (or resume from ``out_dir/latest.zip``) until ``timesteps`` in total; returns the
     path of the latest checkpoint."""
-    require("torch").set_num_threads(1)  # small MLPs: threads only contend for the cores
+    # small MLPs: threads only contend for the cores
+    require("torch", "sb3", "the learned policies").set_num_threads(1)
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.logger import configure

@@ -101,12 +101,8 @@ def test_memory_is_cleared_by_reset_and_matches_explicit_state(envs):
 
 
 def test_missing_torch_names_the_extra(monkeypatch, envs):
-    from evoplan_gym.policies.torch_support import require
-
     monkeypatch.setitem(sys.modules, "torch", None)  # what a missing package looks like
-    with pytest.raises(ImportError, match=r'pip install "evoplan-gym\[sb3\]"'):
-        require("torch")
-    with pytest.raises(ImportError, match=r"evoplan-gym\[sb3\]"):
+    with pytest.raises(ImportError, match=r"pip install 'evoplan-gym\[sb3\]'"):
         load_policy("crowdnav-bc", envs["crowdnav"])
 
 
