@@ -20,15 +20,20 @@ import json
 import os
 import random
 import time
-from collections.abc import Callable
+import dataclasses
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from evoplan_gym.atomic_io import atomic_write
 from evoplan_gym.llm import TokenUsage
+from evoplan_gym.planner.budget import EvolutionConfig
 from evoplan_gym.planner.cascade import Cascade, CascadeResult
+from evoplan_gym.planner.grounding import GroundAction
+from evoplan_gym.planner.pddl import PlanStep
 from evoplan_gym.planner.proposer import Proposal, Proposer
 from evoplan_gym.planner.relaxed import RelaxedPlanner
+from evoplan_gym.planner.shorten import shorten_plan
 
 __all__ = [
     "Candidate",
@@ -41,35 +46,6 @@ __all__ = [
 ]
 
 Rank = Callable[[CascadeResult], tuple[float, ...]]
-
-
-@dataclass(frozen=True)
-class EvolutionConfig:
-    """Budget and selection pressure of the loop.
-
-    :param population_size: elites kept (distinct plans).
-    :param tournament_size: candidates drawn per parent selection; the best-ranked wins.
-    :param max_iterations: children proposed at most.
-    :param time_limit_s: wall-clock budget of the loop, in seconds.
-    :param seed: seeds parent selection (the proposer has its own seed).
-    :param age_penalty: subtracted from a candidate's first non-verdict rank term each time it
-        is picked as a parent, so a parent whose children keep failing to improve yields its
-        place to others (the loop escapes local optima instead of re-mining one candidate).
-    """
-
-    population_size: int = 8
-    tournament_size: int = 2
-    max_iterations: int = 20_000
-    time_limit_s: float = 60.0
-    seed: int = 0
-    age_penalty: float = 0.25
-
-    def __post_init__(self) -> None:
-        for name in ("population_size", "tournament_size", "max_iterations"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"EvolutionConfig: {name} must be >= 1, got {getattr(self, name)}")
-        if not self.time_limit_s > 0:
-            raise ValueError(f"EvolutionConfig: time_limit_s must be > 0, got {self.time_limit_s}")
 
 
 @dataclass(frozen=True)
@@ -129,6 +105,20 @@ def prefix_progress(relaxed: RelaxedPlanner) -> Rank:
         return (float(result.passed), -distance, result.score)
 
     return rank
+
+
+def _shortened(cascade: Cascade, best: Candidate, seconds: float) -> Candidate:
+    """``best`` after :func:`shorten_plan`, every edit re-checked by the whole cascade."""
+
+    def accept(actions: Sequence[GroundAction]) -> bool:
+        return cascade.evaluate([PlanStep(a.schema, a.args) for a in actions]).passed
+
+    actions, edits = shorten_plan(cascade.task, best.result.actions, accept=accept,
+                                  time_limit_s=seconds)  # fmt: skip
+    if not edits:
+        return best
+    result = cascade.evaluate([PlanStep(a.schema, a.args) for a in actions])
+    return dataclasses.replace(best, result=result, edits=best.edits + tuple(edits))
 
 
 def _validated_prefix(result: CascadeResult) -> int:
@@ -219,6 +209,8 @@ def evolve(
         if trace_path is not None:
             atomic_write(trace_path, "".join(json.dumps(e.as_json()) + "\n" for e in log))
     assert best is not None
+    if best.result.passed and config.improve_s > 0:
+        best = _shortened(cascade, best, config.improve_s)
     return EvolutionResult(
         solved=best.result.passed,
         best=best,

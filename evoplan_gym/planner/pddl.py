@@ -38,6 +38,8 @@ __all__ = [
     "from_sequential_plan",
     "load_problem",
     "parse_plan_text",
+    "parse_problem_text",
+    "read_pddl",
     "read_plan",
     "to_sequential_plan",
     "write_plan",
@@ -78,6 +80,10 @@ _FEATURE_REQUIREMENT = {
     "ACTIONS_COST": ":action-costs",
 }
 _REQUIREMENTS_SECTION = re.compile(r"\(\s*:requirements\b([^)]*)\)", re.IGNORECASE)
+_PREDICATES_SECTION = re.compile(r"\(\s*:predicates\b((?:[^()]|\([^()]*\))*)\)", re.IGNORECASE)
+_GLUED_VARIABLE = re.compile(r"([A-Za-z0-9_-])\?")
+_DECLARATION = re.compile(r"\([^()]*\)")
+_PARAMETER = re.compile(r"\?[^\s()]+")
 _UP_POSITION = re.compile(r"line:\s*(\d+),\s*col\s*(\d+)")
 _PLAN_LINE = re.compile(r"^\(\s*([^()\s]+)((?:\s+[^()\s]+)*)\s*\)$")
 
@@ -136,8 +142,19 @@ def load_problem(
     :raises PDDLError: a file does not parse, or uses a requirement the planner lacks.
     """
     domain_path, problem_path = Path(domain), Path(problem)
-    domain_text = _read(domain_path)
-    problem_text = _read(problem_path)
+    return parse_problem_text(domain_path, _read(domain_path), problem_path, _read(problem_path))
+
+
+def parse_problem_text(
+    domain_path: str | os.PathLike[str],
+    domain_text: str,
+    problem_path: str | os.PathLike[str],
+    problem_text: str,
+) -> up_model.Problem:
+    """:func:`load_problem` on texts already read (e.g. a goal rewritten in the domain's
+    vocabulary); the paths only name the files in errors."""
+    domain_path, problem_path = Path(domain_path), Path(problem_path)
+    domain_text = _distinct_predicate_parameters(domain_text)
     _check_declared_requirements(domain_path, domain_text)
     get_environment().credits_stream = None
     try:
@@ -148,10 +165,38 @@ def load_problem(
     return parsed
 
 
+def read_pddl(path: str | os.PathLike[str]) -> str:
+    """A PDDL file's text as the loader reads it (see :func:`load_problem`)."""
+    return _read(Path(path))
+
+
 def _read(path: Path) -> str:
+    """The file's text, with a space put before a variable glued to a name (IPC zenotravel
+    writes ``(aircraft?a)``; PDDL names cannot contain ``?``, so this changes no meaning)."""
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such PDDL file")
-    return path.read_text(encoding="utf-8-sig")
+    return _GLUED_VARIABLE.sub(r"\1 ?", path.read_text(encoding="utf-8-sig"))
+
+
+def _distinct_predicate_parameters(text: str) -> str:
+    """Rename repeated parameter names in ``:predicates`` (IPC logistics declares ``(in ?obj
+    ?obj)``), which unified-planning would otherwise merge into one, changing the arity."""
+    section = _PREDICATES_SECTION.search(text)
+    if section is None:
+        return text
+
+    def distinct(declaration: re.Match[str]) -> str:
+        seen: dict[str, int] = {}
+
+        def rename(parameter: re.Match[str]) -> str:
+            name = parameter[0].lower()
+            seen[name] = seen.get(name, 0) + 1
+            return parameter[0] if seen[name] == 1 else f"{parameter[0]}-{seen[name]}"
+
+        return _PARAMETER.sub(rename, declaration[0])
+
+    body = _DECLARATION.sub(distinct, section[1])
+    return text[: section.start(1)] + body + text[section.end(1) :]
 
 
 def _check_declared_requirements(path: Path, text: str) -> None:

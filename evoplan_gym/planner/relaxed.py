@@ -54,6 +54,15 @@ class RelaxedPlanner:
             for bit in iter_bits(add):
                 self._unit_achievers[bit].append(unit)
         self._distance: dict[int, int] = {}
+        # The same units as lists, for the counter-based evaluation in :meth:`evaluate`.
+        self._unit_pre_facts = [list(iter_bits(pre)) for pre in self._unit_pre]
+        self._unit_add_facts = [list(iter_bits(add)) for add in self._unit_add]
+        self._units_needing: list[list[int]] = [[] for _ in range(n_bits)]
+        for unit, facts in enumerate(self._unit_pre_facts):
+            for fact in facts:
+                self._units_needing[fact].append(unit)
+        self._free_units = [u for u, facts in enumerate(self._unit_pre_facts) if not facts]
+        self._goal_facts = list(iter_bits(task.goal_pos | self._negative(task.goal_neg)))
 
     def _negative(self, facts: int) -> int:
         """The complement bits of those of ``facts`` that have one."""
@@ -166,6 +175,63 @@ class RelaxedPlanner:
                 if action not in plan:
                     plan.append(action)
         return plan
+
+    def evaluate(self, state: int) -> tuple[float, list[int]]:
+        """The FF heuristic and FF's helpful actions in ``state``, for heuristic search.
+
+        The relaxed planning graph is built with precondition counters (each unit is touched
+        once per fact it needs, not once per layer), then a relaxed plan is read back from
+        each fact's first achiever. Returns (relaxed-plan length or ``inf``, the actions
+        applicable in ``state`` that add a fact the relaxed plan needs at its first layer).
+        """
+        lifted = self._lift(state)
+        level: dict[int, int] = {fact: 0 for fact in iter_bits(lifted)}
+        supporter: dict[int, int] = {}
+        counter = [len(facts) for facts in self._unit_pre_facts]
+        goals = self._goal_facts
+        frontier = list(level)
+        ready = list(self._free_units)
+        first_layer: set[int] = set()
+        depth = 0
+        while any(g not in level for g in goals):
+            for fact in frontier:
+                for unit in self._units_needing[fact]:
+                    counter[unit] -= 1
+                    if counter[unit] == 0:
+                        ready.append(unit)
+            if depth == 0:
+                first_layer = set(ready)
+            frontier = []
+            depth += 1
+            for unit in ready:
+                for fact in self._unit_add_facts[unit]:
+                    if fact not in level:
+                        level[fact] = depth
+                        supporter[fact] = unit
+                        frontier.append(fact)
+            if not frontier:
+                return float("inf"), []
+            ready = []
+        chosen: set[int] = set()
+        stack = [g for g in goals if level[g] > 0]
+        marked = set(stack)
+        while stack:
+            unit = supporter[stack.pop()]
+            if unit in chosen:
+                continue
+            chosen.add(unit)
+            for fact in self._unit_pre_facts[unit]:
+                if level[fact] > 0 and fact not in marked:
+                    marked.add(fact)
+                    stack.append(fact)
+        helpful = {
+            self._unit_action[unit]
+            for fact in marked
+            if level[fact] == 1
+            for unit in self._unit_achievers[fact]
+            if unit in first_layer
+        }
+        return float(len({self._unit_action[u] for u in chosen})), sorted(helpful)
 
     def distance(self, state: int) -> float:
         """Relaxed-plan length from ``state`` to the task's goal (``inf`` if unreachable)."""

@@ -13,7 +13,11 @@ to a few of these edits, each logged as a line of text:
   redundant actions that returns to a state already visited;
 * **extend toward the goal**: append a relaxed plan (goal regression) from the final state to the
   unmet goal facts: the next round of feedback says where it breaks;
-* **resample suffix**: cut the plan at a random step and append a fresh relaxed plan from there.
+* **resample suffix**: cut the plan at a random step and append a fresh relaxed plan from there;
+* **search suffix**: from the state after the validated prefix, a bounded greedy best-first
+  search (:func:`~evoplan_gym.planner.search.greedy_search`, FF heuristic with helpful actions)
+  appends the path to the goal, or to the closest state it reached; its bound doubles each time
+  it falls short, so hard tasks get longer searches only when cheap edits keep failing.
 
 All of it comes from the grounded task (D and P); no action or predicate name is special.
 """
@@ -29,6 +33,7 @@ from evoplan_gym.planner.grounding import GroundAction, GroundedTask, iter_bits
 from evoplan_gym.planner.pddl import PlanStep
 from evoplan_gym.planner.proposer import Proposal
 from evoplan_gym.planner.relaxed import RelaxedPlanner
+from evoplan_gym.planner.search import greedy_search, hill_climb
 from evoplan_gym.planner.validator import PlanResolutionError, resolve_steps, validate
 
 __all__ = ["SymbolicProposer", "SymbolicProposerConfig"]
@@ -44,6 +49,10 @@ class SymbolicProposerConfig:
     :param p_rebind: weight of repairing the failing step's object binding.
     :param p_drop: weight of dropping the failing step.
     :param p_resample: weight of resampling the suffix (after a failure, or with a valid prefix).
+    :param p_search: weight of the search-suffix edit (after a failure, or with an executable
+        plan that misses the goal); 0 leaves the proposer to local edits only.
+    :param search_expansions: states the first search may expand; doubled after each search
+        that falls short, up to 64 times this.
     """
 
     max_edits: int = 4
@@ -51,13 +60,20 @@ class SymbolicProposerConfig:
     p_rebind: float = 0.2
     p_drop: float = 0.1
     p_resample: float = 0.15
+    p_search: float = 0.15
+    search_expansions: int = 500
 
     def __post_init__(self) -> None:
         if self.max_edits < 1:
             raise ValueError(
                 f"SymbolicProposerConfig: max_edits must be >= 1, got {self.max_edits}"
             )
-        weights = (self.p_insert, self.p_rebind, self.p_drop, self.p_resample)
+        if self.search_expansions < 1:
+            raise ValueError(
+                "SymbolicProposerConfig: search_expansions must be >= 1, "
+                f"got {self.search_expansions}"
+            )
+        weights = (self.p_insert, self.p_rebind, self.p_drop, self.p_resample, self.p_search)
         if min(weights) < 0 or sum(weights) <= 0:
             raise ValueError(
                 f"SymbolicProposerConfig: edit weights must be >= 0, not all 0: {weights}"
@@ -84,6 +100,9 @@ class SymbolicProposer:
         self.config = config or SymbolicProposerConfig()
         self.relaxed = relaxed or RelaxedPlanner(task)
         self.rng = random.Random(seed)
+        self._search_budget = self.config.search_expansions
+        #: A ``time.perf_counter()`` value searches stop at (the loop's end; set by the caller).
+        self.deadline: float | None = None
 
     def initial(self) -> Proposal:
         """The empty plan: its feedback (the unmet goal) drives the first extension."""
@@ -133,8 +152,14 @@ class SymbolicProposer:
     def _extend(
         self, plan: list[GroundAction], states: list[int]
     ) -> tuple[list[GroundAction], str]:
-        """Append a relaxed plan to the goal, or resample the suffix from a random cut."""
-        if plan and self.rng.random() < self.config.p_resample:
+        """Append a relaxed plan to the goal, search a suffix, or resample from a random cut."""
+        config = self.config
+        draw = self.rng.random() * (1.0 + config.p_search)
+        if draw >= 1.0:
+            searched = self._search(plan, states, len(plan))
+            if searched is not None:
+                return searched
+        if plan and self.rng.random() < config.p_resample:
             cut = self.rng.randrange(len(plan))
             return self._resample(plan, states, cut)
         suffix = self._toward_goal(states[-1])
@@ -155,6 +180,34 @@ class SymbolicProposer:
             f"{len(suffix)} toward the goal"
         )
 
+    def _search(
+        self, plan: list[GroundAction], states: list[int], cut: int
+    ) -> tuple[list[GroundAction], str] | None:
+        """Replace the plan after step ``cut`` by a bounded search's path (None: no progress)."""
+        budget, start = self._search_budget, states[cut]
+        found = hill_climb(
+            self.task, self.relaxed, start, max_evaluations=budget, deadline=self.deadline
+        )
+        if not found.reached:
+            found = greedy_search(
+                self.task,
+                self.relaxed,
+                start,
+                max_expansions=budget,
+                rng=self.rng,
+                deadline=self.deadline,
+            )
+        if not found.reached:
+            self._search_budget = min(2 * budget, 64 * self.config.search_expansions)
+            if not found.path:
+                return None
+        suffix = [self.task.actions[i] for i in found.path]
+        outcome = "to the goal" if found.reached else "toward the goal (bound reached)"
+        return plan[:cut] + suffix, (
+            f"search suffix after step {cut}: {len(suffix)} steps {outcome}, "
+            f"{found.expanded} states expanded"
+        )
+
     def _toward_goal(self, state: int) -> list[GroundAction]:
         task = self.task
         indices = self.relaxed.plan(state, task.goal_pos, self.rng, false_targets=task.goal_neg)
@@ -171,6 +224,7 @@ class SymbolicProposer:
             (config.p_rebind, self._rebind),
             (config.p_drop, None),
             (config.p_resample, None),
+            (config.p_search, self._search_from_failure),
         ]
         weights = [w for w, _ in options]
         while True:
@@ -185,6 +239,11 @@ class SymbolicProposer:
             if edited is not None:
                 return edited
             weights[choice] = 0.0
+
+    def _search_from_failure(
+        self, plan: list[GroundAction], states: list[int], prefix: int
+    ) -> tuple[list[GroundAction], str] | None:
+        return self._search(plan, states, prefix)
 
     def _insert_achiever(
         self, plan: list[GroundAction], states: list[int], prefix: int
