@@ -1,6 +1,8 @@
 """``evoplan plan``, ``evoplan planbench`` and ``evoplan blocksworld generate``.
 
-:func:`add_commands` adds them to the ``evoplan`` parser (``evoplan_gym.cli.build_parser``).
+:func:`add_commands` adds them to the ``evoplan`` parser (``evoplan_gym.cli.build_parser``);
+each handler imports the planner when it runs, so ``evoplan --help`` stays fast. The loop's
+budget flags take their defaults from :class:`~evoplan_gym.planner.budget.EvolutionConfig`.
 """
 
 from __future__ import annotations
@@ -9,56 +11,77 @@ import argparse
 import json
 from dataclasses import asdict
 from pathlib import Path
-
-from evoplan_gym.atomic_io import atomic_write
-from evoplan_gym.llm import LLMClient, LLMConfig
-from evoplan_gym.planner.blocksworld import VARIANTS, write_instances
-from evoplan_gym.planner.evolution import EvolutionConfig
-from evoplan_gym.planner.llm_proposer import LLMProposer
-from evoplan_gym.planner.pddl import format_plan, load_problem, write_plan
-from evoplan_gym.planner.planbench import EVOPLAN, FAST_DOWNWARD, run_planbench
-from evoplan_gym.planner.solve import solve_problem
+from typing import Any
 
 __all__ = ["add_commands"]
 
-EXIT_OK, EXIT_UNSOLVED = 0, 1
+EXIT_OK, EXIT_UNSOLVED, EXIT_UNSOLVABLE = 0, 1, 3
+_BUDGET_FLAGS = ("seed", "max_iterations", "time_limit_s", "population_size", "improve_s")
 
 
-def _config(args: argparse.Namespace) -> EvolutionConfig:
-    return EvolutionConfig(
-        population_size=args.population,
-        max_iterations=args.max_iterations,
-        time_limit_s=args.time_limit,
-        seed=args.seed,
-    )
+def _config(args: argparse.Namespace) -> Any:
+    from evoplan_gym.planner.budget import EvolutionConfig
+
+    return EvolutionConfig(**{name: getattr(args, name) for name in _BUDGET_FLAGS})
+
+
+def _llm_client() -> Any:
+    from evoplan_gym.llm import LLMClient, LLMConfig
+
+    config = LLMConfig()
+    if not config.is_configured:
+        raise ValueError(
+            "--llm needs an LLM server: set OPENAI_BASE_URL (e.g. http://localhost:8000/v1) "
+            "and EVOPLAN_LLM_MODEL, or drop --llm for the offline symbolic proposer"
+        )
+    return LLMClient(config)
 
 
 def _plan(args: argparse.Namespace) -> int:
-    problem = load_problem(args.domain, args.problem)
+    from evoplan_gym.planner.grounding import GroundedTask
+    from evoplan_gym.planner.llm_proposer import LLMProposer
+    from evoplan_gym.planner.pddl import format_plan, read_pddl, write_plan
+    from evoplan_gym.planner.solve import solve_problem
+    from evoplan_gym.planner.symbolic_proposer import SymbolicProposer
+    from evoplan_gym.planner.vocabulary import align_goal, load_aligned
+
+    client = _llm_client() if args.llm else None
+    problem, mapping = load_aligned(args.domain, args.problem, llm=client)
+    if mapping is not None:
+        print(mapping.describe())
+        for note in mapping.notes:
+            print(f"  {note}")
+    config = _config(args)
     proposer = None
-    if args.llm:
-        config = LLMConfig()
-        if not config.is_configured:
-            raise ValueError(
-                "--llm needs an LLM server: set OPENAI_BASE_URL (e.g. http://localhost:8000/v1) "
-                "and EVOPLAN_LLM_MODEL, or drop --llm for the offline symbolic proposer"
-            )
+    if client is not None:
+        text, _ = align_goal(args.domain, args.problem)
+        task = GroundedTask.from_problem(problem)
         proposer = LLMProposer(
-            LLMClient(config), Path(args.domain).read_text(), Path(args.problem).read_text()
+            client,
+            read_pddl(args.domain),
+            text,
+            fallback=SymbolicProposer(task, seed=config.seed),
+            action_names=[a.name for a in problem.actions],
         )
-    run = solve_problem(problem, config=_config(args), proposer=proposer, trace_path=args.trace)
-    result, best = run.result, run.result.best.result
+    run = solve_problem(problem, config=config, proposer=proposer, trace_path=args.trace)
+    result = run.result
+    if result is None or (not result.solved and run.unsolvable is not None):
+        print(f"unsolvable: {run.unsolvable}")
+        return EXIT_UNSOLVABLE
+    best = result.best.result
+    tokens = f", {result.usage.total_tokens} LLM tokens" if client is not None else ""
     if result.solved:
         write_plan(args.out, best.steps)
         print(
-            f"solved in {result.iterations} iterations, {result.elapsed_s:.3f} s: "
+            f"solved in {result.iterations} iterations, {result.elapsed_s:.3f} s{tokens}: "
             f"{len(best.steps)} steps written to {args.out}"
         )
         return EXIT_OK
     prefix = best.report.validated_prefix if best.report else 0
     print(
-        f"no valid plan within {result.iterations} iterations, {result.elapsed_s:.1f} s; "
-        f"best validated prefix ({prefix} of {len(best.steps)} steps):"
+        f"budget exhausted: no valid plan within {result.iterations} iterations, "
+        f"{result.elapsed_s:.1f} s{tokens}; best validated prefix ({prefix} of "
+        f"{len(best.steps)} steps):"
     )
     print(format_plan(best.steps[:prefix]) or "(empty)")
     print(f"feedback ({best.failed_stage} stage):\n{best.feedback}")
@@ -66,6 +89,9 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def _planbench(args: argparse.Namespace) -> int:
+    from evoplan_gym.atomic_io import atomic_write
+    from evoplan_gym.planner.planbench import EVOPLAN, FAST_DOWNWARD, run_planbench
+
     report = run_planbench(
         args.directory,
         variant=args.variant,
@@ -73,19 +99,30 @@ def _planbench(args: argparse.Namespace) -> int:
         fast_downward=not args.no_fast_downward,
         limit=args.limit,
     )
-    print(f"{args.variant}: {report.directory}")
-    print(f"{'planner':<14} {'solved':>9} {'SR':>7} {'median s':>9} {'median it':>10}")
+    print(f"{report.variant}: {report.directory}")
+    print(
+        f"{'planner':<14} {'solved':>9} {'SR':>7} {'median s':>9} {'median len':>10} "
+        f"{'median it':>10}"
+    )
     for planner in report.planners:
         s = report.summary(planner)
         iterations = "-" if s.median_iterations is None else f"{s.median_iterations:g}"
+        length = "-" if s.median_length is None else f"{s.median_length:g}"
         print(
             f"{planner:<14} {s.solved:>4}/{s.instances:<4} {s.success_rate:>7.1%} "
-            f"{s.median_s:>9.3f} {iterations:>10}"
+            f"{s.median_s:>9.3f} {length:>10} {iterations:>10}"
         )
-    ours = report.summary(EVOPLAN)
     if FAST_DOWNWARD in report.planners:
-        ratio = ours.median_s / report.summary(FAST_DOWNWARD).median_s
-        print(f"median time ratio {EVOPLAN} / {FAST_DOWNWARD}: {ratio:.2f}")
+        both = report.solved_by_both(EVOPLAN, FAST_DOWNWARD)
+        if both:
+            time_ratio, length_ratio = report.ratios(EVOPLAN, FAST_DOWNWARD)
+            print(
+                f"over the {len(both)} instances both solved: median time ratio "
+                f"{EVOPLAN} / {FAST_DOWNWARD} {time_ratio:.2f}, median plan-length ratio "
+                f"{length_ratio:.2f}"
+            )
+        else:
+            print("no instance solved by both planners: no ratios")
     if args.json is not None:
         payload = {
             "variant": report.variant,
@@ -93,7 +130,18 @@ def _planbench(args: argparse.Namespace) -> int:
             "results": [asdict(r) for r in report.results],
         }
         atomic_write(args.json, json.dumps(payload, indent=2) + "\n")
+    ours = report.summary(EVOPLAN)
     return EXIT_OK if ours.solved == ours.instances else EXIT_UNSOLVED
+
+
+def _generate(args: argparse.Namespace) -> int:
+    from evoplan_gym.planner.blocksworld import write_instances
+
+    paths = write_instances(
+        args.out_dir, args.variant, args.blocks, count=args.count, seed=args.seed
+    )
+    print(f"wrote {args.out_dir}/domain.pddl and {len(paths)} {args.variant} instances")
+    return EXIT_OK
 
 
 def _block_sizes(text: str) -> list[int]:
@@ -112,34 +160,30 @@ def _block_sizes(text: str) -> list[int]:
     return sizes
 
 
-def _generate(args: argparse.Namespace) -> int:
-    paths = write_instances(
-        args.out_dir, args.variant, args.blocks, count=args.count, seed=args.seed
-    )
-    print(f"wrote {args.out_dir}/domain.pddl and {len(paths)} {args.variant} instances")
-    return EXIT_OK
-
-
 def _add_budget(parser: argparse.ArgumentParser) -> None:
-    budget = parser.add_argument_group("evolutionary loop")
-    budget.add_argument("--seed", type=int, default=0, help="seed of the loop and proposer (0)")
-    budget.add_argument(
-        "--max-iterations",
-        type=int,
-        default=20_000,
-        metavar="N",
-        help="children proposed at most per problem (20000)",
-    )
-    budget.add_argument(
-        "--time-limit", type=float, default=60.0, metavar="S", help="seconds per problem (60)"
-    )
-    budget.add_argument(
-        "--population", type=int, default=8, metavar="N", help="elite plans kept (8)"
-    )
+    from evoplan_gym.planner.budget import EvolutionConfig
+
+    defaults = EvolutionConfig()
+    budget = parser.add_argument_group("evolutionary loop (defaults: EvolutionConfig)")
+    flags = {
+        "seed": ("--seed", int, "N", "seed of the loop and proposer"),
+        "max_iterations": ("--max-iterations", int, "N", "children proposed at most per problem"),
+        "time_limit_s": ("--time-limit", float, "S", "seconds per problem"),
+        "population_size": ("--population", int, "N", "elite plans kept"),
+        "improve_s": ("--improve", float, "S", "seconds spent shortening a valid plan (0: off)"),
+    }
+    for name in _BUDGET_FLAGS:
+        flag, kind, metavar, text = flags[name]
+        value = getattr(defaults, name)
+        budget.add_argument(
+            flag, dest=name, type=kind, default=value, metavar=metavar, help=f"{text} ({value:g})"
+        )
 
 
 def add_commands(groups: argparse._SubParsersAction) -> None:
     """Add ``plan``, ``planbench`` and ``blocksworld`` to the ``evoplan`` subcommands."""
+    from evoplan_gym.planner.blocksworld import VARIANTS
+
     plan = groups.add_parser(
         "plan",
         help="solve a PDDL problem with the evolutionary planner",
@@ -151,9 +195,11 @@ def add_commands(groups: argparse._SubParsersAction) -> None:
             ":conditional-effects."
         ),
         epilog=(
-            "Exit status: 0 when a valid plan was written to --out; 1 when none was found "
-            "within the budget (the best validated prefix and its feedback are printed); "
-            "2 on bad input (the message names the file, line and what was expected)."
+            "Exit status: 0 when a valid plan was written to --out; 1 when the budget was "
+            "exhausted without one (the best validated prefix and its feedback are printed); "
+            "2 on bad input (the message names the file, line and what was expected); 3 when "
+            "the problem is proven unsolvable (the proof is printed). A goal whose predicates "
+            "the domain lacks is first mapped onto the domain's vocabulary (the map is printed)."
         ),
     )
     plan.add_argument("domain", metavar="DOMAIN", type=Path, help="the domain .pddl file")
@@ -183,19 +229,20 @@ def add_commands(groups: argparse._SubParsersAction) -> None:
         "planbench",
         help="success rate and time on a directory of instances, against Fast Downward",
         description=(
-            "Solve DIR's instance-N.pddl files (with DIR/domain.pddl, or DIR/VARIANT/ when it "
+            "Solve every problem in DIR (one domain.pddl beside problem files, or "
+            "domain-<problem>.pddl pairs as IPC collections ship them; DIR/VARIANT/ when it "
             "exists) with the evolutionary planner and with Fast Downward (lama-first), each "
             "timed from the files on disk to a plan unified-planning's validator accepts. "
-            "Prints success rate, median time and median iterations, and the time ratio."
+            "Prints success rate, median time, plan length and iterations, and the time and "
+            "plan-length ratios over the instances both solved."
         ),
         epilog="Exit status: 0 when the evolutionary planner solved every instance, else 1.",
     )
     bench.add_argument("directory", metavar="DIR", type=Path, help="folder of PDDL instances")
     bench.add_argument(
         "--variant",
-        choices=VARIANTS,
-        required=True,
-        help="the Blocksworld variant (a label, and DIR's subfolder if present)",
+        default=None,
+        help="a label for the report; DIR/VARIANT/ is used when it holds a domain.pddl",
     )
     bench.add_argument("--limit", type=int, metavar="N", help="only the first N instances")
     bench.add_argument("--no-fast-downward", action="store_true", help="skip Fast Downward")
@@ -218,7 +265,12 @@ def add_commands(groups: argparse._SubParsersAction) -> None:
         ),
     )
     generate.add_argument("out_dir", metavar="OUT_DIR", type=Path, help="folder to write")
-    generate.add_argument("--variant", choices=VARIANTS, default="plain", help="(plain)")
+    generate.add_argument(
+        "--variant",
+        choices=VARIANTS,
+        default="plain",
+        help="(plain)",
+    )
     generate.add_argument(
         "--blocks",
         type=_block_sizes,

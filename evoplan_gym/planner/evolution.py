@@ -16,11 +16,11 @@ with its parent instead of losing to it.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import random
 import time
-import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any

@@ -46,9 +46,7 @@ class SearchResult:
 def applicable_actions(task: GroundedTask, state: int) -> list[int]:
     """Indices of the ground actions whose preconditions hold in ``state``."""
     return [
-        a.index
-        for a in task.actions
-        if state & a.pre_pos == a.pre_pos and not state & a.pre_neg
+        a.index for a in task.actions if state & a.pre_pos == a.pre_pos and not state & a.pre_neg
     ]
 
 
@@ -127,9 +125,9 @@ def hill_climb(
     path: list[int] = []
     state, evaluations = start, 1
     while h > 0 and h != float("inf"):
-        frontier = [(state, helpful, ())]
+        frontier: list[tuple[int, list[int], tuple[int, ...]]] = [(state, helpful, ())]
         seen = {state}
-        improved = None
+        improved: tuple[int, float, list[int], tuple[int, ...]] | None = None
         while frontier and improved is None:
             layer = []
             for parent, actions, steps in frontier:

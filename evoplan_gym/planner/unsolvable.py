@@ -44,9 +44,7 @@ def prove_unsolvable(
     state = task.initial_state
     for fact in iter_bits(task.goal_pos & ~state):
         if not task.achievers[fact]:
-            return (
-                f"goal fact {task.fact_names[fact]} is false initially and no action adds it"
-            )
+            return f"goal fact {task.fact_names[fact]} is false initially and no action adds it"
     if relaxed.distance(state) == float("inf"):
         return "the goal is unreachable even ignoring delete effects (relaxed reachability)"
     if task.goal_pos.bit_count() > 1:

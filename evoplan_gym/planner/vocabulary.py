@@ -181,7 +181,9 @@ def align_goal(
             )
     task = GroundedTask.from_problem(shell)
     relaxed = RelaxedPlanner(task)
-    cache = _cache_path(Path(cache_dir) if cache_dir else _default_cache_dir(), domain_text, signature)
+    cache = _cache_path(
+        Path(cache_dir) if cache_dir else _default_cache_dir(), domain_text, signature
+    )
     chosen: PredicateMap | None = None
     notes: list[str] = []
     if cache.is_file():
@@ -251,7 +253,9 @@ def _admits(parameter_type: up_model.Type, object_type: up_model.Type) -> bool:
     return False
 
 
-def _admissible(mapping: object, candidates: Mapping[str, list[str]], unknown: Sequence[str]) -> bool:
+def _admissible(
+    mapping: object, candidates: Mapping[str, list[str]], unknown: Sequence[str]
+) -> bool:
     return (
         isinstance(mapping, dict)
         and sorted(mapping) == sorted(unknown)
@@ -336,7 +340,9 @@ def _ask_llm(
         return None
     value = result.value
     mapping = (
-        {str(k).lower(): str(v).lower() for k, v in value.items()} if isinstance(value, dict) else {}
+        {str(k).lower(): str(v).lower() for k, v in value.items()}
+        if isinstance(value, dict)
+        else {}
     )
     if not _admissible(mapping, candidates, unknown):
         notes.append(f"LLM map {value} fails the structural checks; used the structural map")
