@@ -14,6 +14,7 @@ starts a comment (Fast Downward ends its plans with ``; cost = 4 (unit cost)``).
 
 from __future__ import annotations
 
+import difflib
 import os
 import re
 from collections.abc import Iterable, Sequence
@@ -81,6 +82,18 @@ _FEATURE_REQUIREMENT = {
 }
 _REQUIREMENTS_SECTION = re.compile(r"\(\s*:requirements\b([^)]*)\)", re.IGNORECASE)
 _PREDICATES_SECTION = re.compile(r"\(\s*:predicates\b((?:[^()]|\([^()]*\))*)\)", re.IGNORECASE)
+_TOKEN = re.compile(r";[^\n]*|[()]|[^\s();]+")
+_SECTIONS = frozenset({":requirements", ":types", ":constants", ":predicates", ":functions",
+                       ":action", ":domain", ":objects", ":init", ":goal", ":metric", ":derived",
+                       ":durative-action"})  # fmt: skip
+_ACTION_PARTS = frozenset({":parameters", ":precondition", ":effect"})
+_KEYWORDS = sorted(_SECTIONS | _ACTION_PARTS | set(SUPPORTED_REQUIREMENTS) | {
+    ":adl", ":disjunctive-preconditions", ":existential-preconditions", ":quantified-preconditions",
+    ":universal-preconditions", ":fluents", ":numeric-fluents", ":object-fluents", ":action-costs",
+    ":durative-actions", ":derived-predicates", ":timed-initial-literals", ":preferences",
+    ":constraints", ":condition", ":duration", ":vars", ":domain-axioms", ":expression-evaluation",
+    ":open-world", ":true-negation", ":safety-constraints", ":continuous-effects",
+    ":duration-inequalities", ":time"})  # fmt: skip
 _GLUED_VARIABLE = re.compile(r"([A-Za-z0-9_-])\?")
 _DECLARATION = re.compile(r"\([^()]*\)")
 _PARAMETER = re.compile(r"\?[^\s()]+")
@@ -160,7 +173,7 @@ def parse_problem_text(
     try:
         parsed = PDDLReader().parse_problem_string(domain_text, problem_text)
     except (ParseBaseException, SyntaxError, UPException, KeyError, AssertionError) as error:
-        raise _located(error, domain_path, domain_text, problem_path) from None
+        raise _located(error, domain_path, domain_text, problem_path, problem_text) from None
     _check_used_features(domain_path, parsed)
     return parsed
 
@@ -225,16 +238,82 @@ def _check_used_features(path: Path, problem: up_model.Problem) -> None:
         )
 
 
+def _structure_error(path: Path, text: str) -> PDDLError | None:
+    """A misspelt keyword (with a did-you-mean) or the opening parenthesis left unclosed.
+
+    unified-planning's parser reports where it gave up, which for a missing ``)`` is often far
+    below the culprit; the section and action keywords say where each list should have closed.
+    """
+    stack: list[tuple[int, int, str | None]] = []  # open parentheses: line, column, head
+    after_open = False
+    for match in _TOKEN.finditer(text):
+        token = match[0]
+        line = text.count("\n", 0, match.start()) + 1
+        column = match.start() - text.rfind("\n", 0, match.start())
+        if token.startswith(";"):
+            continue
+        if token == "(":
+            stack.append((line, column, None))
+            after_open = True
+            continue
+        if token == ")":
+            if not stack:
+                return PDDLError(path, "unmatched ')'", line=line, column=column,
+                                 expected="one ')' per '('")  # fmt: skip
+            stack.pop()
+            after_open = False
+            continue
+        word = token.lower()
+        if not word.startswith(":"):
+            after_open = False
+            continue
+        if word not in _KEYWORDS:
+            close = difflib.get_close_matches(word, _KEYWORDS, n=1, cutoff=0.75)
+            if close:
+                return PDDLError(path, f"unknown keyword {token}; did you mean {close[0]}?",
+                                 line=line, column=column, expected=close[0])  # fmt: skip
+        if after_open:
+            stack[-1] = (*stack[-1][:2], word)
+        after_open = False
+        unclosed = None
+        if word in _SECTIONS and stack and stack[-1][2] == word:
+            if len(stack) > 2:
+                unclosed = stack[1]
+        elif word in _ACTION_PARTS:
+            heads = [entry[2] for entry in stack]
+            if ":action" in heads and heads[-1] != ":action":
+                unclosed = stack[len(heads) - heads[::-1].index(":action")]
+        if unclosed is not None:
+            return _unclosed(path, unclosed, f"before {token} at line {line}")
+    if stack:
+        return _unclosed(path, stack[1] if len(stack) > 1 else stack[0], "by the end of the file")
+    return None
+
+
+def _unclosed(path: Path, entry: tuple[int, int, str | None], where: str) -> PDDLError:
+    line, column, head = entry
+    what = f"'({head}'" if head else "'('"
+    return PDDLError(path, f"{what} opened here is not closed {where}", line=line,
+                     column=column, expected="a matching ')'")  # fmt: skip
+
+
 def _located(
-    error: Exception, domain_path: Path, domain_text: str, problem_path: Path
+    error: Exception,
+    domain_path: Path,
+    domain_text: str,
+    problem_path: Path,
+    problem_text: str = "",
 ) -> PDDLError:
     """Say which file ``error`` is in (re-parsing the domain alone tells) and where."""
     try:
         PDDLReader().parse_problem_string(domain_text)
-        path = problem_path
+        path, text = problem_path, problem_text
     except (ParseBaseException, SyntaxError, UPException, KeyError, AssertionError):
-        path = domain_path
+        path, text = domain_path, domain_text
     message = str(error).split("\n")[0]
+    structural = _structure_error(path, text) if text else None
+    if structural is not None:
+        return structural
     if isinstance(error, ParseBaseException):
         return PDDLError(
             path,
@@ -248,6 +327,13 @@ def _located(
     expected = None
     if "Not able to handle" in message:
         expected = "a predicate declared in the domain's :predicates, with its arity"
+        used = re.search(r"Not able to handle: \(?([^\s()]+)", message)
+        section = _PREDICATES_SECTION.search(domain_text)
+        declared = [d[0][1:].split()[0].lower() for d in _DECLARATION.finditer(section[1])
+                    if d[0][1:].split()] if section else []  # fmt: skip
+        close = difflib.get_close_matches(used[1].lower(), declared, n=1) if used else []
+        if close and used and close[0] != used[1].lower():
+            expected += f"; did you mean {close[0]}?"
     elif "Undefined name" in message or "invalid expression" in message:
         expected = "an action parameter, a domain constant or an object of the problem"
     return PDDLError(

@@ -48,6 +48,21 @@ class RelaxedPlanner:
                     pre | effect.pre_pos | self._negative(effect.pre_neg),
                     effect.add | self._negative(effect.delete),
                 )
+        # Units that cannot apply in any state reachable from the initial one are dropped
+        # (sound for every state a plan can reach; IPC depot loses two thirds of its actions).
+        reached, changed = self._lift(task.initial_state), True
+        while changed:
+            changed = False
+            for pre, add in zip(self._unit_pre, self._unit_add, strict=True):
+                if pre & reached == pre and add & ~reached:
+                    reached |= add
+                    changed = True
+        keep = [u for u, pre in enumerate(self._unit_pre) if pre & reached == pre]
+        self._unit_action = [self._unit_action[u] for u in keep]
+        self._unit_pre = [self._unit_pre[u] for u in keep]
+        self._unit_add = [self._unit_add[u] for u in keep]
+        #: Ground actions that may apply somewhere reachable (the search's successor candidates).
+        self.reachable_actions = sorted(set(self._unit_action))
         n_bits = task.n_facts + len(self._complement)
         self._unit_achievers: list[list[int]] = [[] for _ in range(n_bits)]
         for unit, add in enumerate(self._unit_add):

@@ -14,6 +14,7 @@ from __future__ import annotations
 import heapq
 import random
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from evoplan_gym.planner.grounding import GroundedTask
@@ -43,10 +44,16 @@ class SearchResult:
     expanded: int
 
 
-def applicable_actions(task: GroundedTask, state: int) -> list[int]:
-    """Indices of the ground actions whose preconditions hold in ``state``."""
+def applicable_actions(
+    task: GroundedTask, state: int, candidates: Sequence[int] | None = None
+) -> list[int]:
+    """Indices of the ground actions (of ``candidates``, default all) applicable in ``state``."""
+    actions = task.actions
+    indices = range(len(actions)) if candidates is None else candidates
     return [
-        a.index for a in task.actions if state & a.pre_pos == a.pre_pos and not state & a.pre_neg
+        i
+        for i in indices
+        if state & actions[i].pre_pos == actions[i].pre_pos and not state & actions[i].pre_neg
     ]
 
 
@@ -92,7 +99,7 @@ def greedy_search(
         expanded += 1
         if h < best_h:
             best_state, best_h, boost = state, h, _BOOST
-        successors = applicable_actions(task, state)
+        successors = applicable_actions(task, state, relaxed.reachable_actions)
         if rng is not None:
             rng.shuffle(successors)
         good = set(helpful)

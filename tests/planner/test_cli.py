@@ -8,12 +8,14 @@ import json
 import pytest
 
 from evoplan_gym.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_VIOLATED, main
-from evoplan_gym.planner.blocksworld import PLAIN, render_domain
+from evoplan_gym.planner.blocksworld import PLAIN, render_domain, write_instances
+from evoplan_gym.planner.budget import EvolutionConfig
 from evoplan_gym.planner.pddl import load_problem, read_plan
 from evoplan_gym.planner.validator import reference_verdict
 from tests.helpers.planner_domains import write_pair
 
 EXIT_UNSOLVED = EXIT_VIOLATED  # 1 in both command groups
+EXIT_UNSOLVABLE = 3
 
 IMPOSSIBLE = """(define (problem nope)
 (:domain blocksworld-4ops)
@@ -40,14 +42,31 @@ def test_plan_writes_a_valid_plan_and_a_trace(generated, tmp_path, capsys):
     assert trace.read_text().count("\n") >= 1
 
 
-def test_plan_that_cannot_be_found_exits_1_with_the_best_prefix(tmp_path, capsys):
+def test_unsolvable_problem_exits_3_with_its_proof(tmp_path, capsys):
     domain, problem = write_pair(tmp_path, render_domain(PLAIN), IMPOSSIBLE)
     out = tmp_path / "plan.txt"
-    code = main(["plan", str(domain), str(problem), "--out", str(out), "--max-iterations", "30"])
+    code = main(["plan", str(domain), str(problem), "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code == EXIT_UNSOLVABLE and not out.exists()
+    assert "unsolvable: goal facts" in printed and "h² mutex" in printed
+
+
+def test_budget_exhausted_exits_1_with_the_best_prefix(tmp_path, capsys):
+    write_instances(tmp_path / "bw", "plain", [14], count=1, seed=3)
+    out = tmp_path / "plan.txt"
+    code = main(["plan", str(tmp_path / "bw" / "domain.pddl"), str(tmp_path / "bw" / "instance-1.pddl"),
+                 "--out", str(out), "--max-iterations", "1", "--seed", "2"])  # fmt: skip
     printed = capsys.readouterr().out
     assert code == EXIT_UNSOLVED and not out.exists()
-    assert "best validated prefix" in printed and "feedback (" in printed
-    assert "The goal is not satisfied" in printed or "unsatisfied precondition" in printed
+    assert "budget exhausted" in printed and "best validated prefix" in printed
+
+
+def test_budget_flag_defaults_come_from_evolution_config(capsys):
+    with pytest.raises(SystemExit):
+        main(["plan", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    defaults = EvolutionConfig()
+    assert f"({defaults.max_iterations})" in text and f"({defaults.time_limit_s:g})" in text
 
 
 def test_bad_pddl_exits_2_naming_the_file(generated, tmp_path, capsys):
