@@ -86,6 +86,10 @@ _TOKEN = re.compile(r";[^\n]*|[()]|[^\s();]+")
 _SECTIONS = frozenset({":requirements", ":types", ":constants", ":predicates", ":functions",
                        ":action", ":domain", ":objects", ":init", ":goal", ":metric", ":derived",
                        ":durative-action"})  # fmt: skip
+_NESTING_HEADS = frozenset({"define", "and", "or", "not", "imply", "when", "forall", "exists",
+                            "either", "=", "increase", "decrease", "assign", "scale-up",
+                            "scale-down", "at", "over", "preference", "minimize", "maximize",
+                            "+", "-", "*", "/", "<", ">", "<=", ">="})  # fmt: skip
 _ACTION_PARTS = frozenset({":parameters", ":precondition", ":effect"})
 _KEYWORDS = sorted(_SECTIONS | _ACTION_PARTS | set(SUPPORTED_REQUIREMENTS) | {
     ":adl", ":disjunctive-preconditions", ":existential-preconditions", ":quantified-preconditions",
@@ -253,6 +257,8 @@ def _structure_error(path: Path, text: str) -> PDDLError | None:
         if token.startswith(";"):
             continue
         if token == "(":
+            if stack and stack[-1][2] is not None and _is_atom_head(stack[-1][2]):
+                return _unclosed(path, stack[-1], f"before the '(' at line {line}")
             stack.append((line, column, None))
             after_open = True
             continue
@@ -265,6 +271,8 @@ def _structure_error(path: Path, text: str) -> PDDLError | None:
             continue
         word = token.lower()
         if not word.startswith(":"):
+            if after_open:
+                stack[-1] = (*stack[-1][:2], word)
             after_open = False
             continue
         if word not in _KEYWORDS:
@@ -288,6 +296,11 @@ def _structure_error(path: Path, text: str) -> PDDLError | None:
     if stack:
         return _unclosed(path, stack[1] if len(stack) > 1 else stack[0], "by the end of the file")
     return None
+
+
+def _is_atom_head(word: str) -> bool:
+    """Whether a list headed by ``word`` is an atom ``(pred arg ...)``, which nests nothing."""
+    return not word.startswith((":", "?")) and word not in _NESTING_HEADS
 
 
 def _unclosed(path: Path, entry: tuple[int, int, str | None], where: str) -> PDDLError:

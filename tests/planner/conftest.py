@@ -39,7 +39,7 @@ def server() -> Iterator[tuple[str, Replay]]:
         def log_message(self, *args: object) -> None:
             pass
 
-        def do_POST(self) -> None:  # noqa: N802 (http.server's naming)
+        def do_POST(self) -> None:
             body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
             status, text, delay, usage = replay.next(body["messages"][-1]["content"])
             time.sleep(delay)

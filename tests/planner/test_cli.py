@@ -54,7 +54,8 @@ def test_unsolvable_problem_exits_3_with_its_proof(tmp_path, capsys):
 def test_budget_exhausted_exits_1_with_the_best_prefix(tmp_path, capsys):
     write_instances(tmp_path / "bw", "plain", [14], count=1, seed=3)
     out = tmp_path / "plan.txt"
-    code = main(["plan", str(tmp_path / "bw" / "domain.pddl"), str(tmp_path / "bw" / "instance-1.pddl"),
+    folder = tmp_path / "bw"
+    code = main(["plan", str(folder / "domain.pddl"), str(folder / "instance-1.pddl"),
                  "--out", str(out), "--max-iterations", "1", "--seed", "2"])  # fmt: skip
     printed = capsys.readouterr().out
     assert code == EXIT_UNSOLVED and not out.exists()

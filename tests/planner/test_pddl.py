@@ -21,6 +21,12 @@ from evoplan_gym.planner.pddl import (
     to_sequential_plan,
     write_plan,
 )
+from tests.helpers.planner_domains import write_pair
+
+TWO_BLOCKS = """(define (problem two) (:domain blocksworld-4ops) (:objects a b)
+(:init (handempty) (ontable a) (ontable b) (clear a) (clear b))
+(:goal (and (on a b))))
+"""
 
 
 @pytest.fixture
@@ -123,3 +129,40 @@ def test_converts_to_and_from_unified_planning_plans(blocks):
     assert from_sequential_plan(plan) == steps
     with pytest.raises(ValueError, match=r"step 1 .*no action 'fly'"):
         to_sequential_plan(problem, [PlanStep("fly", ("a",))])
+
+
+def test_an_unclosed_parenthesis_is_reported_where_it_opens(tmp_path):
+    domain = render_domain(PLAIN).replace(
+        ":parameters  (?ob ?underob)\n  :precondition (and (clear",
+        ":parameters  (?ob ?underob\n  :precondition (and (clear",
+        1,
+    )
+    opened = next(i for i, line in enumerate(domain.splitlines(), 1) if line.endswith("?underob"))
+    with pytest.raises(
+        PDDLError, match=r"'\(\?ob' opened here is not closed before :precondition"
+    ) as error:
+        load_problem(*write_pair(tmp_path, domain, TWO_BLOCKS))
+    assert error.value.line == opened
+
+
+def test_a_misspelt_keyword_or_predicate_gets_a_did_you_mean(tmp_path):
+    domain = render_domain(PLAIN).replace(
+        ":precondition (holding ?ob)", ":precondtion (holding ?ob)"
+    )
+    with pytest.raises(PDDLError, match="unknown keyword :precondtion; did you mean :precondition"):
+        load_problem(*write_pair(tmp_path / "a", domain, TWO_BLOCKS))
+    domain = render_domain(PLAIN).replace("(not (holding ?ob)))", "(not (holdin ?ob)))", 1)
+    with pytest.raises(PDDLError, match="did you mean holding"):
+        load_problem(*write_pair(tmp_path / "b", domain, TWO_BLOCKS))
+
+
+def test_ipc_quirks_load(tmp_path):
+    # logistics declares (in ?obj ?obj); zenotravel writes (aircraft?a)
+    domain = """(define (domain quirks) (:requirements :strips)
+      (:predicates (in ?obj ?obj) (thing?x))
+      (:action put :parameters (?a ?b) :precondition (and (thing?a) (thing ?b))
+        :effect (in ?a ?b)))"""
+    problem = """(define (problem q) (:domain quirks) (:objects x y)
+      (:init (thing x) (thing y)) (:goal (in x y)))"""
+    parsed = load_problem(*write_pair(tmp_path, domain, problem))
+    assert [len(f.signature) for f in parsed.fluents] == [2, 1]

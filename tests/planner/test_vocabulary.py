@@ -71,7 +71,7 @@ def test_a_goal_predicate_nothing_matches_is_an_error_naming_it(tmp_path):
         LOGISTICS_DOMAIN,
         logistics_problem(random.Random(0)).replace("(:goal (and", "(:goal (and (shiny p0)"),
     )
-    with pytest.raises(PDDLError, match="'shiny'.*arity 1"):
+    with pytest.raises(PDDLError, match=r"'shiny'.*arity 1"):
         align_goal(domain, problem, cache_dir=tmp_path / "cache")
 
 
