@@ -35,6 +35,7 @@ __all__ = [
     "PDDLError",
     "PlanStep",
     "PlanSyntaxError",
+    "declared_predicates",
     "format_plan",
     "from_sequential_plan",
     "load_problem",
@@ -216,6 +217,16 @@ def _distinct_predicate_parameters(text: str) -> str:
     return text[: section.start(1)] + body + text[section.end(1) :]
 
 
+def declared_predicates(domain_text: str) -> set[str]:
+    """The predicate names a domain's ``:predicates`` section declares (lower case)."""
+    section = _PREDICATES_SECTION.search(domain_text)
+    if section is None:
+        return set()
+    return {
+        d[0][1:].split()[0].lower() for d in _DECLARATION.finditer(section[1]) if d[0][1:].split()
+    }
+
+
 def _check_declared_requirements(path: Path, text: str) -> None:
     """Reject a declared requirement outside :data:`SUPPORTED_REQUIREMENTS`, naming its line."""
     for section in _REQUIREMENTS_SECTION.finditer(text):
@@ -341,9 +352,7 @@ def _located(
     if "Not able to handle" in message:
         expected = "a predicate declared in the domain's :predicates, with its arity"
         used = re.search(r"Not able to handle: \(?([^\s()]+)", message)
-        section = _PREDICATES_SECTION.search(domain_text)
-        declared = [d[0][1:].split()[0].lower() for d in _DECLARATION.finditer(section[1])
-                    if d[0][1:].split()] if section else []  # fmt: skip
+        declared = sorted(declared_predicates(domain_text))
         close = difflib.get_close_matches(used[1].lower(), declared, n=1) if used else []
         if close and used and close[0] != used[1].lower():
             expected += f"; did you mean {close[0]}?"

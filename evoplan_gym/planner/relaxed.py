@@ -228,17 +228,17 @@ class RelaxedPlanner:
                 return float("inf"), []
             ready = []
         chosen: set[int] = set()
-        stack = [g for g in goals if level[g] > 0]
-        marked = set(stack)
-        while stack:
-            unit = supporter[stack.pop()]
+        pending = [g for g in goals if level[g] > 0]
+        marked = set(pending)
+        while pending:
+            unit = supporter[pending.pop()]
             if unit in chosen:
                 continue
             chosen.add(unit)
             for fact in self._unit_pre_facts[unit]:
                 if level[fact] > 0 and fact not in marked:
                     marked.add(fact)
-                    stack.append(fact)
+                    pending.append(fact)
         helpful = {
             self._unit_action[unit]
             for fact in marked

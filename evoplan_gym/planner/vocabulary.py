@@ -38,7 +38,12 @@ import unified_planning.model as up_model
 from evoplan_gym.atomic_io import atomic_write
 from evoplan_gym.llm import JSONFailure, JSONResult, LLMError, TokenUsage
 from evoplan_gym.planner.grounding import GroundedTask
-from evoplan_gym.planner.pddl import PDDLError, parse_problem_text, read_pddl
+from evoplan_gym.planner.pddl import (
+    PDDLError,
+    declared_predicates,
+    parse_problem_text,
+    read_pddl,
+)
 from evoplan_gym.planner.relaxed import RelaxedPlanner
 
 __all__ = ["PredicateMap", "align_goal", "load_aligned"]
@@ -159,12 +164,12 @@ def align_goal(
     domain_path, problem_path = Path(domain), Path(problem)
     domain_text, problem_text = read_pddl(domain_path), read_pddl(problem_path)
     span = _goal_span(problem_text)
-    if span is None:
+    atoms = _goal_atoms(problem_text)
+    if span is None or {name for name, _ in atoms} <= declared_predicates(domain_text):
         return problem_text, None
     shell_text = problem_text[: span[0]] + "(:goal (and))" + problem_text[span[1] :]
     shell = parse_problem_text(domain_path, domain_text, problem_path, shell_text)
     declared = {f.name.lower(): f for f in shell.fluents}
-    atoms = _goal_atoms(problem_text)
     unknown = sorted({name for name, _ in atoms if name not in declared})
     if not unknown:
         return problem_text, None

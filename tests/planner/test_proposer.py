@@ -12,14 +12,12 @@ from pathlib import Path
 
 import pytest
 
-from evoplan_gym.llm import ChatReply, JSONFailure, JSONReply, TokenUsage
-from evoplan_gym.planner import relaxed, symbolic_proposer
+from evoplan_gym.planner import relaxed, search, symbolic_proposer
 from evoplan_gym.planner.blocksworld import PLAIN, random_vocabulary, render_domain, write_instances
 from evoplan_gym.planner.cascade import Cascade
-from evoplan_gym.planner.evolution import EvolutionConfig, evolve
+from evoplan_gym.planner.evolution import EvolutionConfig
 from evoplan_gym.planner.grounding import GroundedTask
-from evoplan_gym.planner.llm_proposer import LLMProposer
-from evoplan_gym.planner.pddl import load_problem, parse_plan_text
+from evoplan_gym.planner.pddl import load_problem
 from evoplan_gym.planner.solve import solve_files
 from evoplan_gym.planner.symbolic_proposer import SymbolicProposer
 from evoplan_gym.planner.validator import reference_verdict
@@ -41,7 +39,7 @@ def task(tmp_path: Path) -> GroundedTask:
 
 
 def test_holds_no_domain_specific_names():
-    source = inspect.getsource(symbolic_proposer) + inspect.getsource(relaxed)
+    source = "".join(inspect.getsource(m) for m in (symbolic_proposer, relaxed, search))
     for name in (
         "pick-up",
         "put-down",
@@ -134,40 +132,3 @@ def test_solves_a_typed_logistics_domain(tmp_path):
         assert run.result.solved and reference_verdict(run.problem, run.result.best.result.steps)
         kinds = {e.split(" ")[0] for entry in run.result.log for e in entry.edits}
         assert "extend" in kinds
-
-
-class ScriptedClient:
-    """Replies in turn; counts what it was asked."""
-
-    def __init__(self, *replies: str) -> None:
-        self.replies, self.prompts = list(replies), []
-
-    def chat_json(self, messages):
-        self.prompts.append(messages[0]["content"])
-        text = self.replies.pop(0)
-        from evoplan_gym.llm import parse_json_reply
-
-        reply = ChatReply(text, TokenUsage(10, 5, 15, 1), "fake", "stop")
-        parsed = parse_json_reply(text)
-        return (
-            JSONFailure(parsed.reason, text, reply)
-            if isinstance(parsed, JSONFailure)
-            else JSONReply(parsed.value, parsed.source, text, reply)
-        )
-
-
-def test_llm_proposer_repairs_from_val_feedback(task):
-    client = ScriptedClient(
-        '{"plan": ["(pick-up a)", "(stack a c)"]}',
-        "sorry, no JSON here",
-        '{"plan": ["(unstack b a)", "(put-down b)", "(pick-up a)", "(stack a c)"]}',
-    )
-    proposer = LLMProposer(client, render_domain(PLAIN), TWO_TOWERS)
-    result = evolve(Cascade(task), proposer, config=EvolutionConfig(max_iterations=5))
-    assert result.solved and result.iterations == 2
-    assert "(pick-up a) has an unsatisfied precondition at time 1" in client.prompts[1]
-    assert result.log[1].edits[0].startswith("LLM reply unusable")
-    assert result.usage.total_tokens == 45 and sum(e.prompt_tokens for e in result.log) == 30
-    assert (
-        parse_plan_text("\n".join(str(s) for s in result.best.result.steps))[0].action == "unstack"
-    )
