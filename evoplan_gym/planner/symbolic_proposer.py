@@ -1,7 +1,7 @@
 """The offline proposer: feedback-driven plan edits read from the domain's action model.
 
-It never searches for a whole plan. Given a parent plan and its cascade feedback, it makes one
-to a few of these edits, each logged as a line of text:
+Given a parent plan and its cascade feedback, it makes one to a few of these edits, each logged
+as a line of text (only the last one searches, and only within a bound):
 
 * **insert achiever**: the first failing step lacks a precondition; insert, just before it, an
   action that is applicable there and makes the missing fact true, preferring one that deletes
@@ -14,10 +14,11 @@ to a few of these edits, each logged as a line of text:
 * **extend toward the goal**: append a relaxed plan (goal regression) from the final state to the
   unmet goal facts: the next round of feedback says where it breaks;
 * **resample suffix**: cut the plan at a random step and append a fresh relaxed plan from there;
-* **search suffix**: from the state after the validated prefix, a bounded greedy best-first
-  search (:func:`~evoplan_gym.planner.search.greedy_search`, FF heuristic with helpful actions)
-  appends the path to the goal, or to the closest state it reached; its bound doubles each time
-  it falls short, so hard tasks get longer searches only when cheap edits keep failing.
+* **search suffix**: from the state after the validated prefix (or the failing step), FF's
+  enforced hill-climbing and then greedy best-first search (:mod:`~evoplan_gym.planner.search`,
+  FF heuristic with helpful actions), both bounded, replace the rest of the plan by the path to
+  the goal, or to the closest state reached; the bound doubles each time a search falls short,
+  so hard tasks get longer searches only when cheaper edits keep failing.
 
 All of it comes from the grounded task (D and P); no action or predicate name is special.
 """

@@ -114,3 +114,12 @@ def test_help_explains_the_command(command, capsys):
         main([*command, "--help"])
     assert caught.value.code == 0
     assert "Exit status" in capsys.readouterr().out or command[0] == "blocksworld"
+
+
+def test_plan_reports_the_predicate_map_it_used(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("EVOPLAN_CACHE_DIR", str(tmp_path / "cache"))
+    paths = write_instances(tmp_path / "mis", "misalignment", [4], count=1, seed=8)
+    out = tmp_path / "plan.txt"
+    code = main(["plan", str(tmp_path / "mis" / "domain.pddl"), str(paths[0]), "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code == EXIT_OK and "goal vocabulary mapped (structural): on -> " in printed
