@@ -20,6 +20,7 @@ import io
 import json
 import random
 import re
+import sys
 import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -222,15 +223,16 @@ def main() -> None:
             f"{float(line['length_ratio_both_solved'] or 0):.2f} |"
         )
     table = paper_table(lines)
+    command = " ".join(sys.argv[1:])
     print("\n".join(summary) + "\n\n" + table)
     atomic_write(
         args.out / "planbench.md",
         "# PlanBench Blocksworld\n\n" + table + "\n\nTokens and SR per N=100 instances; "
         "quoted rows are the paper's Table (closed-world Blocksworld); the LLM proposer was not "
         "run (no model server is reachable here). Ratios are medians over instances both "
-        "solved (ours / Fast Downward).\n\n" + "\n".join(summary) + "\n\nCommand: `nice -n 10 "
-        "python benchmarks/planbench.py --planbench-dir "
-        "../shared/benchmarks/planbench/blocksworld`\n",
+        "solved (ours / Fast Downward).\n\n"
+        + "\n".join(summary)
+        + f"\n\nCommand: `nice -n 10 python benchmarks/planbench.py {command}`\n",
     )
     payload = {"args": {k: str(v) for k, v in asdict(args).items()}, "summary": lines,
                "results": {r.variant: [asdict(x) for x in r.results] for r in reports}}  # fmt: skip

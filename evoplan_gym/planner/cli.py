@@ -40,13 +40,15 @@ def _llm_client() -> Any:
 def _plan(args: argparse.Namespace) -> int:
     from evoplan_gym.planner.grounding import GroundedTask
     from evoplan_gym.planner.llm_proposer import LLMProposer
-    from evoplan_gym.planner.pddl import format_plan, read_pddl, write_plan
+    from evoplan_gym.planner.pddl import format_plan, parse_problem_text, read_pddl, write_plan
     from evoplan_gym.planner.solve import solve_problem
     from evoplan_gym.planner.symbolic_proposer import SymbolicProposer
-    from evoplan_gym.planner.vocabulary import align_goal, load_aligned
+    from evoplan_gym.planner.vocabulary import align_goal
 
     client = _llm_client() if args.llm else None
-    problem, mapping = load_aligned(args.domain, args.problem, llm=client)
+    problem_text, mapping = align_goal(args.domain, args.problem, llm=client)
+    domain_text = read_pddl(args.domain)
+    problem = parse_problem_text(args.domain, domain_text, args.problem, problem_text)
     if mapping is not None:
         print(mapping.describe())
         for note in mapping.notes:
@@ -54,12 +56,11 @@ def _plan(args: argparse.Namespace) -> int:
     config = _config(args)
     proposer = None
     if client is not None:
-        text, _ = align_goal(args.domain, args.problem)
         task = GroundedTask.from_problem(problem)
         proposer = LLMProposer(
             client,
-            read_pddl(args.domain),
-            text,
+            domain_text,
+            problem_text,
             fallback=SymbolicProposer(task, seed=config.seed),
             action_names=[a.name for a in problem.actions],
         )
@@ -69,7 +70,8 @@ def _plan(args: argparse.Namespace) -> int:
         print(f"unsolvable: {run.unsolvable}")
         return EXIT_UNSOLVABLE
     best = result.best.result
-    tokens = f", {result.usage.total_tokens} LLM tokens" if client is not None else ""
+    spent = result.usage.total_tokens + (mapping.usage.total_tokens if mapping else 0)
+    tokens = f", {spent} LLM tokens" if client is not None else ""
     if result.solved:
         write_plan(args.out, best.steps)
         print(

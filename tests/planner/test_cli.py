@@ -24,6 +24,11 @@ IMPOSSIBLE = """(define (problem nope)
 (:goal (and (on a b) (on b a))))
 """
 
+TWO_ON_ONE = """(define (problem t) (:domain blocksworld-4ops) (:objects a b)
+(:init (handempty) (ontable a) (on b a) (clear b))
+(:goal (and (on a b))))
+"""
+
 
 @pytest.fixture
 def generated(tmp_path):
@@ -123,3 +128,17 @@ def test_plan_reports_the_predicate_map_it_used(tmp_path, capsys, monkeypatch):
     code = main(["plan", str(tmp_path / "mis" / "domain.pddl"), str(paths[0]), "--out", str(out)])
     printed = capsys.readouterr().out
     assert code == EXIT_OK and "goal vocabulary mapped (structural): on -> " in printed
+
+
+def test_plan_with_llm_talks_to_the_configured_server(server, tmp_path, capsys, monkeypatch):
+    url, replay = server
+    monkeypatch.setenv("OPENAI_BASE_URL", url)
+    monkeypatch.setenv("EVOPLAN_LLM_MODEL", "replay")
+    domain, problem = write_pair(tmp_path, render_domain(PLAIN), TWO_ON_ONE)
+    replay.replies = [(200, "```\n(unstack b a)\n(put-down b)\n(pick-up a)\n(stack a b)\n```", 0.0)]
+    out = tmp_path / "plan.txt"
+    code = main(["plan", str(domain), str(problem), "--out", str(out), "--llm"])
+    printed = capsys.readouterr().out
+    assert code == EXIT_OK and f"{replay.usage_sent} LLM tokens" in printed
+    assert [str(s) for s in read_plan(out)] == ["(unstack b a)", "(put-down b)", "(pick-up a)",
+                                                "(stack a b)"]  # fmt: skip
