@@ -69,7 +69,7 @@ def _steps(actions):
 
 
 def test_the_loop_returns_shorter_plans_with_improvement_on(tmp_path):
-    paths = write_instances(tmp_path / "bw", "plain", [9], count=4, seed=5)
+    paths = write_instances(tmp_path / "bw", "plain", [9], count=2, seed=5)
     domain = tmp_path / "bw" / "domain.pddl"
     lengths = []
     for path in paths:

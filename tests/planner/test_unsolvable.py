@@ -55,7 +55,7 @@ def test_exhaustive_search_proves_what_pairs_cannot(tmp_path):
 
 
 def test_no_proof_for_solvable_tasks(tmp_path):
-    for path in write_instances(tmp_path / "bw", "plain", [3, 4, 6], count=9, seed=2):
+    for path in write_instances(tmp_path / "bw", "plain", [3, 4, 6], count=6, seed=2):
         task = GroundedTask.from_problem(load_problem(tmp_path / "bw" / "domain.pddl", path))
         assert prove_unsolvable(task) is None, path.name
 

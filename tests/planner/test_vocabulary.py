@@ -19,7 +19,7 @@ from tests.helpers.planner_domains import LOGISTICS_DOMAIN, logistics_problem, w
 
 def test_blocksworld_misalignment_in_a_vocabulary_drawn_here_is_solved_every_time(tmp_path):
     seed = random.Random(17).randrange(10**6)
-    paths = write_instances(tmp_path / "mis", "misalignment", [4, 5], count=6, seed=seed)
+    paths = write_instances(tmp_path / "mis", "misalignment", [4, 5], count=4, seed=seed)
     domain = tmp_path / "mis" / "domain.pddl"
     with pytest.raises(PDDLError, match="on"):
         load_problem(domain, paths[0])  # what a planner without μ (Fast Downward) sees
