@@ -23,6 +23,9 @@ class EvolutionConfig:
     :param improve_s: seconds spent shortening the first valid plan (cycles cut, redundant
         actions and cancelling pairs eliminated, stretches shortcut; each edit re-checked by
         the whole cascade, see :mod:`~evoplan_gym.planner.shorten`); 0 keeps it as found.
+    :param anytime_s: after that, seconds spent restarting searches from points of the plan
+        to find shorter completions (:func:`~evoplan_gym.planner.shorten.improve_plan`);
+        the whole budget is used, so it is off (0) by default.
     """
 
     population_size: int = 8
@@ -32,6 +35,7 @@ class EvolutionConfig:
     seed: int = 0
     age_penalty: float = 0.25
     improve_s: float = 2.0
+    anytime_s: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("population_size", "tournament_size", "max_iterations"):
@@ -39,5 +43,6 @@ class EvolutionConfig:
                 raise ValueError(f"EvolutionConfig: {name} must be >= 1, got {getattr(self, name)}")
         if not self.time_limit_s > 0:
             raise ValueError(f"EvolutionConfig: time_limit_s must be > 0, got {self.time_limit_s}")
-        if not self.improve_s >= 0:
-            raise ValueError(f"EvolutionConfig: improve_s must be >= 0, got {self.improve_s}")
+        for name in ("improve_s", "anytime_s"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"EvolutionConfig: {name} must be >= 0, got {getattr(self, name)}")

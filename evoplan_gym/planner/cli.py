@@ -16,7 +16,14 @@ from typing import Any
 __all__ = ["add_commands"]
 
 EXIT_OK, EXIT_UNSOLVED, EXIT_UNSOLVABLE = 0, 1, 3
-_BUDGET_FLAGS = ("seed", "max_iterations", "time_limit_s", "population_size", "improve_s")
+_BUDGET_FLAGS = (
+    "seed",
+    "max_iterations",
+    "time_limit_s",
+    "population_size",
+    "improve_s",
+    "anytime_s",
+)
 
 
 def _config(args: argparse.Namespace) -> Any:
@@ -173,6 +180,12 @@ def _add_budget(parser: argparse.ArgumentParser) -> None:
         "time_limit_s": ("--time-limit", float, "S", "seconds per problem"),
         "population_size": ("--population", int, "N", "elite plans kept"),
         "improve_s": ("--improve", float, "S", "seconds spent shortening a valid plan (0: off)"),
+        "anytime_s": (
+            "--anytime",
+            float,
+            "S",
+            "then seconds spent searching for shorter completions (0: off)",
+        ),
     }
     for name in _BUDGET_FLAGS:
         flag, kind, metavar, text = flags[name]

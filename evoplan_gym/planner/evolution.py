@@ -33,7 +33,7 @@ from evoplan_gym.planner.grounding import GroundAction
 from evoplan_gym.planner.pddl import PlanStep
 from evoplan_gym.planner.proposer import Proposal, Proposer
 from evoplan_gym.planner.relaxed import RelaxedPlanner
-from evoplan_gym.planner.shorten import shorten_plan
+from evoplan_gym.planner.shorten import improve_plan, shorten_plan
 
 __all__ = [
     "Candidate",
@@ -107,14 +107,21 @@ def prefix_progress(relaxed: RelaxedPlanner) -> Rank:
     return rank
 
 
-def _shortened(cascade: Cascade, best: Candidate, seconds: float) -> Candidate:
-    """``best`` after :func:`shorten_plan`, every edit re-checked by the whole cascade."""
+def _shortened(
+    cascade: Cascade, best: Candidate, seconds: float, anytime_seed: int | None = None
+) -> Candidate:
+    """``best`` after :func:`shorten_plan` (or, given a seed, :func:`improve_plan`), every edit
+    re-checked by the whole cascade."""
 
     def accept(actions: Sequence[GroundAction]) -> bool:
         return cascade.evaluate([PlanStep(a.schema, a.args) for a in actions]).passed
 
-    actions, edits = shorten_plan(cascade.task, best.result.actions, accept=accept,
-                                  time_limit_s=seconds)  # fmt: skip
+    if anytime_seed is None:
+        actions, edits = shorten_plan(cascade.task, best.result.actions, accept=accept,
+                                      time_limit_s=seconds)  # fmt: skip
+    else:
+        actions, edits = improve_plan(cascade.task, best.result.actions, accept=accept,
+                                      time_limit_s=seconds, seed=anytime_seed)  # fmt: skip
     if not edits:
         return best
     result = cascade.evaluate([PlanStep(a.schema, a.args) for a in actions])
@@ -211,6 +218,8 @@ def evolve(
     assert best is not None
     if best.result.passed and config.improve_s > 0:
         best = _shortened(cascade, best, config.improve_s)
+    if best.result.passed and config.anytime_s > 0:
+        best = _shortened(cascade, best, config.anytime_s, anytime_seed=config.seed)
     return EvolutionResult(
         solved=best.result.passed,
         best=best,

@@ -12,17 +12,23 @@ Three edits, repeated until none applies (or the time budget runs out):
 
 Each candidate is checked on the grounded task and then by ``accept`` (the whole verification
 cascade, so an STL stage can veto a shorter plan), and only accepted edits are kept.
+
+:func:`improve_plan` keeps going within a time budget once those edits run out: it restarts a
+bounded, randomised greedy search from a random step of the plan and keeps any shorter
+completion (then shortens that again), so a longer budget buys a shorter plan.
 """
 
 from __future__ import annotations
 
+import random
 import time
 from collections.abc import Callable, Sequence
 
 from evoplan_gym.planner.grounding import GroundAction, GroundedTask
-from evoplan_gym.planner.search import applicable_actions
+from evoplan_gym.planner.relaxed import RelaxedPlanner
+from evoplan_gym.planner.search import applicable_actions, greedy_search
 
-__all__ = ["shorten_plan"]
+__all__ = ["improve_plan", "shorten_plan"]
 
 Accept = Callable[[Sequence[GroundAction]], bool]
 
@@ -77,6 +83,47 @@ def shorten_plan(
         if changed:
             continue
         changed = _shortcut(task, current, take, max_shortcut_depth, deadline)
+    return current, edits
+
+
+def improve_plan(
+    task: GroundedTask,
+    plan: Sequence[GroundAction],
+    *,
+    accept: Accept | None = None,
+    time_limit_s: float = 1.0,
+    max_rounds: int | None = None,
+    seed: int = 0,
+    relaxed: RelaxedPlanner | None = None,
+) -> tuple[list[GroundAction], list[str]]:
+    """Anytime improvement of a valid plan: :func:`shorten_plan`, then search restarts.
+
+    :param max_rounds: stop after this many restarts (with ``time_limit_s``, whichever is
+        first; a round limit alone makes the result independent of machine speed).
+    :param seed: seeds where restarts cut the plan and the searches' tie-breaking.
+    """
+    deadline = time.perf_counter() + time_limit_s
+    current, edits = shorten_plan(task, plan, accept=accept, time_limit_s=time_limit_s)
+    relaxed = relaxed or RelaxedPlanner(task)
+    rng = random.Random(seed)
+    rounds = 0
+    while (
+        current and time.perf_counter() < deadline and (max_rounds is None or rounds < max_rounds)
+    ):
+        rounds += 1
+        cut = rng.randrange(len(current))
+        found = greedy_search(task, relaxed, _states(task, current[:cut])[-1], max_expansions=300,
+                              rng=rng, deadline=deadline)  # fmt: skip
+        if not found.reached or cut + len(found.path) >= len(current):
+            continue
+        candidate = current[:cut] + [task.actions[i] for i in found.path]
+        if accept is not None and not accept(candidate):
+            continue
+        left = max(deadline - time.perf_counter(), 0.0)
+        candidate, more = shorten_plan(task, candidate, accept=accept, time_limit_s=left)
+        edits.append(f"restart search after step {cut}: {len(current)} -> {len(candidate)} steps")
+        current = candidate
+        edits += more
     return current, edits
 
 

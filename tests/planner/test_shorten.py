@@ -3,6 +3,8 @@ re-validated, and the result accepted by unified-planning's validator."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from evoplan_gym.planner.blocksworld import PLAIN, render_domain, write_instances
@@ -10,8 +12,8 @@ from evoplan_gym.planner.cascade import Cascade
 from evoplan_gym.planner.evolution import EvolutionConfig
 from evoplan_gym.planner.grounding import GroundedTask
 from evoplan_gym.planner.pddl import load_problem, parse_plan_text
-from evoplan_gym.planner.shorten import shorten_plan
-from evoplan_gym.planner.solve import solve_files
+from evoplan_gym.planner.shorten import improve_plan, shorten_plan
+from evoplan_gym.planner.solve import solve_files, solve_problem
 from evoplan_gym.planner.validator import reference_verdict, resolve_steps
 from tests.helpers.planner_domains import write_pair
 
@@ -82,3 +84,17 @@ def test_the_loop_returns_shorter_plans_with_improvement_on(tmp_path):
         assert reference_verdict(short.problem, short_steps)
         lengths.append((len(raw_steps), len(short_steps)))
     assert sum(s for _, s in lengths) < sum(r for r, _ in lengths), lengths
+
+
+def test_anytime_restarts_find_shorter_completions_deterministically():
+    ipc = Path(__file__).resolve().parents[2] / "benchmarks" / "ipc" / "gripper"
+    problem = load_problem(ipc / "domain.pddl", ipc / "prob03.pddl")
+    task = GroundedTask.from_problem(problem)
+    first = solve_problem(problem)
+    assert first.result is not None and first.solved
+    plan = first.result.best.result.actions
+    improved, edits = improve_plan(task, plan, max_rounds=50, time_limit_s=60.0, seed=0)
+    again, _ = improve_plan(task, plan, max_rounds=50, time_limit_s=60.0, seed=0)
+    assert len(improved) < len(plan) and improved == again
+    assert any(e.startswith("restart search after step") for e in edits)
+    assert reference_verdict(problem, _steps(improved))
