@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -63,12 +64,13 @@ def _plan(args: argparse.Namespace) -> int:
     config = _config(args)
     proposer = None
     if client is not None:
-        task = GroundedTask.from_problem(problem)
+        fallback = SymbolicProposer(GroundedTask.from_problem(problem), seed=config.seed)
+        fallback.deadline = time.perf_counter() + config.time_limit_s
         proposer = LLMProposer(
             client,
             domain_text,
             problem_text,
-            fallback=SymbolicProposer(task, seed=config.seed),
+            fallback=fallback,
             action_names=[a.name for a in problem.actions],
         )
     run = solve_problem(problem, config=config, proposer=proposer, trace_path=args.trace)
