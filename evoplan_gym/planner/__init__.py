@@ -8,6 +8,10 @@ Modules, in the order data flows through them:
 * :mod:`~evoplan_gym.planner.validator`: VAL-style validation with repair advice;
 * :mod:`~evoplan_gym.planner.cascade`: syntax, simulation, goal (and STL) stages;
 * :mod:`~evoplan_gym.planner.relaxed`: relaxed plans (goal regression) read from D and P;
+* :mod:`~evoplan_gym.planner.search`: bounded FF-guided search, the symbolic proposer's strongest
+  edit; :mod:`~evoplan_gym.planner.shorten`: plan post-optimisation;
+  :mod:`~evoplan_gym.planner.unsolvable`: cheap proofs that no plan exists;
+* :mod:`~evoplan_gym.planner.vocabulary`: goal-vocabulary misalignment (the predicate map μ);
 * :mod:`~evoplan_gym.planner.symbolic_proposer` and :mod:`~evoplan_gym.planner.llm_proposer`;
 * :mod:`~evoplan_gym.planner.evolution`: the loop; :mod:`~evoplan_gym.planner.solve`: files in,
   plan out;
@@ -23,7 +27,7 @@ _EXPORTS = {
     "Cascade": "cascade",
     "CascadeResult": "cascade",
     "STLStage": "cascade",
-    "EvolutionConfig": "evolution",
+    "EvolutionConfig": "budget",
     "EvolutionResult": "evolution",
     "evolve": "evolution",
     "SUPPORTED_REQUIREMENTS": "pddl",
@@ -33,9 +37,14 @@ _EXPORTS = {
     "PlanningRun": "solve",
     "solve_files": "solve",
     "solve_problem": "solve",
+    "shorten_plan": "shorten",
     "SymbolicProposer": "symbolic_proposer",
+    "prove_unsolvable": "unsolvable",
     "ValidationReport": "validator",
     "validate": "validator",
+    "PredicateMap": "vocabulary",
+    "align_goal": "vocabulary",
+    "load_aligned": "vocabulary",
 }
 
 __all__ = [
@@ -47,11 +56,16 @@ __all__ = [
     "PDDLError",
     "PlanStep",
     "PlanningRun",
+    "PredicateMap",
     "STLStage",
     "SymbolicProposer",
     "ValidationReport",
+    "align_goal",
     "evolve",
+    "load_aligned",
     "load_problem",
+    "prove_unsolvable",
+    "shorten_plan",
     "solve_files",
     "solve_problem",
     "validate",

@@ -8,18 +8,25 @@ import json
 import pytest
 
 from evoplan_gym.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_VIOLATED, main
-from evoplan_gym.planner.blocksworld import PLAIN, render_domain
+from evoplan_gym.planner.blocksworld import PLAIN, render_domain, write_instances
+from evoplan_gym.planner.budget import EvolutionConfig
 from evoplan_gym.planner.pddl import load_problem, read_plan
 from evoplan_gym.planner.validator import reference_verdict
 from tests.helpers.planner_domains import write_pair
 
 EXIT_UNSOLVED = EXIT_VIOLATED  # 1 in both command groups
+EXIT_UNSOLVABLE = 3
 
 IMPOSSIBLE = """(define (problem nope)
 (:domain blocksworld-4ops)
 (:objects a b)
 (:init (handempty) (ontable a) (ontable b) (clear a) (clear b))
 (:goal (and (on a b) (on b a))))
+"""
+
+TWO_ON_ONE = """(define (problem t) (:domain blocksworld-4ops) (:objects a b)
+(:init (handempty) (ontable a) (on b a) (clear b))
+(:goal (and (on a b))))
 """
 
 
@@ -40,14 +47,32 @@ def test_plan_writes_a_valid_plan_and_a_trace(generated, tmp_path, capsys):
     assert trace.read_text().count("\n") >= 1
 
 
-def test_plan_that_cannot_be_found_exits_1_with_the_best_prefix(tmp_path, capsys):
+def test_unsolvable_problem_exits_3_with_its_proof(tmp_path, capsys):
     domain, problem = write_pair(tmp_path, render_domain(PLAIN), IMPOSSIBLE)
     out = tmp_path / "plan.txt"
-    code = main(["plan", str(domain), str(problem), "--out", str(out), "--max-iterations", "30"])
+    code = main(["plan", str(domain), str(problem), "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code == EXIT_UNSOLVABLE and not out.exists()
+    assert "unsolvable: goal facts" in printed and "h² mutex" in printed
+
+
+def test_budget_exhausted_exits_1_with_the_best_prefix(tmp_path, capsys):
+    write_instances(tmp_path / "bw", "plain", [14], count=1, seed=3)
+    out = tmp_path / "plan.txt"
+    folder = tmp_path / "bw"
+    code = main(["plan", str(folder / "domain.pddl"), str(folder / "instance-1.pddl"),
+                 "--out", str(out), "--max-iterations", "1", "--seed", "2"])  # fmt: skip
     printed = capsys.readouterr().out
     assert code == EXIT_UNSOLVED and not out.exists()
-    assert "best validated prefix" in printed and "feedback (" in printed
-    assert "The goal is not satisfied" in printed or "unsatisfied precondition" in printed
+    assert "budget exhausted" in printed and "best validated prefix" in printed
+
+
+def test_budget_flag_defaults_come_from_evolution_config(capsys):
+    with pytest.raises(SystemExit):
+        main(["plan", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    defaults = EvolutionConfig()
+    assert f"({defaults.max_iterations})" in text and f"({defaults.time_limit_s:g})" in text
 
 
 def test_bad_pddl_exits_2_naming_the_file(generated, tmp_path, capsys):
@@ -94,3 +119,26 @@ def test_help_explains_the_command(command, capsys):
         main([*command, "--help"])
     assert caught.value.code == 0
     assert "Exit status" in capsys.readouterr().out or command[0] == "blocksworld"
+
+
+def test_plan_reports_the_predicate_map_it_used(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("EVOPLAN_CACHE_DIR", str(tmp_path / "cache"))
+    paths = write_instances(tmp_path / "mis", "misalignment", [4], count=1, seed=8)
+    out = tmp_path / "plan.txt"
+    code = main(["plan", str(tmp_path / "mis" / "domain.pddl"), str(paths[0]), "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code == EXIT_OK and "goal vocabulary mapped (structural): on -> " in printed
+
+
+def test_plan_with_llm_talks_to_the_configured_server(server, tmp_path, capsys, monkeypatch):
+    url, replay = server
+    monkeypatch.setenv("OPENAI_BASE_URL", url)
+    monkeypatch.setenv("EVOPLAN_LLM_MODEL", "replay")
+    domain, problem = write_pair(tmp_path, render_domain(PLAIN), TWO_ON_ONE)
+    replay.replies = [(200, "```\n(unstack b a)\n(put-down b)\n(pick-up a)\n(stack a b)\n```", 0.0)]
+    out = tmp_path / "plan.txt"
+    code = main(["plan", str(domain), str(problem), "--out", str(out), "--llm"])
+    printed = capsys.readouterr().out
+    assert code == EXIT_OK and f"{replay.usage_sent} LLM tokens" in printed
+    assert [str(s) for s in read_plan(out)] == ["(unstack b a)", "(put-down b)", "(pick-up a)",
+                                                "(stack a b)"]  # fmt: skip
