@@ -34,7 +34,7 @@ __all__ = ["MinerConfig", "MiningResult", "envelope_formula", "mine", "scaled", 
 
 
 @dataclass(frozen=True)
-class MinerConfig:
+class MinerConfig(SearchSettings):
     """Every setting of :func:`mine` (the ``miner:`` section of a mining YAML config).
 
     :param seed: seeds the splits, the negatives and the search.
@@ -46,6 +46,9 @@ class MinerConfig:
     :param negatives_per_positive: generated negatives per search positive.
     :param implication_antecedents: signals whose atom, in a two-atom disjunction, is written as
         the antecedent of an implication (``a | b`` as ``!a -> b``; the same robustness).
+
+    The evolutionary search's own settings (population, generations, weights, ...) are inherited
+    from :class:`~evoplan_gym.mining.fitting.SearchSettings`, defined once there.
     """
 
     seed: int = 0
@@ -56,22 +59,6 @@ class MinerConfig:
     signals: list[str] | None = None
     negatives_per_positive: int = 10
     implication_antecedents: list[str] = field(default_factory=list)
-    population: int = 48
-    generations: int = 30
-    elite: int = 6
-    max_clauses: int = 32
-    max_atoms: int = 3
-    max_window: int = 8
-    lambda_pos: float = 4.0
-    lambda_neg: float = 1.0
-    lambda_complexity: float = 0.0005
-    lambda_trivial: float = 0.02
-    margin_cap: float = 0.05
-    fit_quantile: float = 0.995
-    max_pairs: int = 400
-    screen_starts: int = 6
-    workers: int = 1
-    time_limit_s: float | None = None
 
     def __post_init__(self) -> None:
         if not 0 < self.delta < 1:
