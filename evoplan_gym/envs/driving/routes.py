@@ -23,16 +23,19 @@ from functools import lru_cache
 from typing import Literal
 
 import numpy as np
+import numpy.typing as npt
 
 from evoplan_gym.envs.driving.lights import LightTiming
 from evoplan_gym.envs.driving.pedestrians import HALF_SPAN, Crossing
 from evoplan_gym.envs.driving.roads import (
     KERB_LANE,
     LANE_OFFSETS,
+    LaneTable,
     RoadLayout,
     build_grid,
     build_single,
     exits,
+    lane_route,
     turn_to,
 )
 
@@ -41,6 +44,7 @@ __all__ = [
     "EVENT_KINDS",
     "NUM_ROUTES",
     "Route",
+    "RouteGeometry",
     "ScenarioEvent",
     "build_layout",
     "route_set",
@@ -91,6 +95,41 @@ class Route:
             for node in self.nodes
             if ":in" in node
         )
+
+
+class RouteGeometry:
+    """The route as a 1-D road: lane lengths, limits, stop lines and intersections by distance.
+
+    Route distance ``s`` (m) is 0 at the ego's start; the env's progress, its signals and the
+    predictor's ego all live on this axis.
+    """
+
+    def __init__(self, layout: RoadLayout, route: Route):
+        net = layout.network
+        self.lanes = lane_route(net, route.nodes, route.lane)
+        lengths = np.array([net.get_lane(index).length for index in self.lanes])
+        self.starts = np.concatenate([[0.0], np.cumsum(lengths)[:-1]]) - route.start_m
+        self.length = float(lengths.sum() - route.start_m)
+        self.limits = np.array([net.get_lane(index).speed_limit for index in self.lanes])
+        self.connector = np.array([":in" in road[0] for road in route.roads])
+        stops = [i for i, road in enumerate(route.roads) if ":in" in road[1]]
+        self.stop_s = np.array([self.starts[i] + lengths[i] for i in stops])
+        self.stop_sites = route.intersections  # (intersection, arm) per stop line
+        self.stop_k = np.array([k for k, _ in self.stop_sites], dtype=np.int64)
+        self.stop_axis = np.array([arm % 2 for _, arm in self.stop_sites], dtype=np.int64)
+        self.table = LaneTable([net.get_lane(index) for index in self.lanes])
+
+    def lane_at(self, s: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
+        """Index of the route lane at route distance ``s``."""
+        index = np.searchsorted(self.starts, s, side="right") - 1
+        return np.clip(index, 0, len(self.lanes) - 1)
+
+    def pose(
+        self, s: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Position (shape ``(..., 2)``) and heading on the route lanes' centre at ``s`` (m)."""
+        lane = self.lane_at(s)
+        return self.table.position(lane, s - self.starts[lane])
 
 
 @lru_cache(maxsize=4)

@@ -6,17 +6,26 @@ coefficient per infraction, as in the leaderboard (collision with a pedestrian 0
 failure 0.70). Driving outside the route's lanes lowers RC by the share of the route driven so;
 route deviation, a blocked vehicle and the route timeout end the route without a coefficient.
 :meth:`RouteScore.metrics` uses the leaderboard's result-file names, infractions as counts.
+
+:class:`InfractionMonitor` is the leaderboard's per-tick checks (its criteria), recording into a
+:class:`RouteScore` what the env saw on a tick; scenario timeouts are the env's to record, as
+only the scenario knows when its event fired.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+
+import numpy as np
+from highway_env.vehicle.kinematics import Vehicle
 
 __all__ = [
     "ENDING_INFRACTIONS",
     "INFRACTIONS",
     "PENALTY_COEFFICIENTS",
+    "InfractionMonitor",
     "MinSpeedMonitor",
     "RouteScore",
 ]
@@ -132,3 +141,102 @@ class MinSpeedMonitor:
             slow = traffic > self.min_traffic and self._ego / self._elapsed < self.ratio * traffic
         self._elapsed = self._ego = self._traffic = self._traffic_s = 0.0
         return slow
+
+
+_BLOCKED_SPEED = 0.1  # m/s, below which the ego stands still
+_NEARBY_TRAFFIC = 50.0  # m, radius of the traffic the min-speed check compares the ego with
+
+
+def _touching(a: Vehicle, b: Vehicle) -> bool:
+    """Whether two vehicles are within a car length (the one highway-env just crashed)."""
+    return bool(np.linalg.norm(a.position - b.position) < a.LENGTH + 1.0)
+
+
+@dataclass
+class InfractionMonitor:
+    """The leaderboard's infraction checks of one route, tick by tick, into :attr:`score`.
+
+    :param score: the route's score, which :meth:`tick` records into.
+    :param blocked_s: seconds standing still (not waiting at a light) that end the route.
+    :param timeout_s: the route timeout (s).
+    :param outside_lateral: distance (m) from the route lane's centre beyond which the ego is
+        outside the route's lanes; ``deviation_lateral`` the same for a route deviation.
+    """
+
+    score: RouteScore
+    blocked_s: float
+    timeout_s: float
+    outside_lateral: float
+    deviation_lateral: float
+    min_speed: MinSpeedMonitor = field(default_factory=MinSpeedMonitor)
+    _contacts: set[int] = field(default_factory=set)  # ids of the vehicles touched last tick
+    _walker_contacts: set[int] = field(default_factory=set)
+    _outside: bool = False
+    _still_s: float = 0.0
+
+    def tick(
+        self,
+        ego: Vehicle,
+        vehicles: Sequence[Vehicle],
+        *,
+        time: float,
+        dt: float,
+        lateral: float,
+        crossed_on_red: bool,
+        walkers_hit: set[int],
+        waiting_at_light: bool,
+    ) -> None:
+        """Record the infractions of one tick.
+
+        :param ego: the ego after the tick (``crashed`` if highway-env found a collision).
+        :param vehicles: every vehicle on the road, the ego included.
+        :param time: the simulated time (s) after the tick; ``dt`` the tick (s).
+        :param lateral: the ego's offset (m) from its route lane's centre.
+        :param crossed_on_red: whether the front bumper crossed a stop line on red this tick (the
+            ``crossed_on_red`` signal: stop lines are over 90 m apart, so one at most).
+        :param walkers_hit: the walkers (indices) the ego touches.
+        :param waiting_at_light: whether the light ahead is red or yellow (standing still then
+            is not being blocked).
+        """
+        score = self.score
+        if crossed_on_red:
+            score.record("red_light")
+        contacts = set()
+        if ego.crashed:
+            for v in vehicles:
+                if v is not ego and v.crashed and _touching(ego, v):
+                    contacts.add(id(v))
+                    if id(v) not in self._contacts:
+                        score.record("collisions_vehicle")
+            if not contacts and not self._contacts:
+                score.record("collisions_layout")
+        self._contacts = contacts
+        for _ in walkers_hit - self._walker_contacts:
+            score.record("collisions_pedestrian")
+        self._walker_contacts = walkers_hit
+        speed = max(float(ego.speed), 0.0)
+        outside = abs(lateral) > self.outside_lateral
+        if outside:
+            score.outside_m += speed * dt
+            if not self._outside:
+                score.record("outside_route_lanes")
+        self._outside = outside
+        if abs(lateral) > self.deviation_lateral and not score.ended:
+            score.record("route_dev")
+        self._still_s = (
+            self._still_s + dt if speed < _BLOCKED_SPEED and not waiting_at_light else 0.0
+        )
+        if self._still_s > self.blocked_s and not score.ended:
+            score.record("vehicle_blocked")
+        if time > self.timeout_s and not score.ended:
+            score.record("route_timeout")
+        x, y = ego.position
+        nearby = [  # traffic going the ego's way within _NEARBY_TRAFFIC
+            v.speed
+            for v in vehicles
+            if v is not ego
+            and (v.position[0] - x) ** 2 + (v.position[1] - y) ** 2 < _NEARBY_TRAFFIC**2
+            and math.cos(v.heading - ego.heading) > 0.7
+        ]
+        if self.min_speed.update(dt, speed, float(np.mean(nearby)) if nearby else None):
+            score.record("min_speed_infractions")
