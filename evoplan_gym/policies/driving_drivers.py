@@ -30,8 +30,9 @@ import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 
-from evoplan_gym.envs.driving.env import DrivingEnv, Keyword
+from evoplan_gym.envs.driving.env import DrivingEnv
 from evoplan_gym.envs.driving.scoring import INFRACTIONS
+from evoplan_gym.envs.driving.vehicles import Keyword
 from evoplan_gym.llm import JSONFailure, LLMClient, LLMNotConfiguredError
 
 __all__ = [

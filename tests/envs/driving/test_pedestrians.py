@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import os
-from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from evoplan_gym.envs.driving.env import SIGNAL_NAMES, DrivingEnv, Keyword
+from evoplan_gym.envs.driving import SIGNAL_NAMES, DrivingEnv, Keyword
 from evoplan_gym.envs.driving.pedestrians import HALF_SPAN
-from evoplan_gym.envs.driving.routes import ScenarioEvent
+from tests.helpers.driving_scenes import quiet_route
 
 PEDESTRIANS = {
     "layout": "single",
@@ -26,7 +25,7 @@ def _env(route_id: int = 0, **config: object) -> DrivingEnv:
     env = DrivingEnv(config={**PEDESTRIANS, **config})
     route = env.routes[route_id]
     assert route.crossing is not None
-    env.reset(seed=0, options={"route": replace(route, event=ScenarioEvent("red_on_arrival", 0))})
+    env.reset(seed=0, options={"route": quiet_route(route)})
     return env
 
 

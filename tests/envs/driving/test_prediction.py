@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 from highway_env.vehicle.kinematics import Vehicle
 
-from evoplan_gym.envs.driving.env import DrivingEnv, Keyword
+from evoplan_gym.envs.driving import DrivingEnv, Keyword
 from evoplan_gym.envs.driving.lights import STOP_MARGIN
-from evoplan_gym.envs.driving.routes import ScenarioEvent
 from evoplan_gym.predictor import check_signal_predictor
+from tests.helpers.driving_scenes import SINGLE, quiet_route
 
 EMPTY = {"layout": "single", "split": "eval", "traffic_density": 0.0, "traffic_lights": False}
 #: Tolerance of predicted vs reported lead_gap (m) and ttc (s) when the other vehicles really
@@ -24,8 +22,7 @@ def _scene(kind: str) -> DrivingEnv:
     """An empty single intersection with one constant-velocity vehicle: a stopped lead 45 m
     ahead, or a car in the next lane 18 m ahead drifting into the ego's lane at 0.15 rad."""
     env = DrivingEnv(config=EMPTY)
-    route = env.routes[0]
-    route = replace(route, event=ScenarioEvent("red_on_arrival", route.event.trigger_m))
+    route = quiet_route(env.routes[0])
     env.reset(seed=0, options={"route": route})
     lane_index = env.geometry.lanes[0]
     if kind == "stopped_lead":
@@ -65,10 +62,24 @@ def test_prediction_matches_the_env_under_constant_velocity_traffic(kind, plan, 
 def test_cut_in_is_predicted_before_it_is_in_the_lane():
     env = _scene("cut_in")
     predicted = env.predict_signals(np.array([[C, C, C]]))
-    assert env._lead()[0] == 100.0  # not in the ego's lane yet
+    assert env._signals(env._front(), None)["lead_gap"][0] == 100.0  # not in the ego's lane yet
     assert predicted["lead_gap"][0, :2].min() == 100.0
     assert predicted["lead_gap"][0, 2] < 15.0
     assert predicted["ttc"][0, 2] < 100.0
+
+
+def test_signal_predictor_contract():
+    check_signal_predictor(DrivingEnv(config=SINGLE))
+
+
+def test_prediction_of_coasting_on_an_empty_road_matches_the_env():
+    env = DrivingEnv(config={**EMPTY, "traffic_lights": False})
+    env.reset(seed=0, options={"route": quiet_route(env.routes[1])})
+    plan = np.array([[0, 1, 2]])
+    predicted = env.predict_signals(plan)
+    for k, action in enumerate(plan[0]):
+        _, _, _, _, info = env.step(action)
+        assert info["signals"]["speed"] == pytest.approx(predicted["speed"][0, k], abs=1e-6)
 
 
 def test_signal_predictor_contract_with_traffic_and_pedestrians():
