@@ -7,9 +7,10 @@
    (step time / ((NPCs + ego) x ticks), printed too) is biased, as part of a tick's cost does
    not grow with the vehicles. **The bar's figure holds traffic exactly equal**: within the
    lights-on run it times the code that lights and scoring add (``TrafficLights.update``,
-   ``DrivingEnv._score_tick``) and reports it over the rest of the step time, which is what
-   the same run costs with them off (the red-light check in the signals and the stop-line
-   obstacles in the neighbour search, a few microseconds a tick, are left in the rest);
+   ``DrivingEnv._score_tick``, which runs the scoring module's ``InfractionMonitor``) and
+   reports it over the rest of the step time, which is what the same run costs with them off
+   (the light signals and the stop-line obstacles in the neighbour search, a few microseconds
+   a tick, are left in the rest);
 2. grid vs single: the 2 x 2 grid's decisions/s over the single intersection's (bar: >= 0.7x);
 3. fast config (5 Hz, 5 ticks per decision, <= 15 vehicles): decisions/s (bar: >= 60/s);
 plus stock highway-env ``intersection-v0`` at 10 ticks per decision, for reference.

@@ -95,6 +95,7 @@ from evoplan_gym.envs.driving.routes import (
 from evoplan_gym.envs.driving.scoring import InfractionMonitor, RouteScore
 from evoplan_gym.envs.driving.signals import (
     SIGNAL_NAMES,
+    SIGNAL_UNITS,
     STOP_CAP,
     EgoTick,
     TrafficFrames,
@@ -104,7 +105,8 @@ from evoplan_gym.envs.driving.signals import (
 from evoplan_gym.envs.driving.vehicles import EgoVehicle, Keyword, ScenarioVehicle, latch
 from evoplan_gym.envs.driving.viewer import DrivingViewer
 
-__all__ = ["DrivingEnv", "Keyword"]
+# The signal tables are re-exported: code written before the split imports them from here.
+__all__ = ["SIGNAL_NAMES", "SIGNAL_UNITS", "DrivingEnv", "Keyword"]
 
 SPEED_SCALE = 20.0  # m/s
 NEARBY = 8
@@ -248,8 +250,11 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
         self._collided = False
         self._finished = False
         signals = self._signals(self._front(), self._walker_clearance())
-        info = {"signals": {name: float(value[0]) for name, value in signals.items()}}
-        return self._observation(), {**info, "route_id": self.route.route_id}
+        info = {
+            "signals": {name: float(value[0]) for name, value in signals.items()},
+            "route_id": self.route.route_id,
+        }
+        return self._observation(), info
 
     def _spawn_traffic(self) -> None:
         """Scenario actor and background NPCs, placed by the env's RNG."""
@@ -626,7 +631,7 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
             obs[7] = left / self.config.lights.cycle_s
         obs[8] = float(self.geometry.connector[self._route_lane])
         obs[9] = self.progress / self.geometry.length
-        others = [v for v in self.road.vehicles if v is not ego]
+        others = self._others()
         if others:
             deltas = np.array([v.position - ego.position for v in others])
             order = np.argsort(np.hypot(deltas[:, 0], deltas[:, 1]))[:NEARBY]

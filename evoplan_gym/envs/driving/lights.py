@@ -6,7 +6,7 @@ every light at every future time is exact: the env's predictor reads it rather t
 
 NPC vehicles (highway-env's IDM) obey the lights through highway-env's own neighbour search:
 while an approach is red or yellow, a non-collidable :class:`StopLineObstacle` stands on each of
-its lanes' stop line (registered with :class:`~.driving_roads.NearbyRoad`'s neighbour search
+its lanes' stop line (registered with :class:`~.roads.NearbyRoad`'s neighbour search
 only, so collision checks never loop over it), and :class:`SignalAwareIDMVehicle` keeps a short
 jam distance to it, so it stops with its front bumper just behind the line; on yellow it drives
 on if it could not stop comfortably.
@@ -81,17 +81,33 @@ class LightTiming:
         :param offset: the intersection's cycle offset (s).
         :param axis: 0 for arms 0/2 (east-west), 1 for arms 1/3.
         """
-        shifted = np.asarray(t, np.float64) + np.asarray(offset, np.float64)
-        phase = np.mod(shifted - np.asarray(axis, np.float64) * self.half_cycle_s, self.cycle_s)
+        phase = self._phase(t, offset, axis)
         green_end = self.green_s
         yellow_end = green_end + self.yellow_s
-        state = np.where(phase < green_end, GREEN, np.where(phase < yellow_end, YELLOW, RED))
         left = np.where(
             phase < green_end,
             green_end - phase,
             np.where(phase < yellow_end, yellow_end - phase, self.cycle_s - phase),
         )
-        return state.astype(np.int64), left.astype(np.float64)
+        return self._colour(phase), left.astype(np.float64)
+
+    def colour(
+        self, t: npt.ArrayLike, offset: npt.ArrayLike, axis: npt.ArrayLike
+    ) -> npt.NDArray[np.int64]:
+        """The state of :meth:`state` alone (every tick's signals need no time left)."""
+        return self._colour(self._phase(t, offset, axis))
+
+    def _phase(
+        self, t: npt.ArrayLike, offset: npt.ArrayLike, axis: npt.ArrayLike
+    ) -> npt.NDArray[np.float64]:
+        """Time (s) into the cycle as the axis sees it: green from 0, then yellow, then red."""
+        shifted = np.asarray(t, np.float64) + np.asarray(offset, np.float64)
+        return np.mod(shifted - np.asarray(axis, np.float64) * self.half_cycle_s, self.cycle_s)
+
+    def _colour(self, phase: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
+        yellow_end = self.green_s + self.yellow_s
+        state = np.where(phase < self.green_s, GREEN, np.where(phase < yellow_end, YELLOW, RED))
+        return state.astype(np.int64)
 
     def offset_for_red(self, t: float, axis: int) -> float:
         """A cycle offset that puts ``axis`` in the middle of its red at time ``t``."""

@@ -1,6 +1,6 @@
 """Pedestrian crossings of Driving-v0 (config ``pedestrians``): a zebra with scheduled walkers.
 
-Some routes (:attr:`~.driving_routes.Route.crossing`) have a zebra across their first road, an
+Some routes (:attr:`~.routes.Route.crossing`) have a zebra across their first road, an
 intersection approach, a little before the stop line. Walkers cross it kerb to kerb at constant
 speed on a fixed schedule and never stop, so where every walker is at any future time is exact:
 the env's predictor reads it rather than guessing. One walker is timed to reach the ego's lane
@@ -8,7 +8,7 @@ when the ego arrives at cruise speed.
 
 IDM vehicles yield: while a walker is on their half of the road (or within
 :data:`_YIELD_REACH` of it), a non-collidable stop obstacle stands on both lanes of that half
-just before the zebra (:attr:`~.driving_roads.NearbyRoad.yield_obstacles`). An NPC that is
+just before the zebra (:attr:`~.roads.NearbyRoad.yield_obstacles`). An NPC that is
 already too close to stop drives on; walkers and NPCs never collide (only the ego is scored).
 """
 

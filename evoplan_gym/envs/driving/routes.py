@@ -10,7 +10,7 @@ with one scripted event, cycled over the route ids:
   so running the red meets it.
 
 Every even route also has a pedestrian crossing on its first road
-(:mod:`.driving_pedestrians`), live only with the env's ``pedestrians`` config on.
+(:mod:`.pedestrians`), live only with the env's ``pedestrians`` config on.
 
 Routes are generated once from fixed seeds (train and eval differ), so they are data: the env
 reads them, and ``reset(options={"route_id": i})`` picks one.
@@ -144,7 +144,7 @@ def build_layout(layout: str) -> RoadLayout:
 
 def _path(layout: RoadLayout, lane: int, rng: np.random.Generator) -> tuple[str, ...]:
     """A node path from a boundary entry to a sink, through 1 to 3 intersections, taking the
-    turns ``lane`` allows (:func:`~.driving_roads.exits`)."""
+    turns ``lane`` allows (:func:`~.roads.exits`)."""
     entries = [
         (node.index, arm)
         for node in layout.intersections

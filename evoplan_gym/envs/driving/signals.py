@@ -209,17 +209,16 @@ def tick_signals(
     jc = np.minimum(j, max(len(stops) - 1, 0))
     distance = np.where(ahead, stops[jc] - front if len(stops) else STOP_CAP, STOP_CAP)
     distance = np.minimum(distance, STOP_CAP)
-    red_ahead = np.zeros_like(s)
-    margin = np.full_like(s, STOP_CAP)
-    crossed = np.zeros_like(s)
     if lights is not None and len(stops):
         offsets = lights.offsets[geometry.stop_k]
-        states, _ = lights.timing.state(t, offsets, geometry.stop_axis)  # per stop line
+        states = lights.timing.colour(t, offsets, geometry.stop_axis)  # per stop line
         state_ahead = np.where(ahead, states[jc], GREEN)
         red_ahead = (state_ahead == RED).astype(np.float64)
         margin = np.where(state_ahead != GREEN, distance, STOP_CAP)
         passed = (ego.front_before[:, None] < stops) & (stops <= front[:, None]) & (states == RED)
         crossed = passed.any(axis=1).astype(np.float64)
+    else:
+        red_ahead, crossed, margin = np.zeros_like(s), np.zeros_like(s), np.full_like(s, STOP_CAP)
     signals = {
         "speed": ego.speed,
         "accel": ego.accel,
@@ -247,16 +246,18 @@ def worst_over_ticks(
 ) -> dict[str, npt.NDArray[np.float64]]:
     """Each signal's worst case over a decision's ticks (see :data:`SIGNAL_UNITS`): the max,
     the min, the first tick value of largest magnitude, or the last tick's value."""
+    names = list(ticks[0])
+    values = np.array([[tick[name] for name in names] for tick in ticks])  # (ticks, names, n)
+    highest, lowest, last = values.max(axis=0), values.min(axis=0), values[-1]
+    largest = np.take_along_axis(values, np.abs(values).argmax(axis=0)[None], axis=0)[0]
     worst = {}
-    for name in ticks[0]:
-        values = np.stack([tick[name] for tick in ticks], axis=-1)  # (n, ticks)
+    for i, name in enumerate(names):
         if name in _MAX:
-            worst[name] = values.max(axis=-1)
+            worst[name] = highest[i]
         elif name in _MIN:
-            worst[name] = values.min(axis=-1)
+            worst[name] = lowest[i]
         elif name in _ABS:
-            index = np.abs(values).argmax(axis=-1)
-            worst[name] = np.take_along_axis(values, index[..., None], axis=-1)[..., 0]
+            worst[name] = largest[i]
         else:
-            worst[name] = values[..., -1]
+            worst[name] = last[i]
     return worst
