@@ -20,6 +20,16 @@ from evoplan_gym.envs.driving.routes import with_red_on_arrival
 from tests.helpers.driving_scenes import EMPTY, SINGLE, quiet_route
 
 
+def test_package_exports_resolve_to_the_registered_env_and_its_parts():
+    import evoplan_gym.envs.driving as driving
+
+    for name in driving.__all__:
+        assert getattr(driving, name) is not None, name
+    assert gym.spec("evoplan/Driving-v0").entry_point == "evoplan_gym.envs.driving.env:DrivingEnv"
+    assert gym.make("evoplan/Driving-v0", config=SINGLE).unwrapped.__class__ is driving.DrivingEnv
+    assert driving.DrivingEnv.signal_names == driving.SIGNAL_NAMES
+
+
 def test_check_env_passes_without_warnings():
     env = DrivingEnv(config=SINGLE)
     with warnings.catch_warnings(record=True) as caught:
