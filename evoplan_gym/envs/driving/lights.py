@@ -41,7 +41,7 @@ __all__ = [
     "TrafficLights",
 ]
 
-GREEN, YELLOW, RED = 0, 1, 2
+GREEN, YELLOW, RED = 0, 1, 2  # in phase order: LightTiming bins the cycle's phase into them
 _COLOURS = {GREEN: (40, 200, 40), YELLOW: (230, 200, 0), RED: (230, 30, 30)}
 STOP_MARGIN = 0.5  # m, where a stopped NPC's front bumper rests behind the stop line
 YELLOW_COMMIT_DECEL = 4.0  # m/s², an NPC that would need more than this drives through yellow
@@ -105,9 +105,9 @@ class LightTiming:
         return np.mod(shifted - np.asarray(axis, np.float64) * self.half_cycle_s, self.cycle_s)
 
     def _colour(self, phase: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
-        yellow_end = self.green_s + self.yellow_s
-        state = np.where(phase < self.green_s, GREEN, np.where(phase < yellow_end, YELLOW, RED))
-        return state.astype(np.int64)
+        """GREEN before ``green_s``, then YELLOW before its end, then RED (bins 0, 1, 2)."""
+        bins = (self.green_s, self.green_s + self.yellow_s)
+        return np.digitize(phase, bins).astype(np.int64, copy=False)
 
     def offset_for_red(self, t: float, axis: int) -> float:
         """A cycle offset that puts ``axis`` in the middle of its red at time ``t``."""

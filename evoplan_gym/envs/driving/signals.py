@@ -207,8 +207,11 @@ def tick_signals(
     j = np.searchsorted(stops, front, side="left")
     ahead = j < len(stops)
     jc = np.minimum(j, max(len(stops) - 1, 0))
-    distance = np.where(ahead, stops[jc] - front if len(stops) else STOP_CAP, STOP_CAP)
-    distance = np.minimum(distance, STOP_CAP)
+    distance = (
+        np.where(ahead, np.minimum(stops[jc] - front, STOP_CAP), STOP_CAP)
+        if len(stops)
+        else np.full_like(s, STOP_CAP)
+    )
     if lights is not None and len(stops):
         offsets = lights.offsets[geometry.stop_k]
         states = lights.timing.colour(t, offsets, geometry.stop_axis)  # per stop line

@@ -52,12 +52,17 @@ def latch(
 
 
 def p_control(
-    target_speed: npt.ArrayLike, speed: npt.ArrayLike, brake_limit: npt.ArrayLike, ego: EgoConfig
+    target_speed: npt.NDArray[np.float64] | float,
+    speed: npt.NDArray[np.float64] | float,
+    brake_limit: npt.NDArray[np.float64] | float,
+    ego: EgoConfig,
 ) -> npt.NDArray[np.float64]:
     """The P-controller's acceleration (m/s²): ``gain * (target - speed)`` clipped to
     ``[-brake_limit, max_accel]``, element-wise."""
-    command = ego.gain * (np.asarray(target_speed) - np.asarray(speed))
-    return np.asarray(np.clip(command, -np.asarray(brake_limit), ego.max_accel), np.float64)
+    accel: npt.NDArray[np.float64] = np.clip(
+        ego.gain * (target_speed - speed), -brake_limit, ego.max_accel
+    )
+    return accel
 
 
 class EgoVehicle(ControlledVehicle):
