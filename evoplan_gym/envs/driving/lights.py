@@ -106,8 +106,8 @@ class LightTiming:
 
     def _colour(self, phase: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
         """GREEN before ``green_s``, then YELLOW before its end, then RED (bins 0, 1, 2)."""
-        bins = (self.green_s, self.green_s + self.yellow_s)
-        return np.digitize(phase, bins).astype(np.int64, copy=False)
+        bins = np.array((self.green_s, self.green_s + self.yellow_s))
+        return bins.searchsorted(phase, side="right").astype(np.int64, copy=False)
 
     def offset_for_red(self, t: float, axis: int) -> float:
         """A cycle offset that puts ``axis`` in the middle of its red at time ``t``."""

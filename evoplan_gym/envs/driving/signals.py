@@ -73,7 +73,7 @@ _LEAD_LATERAL = 2.5  # m from a route lane's centre within which a vehicle is on
 _LEAD_LANES = 3  # route lanes searched for the lead, from the ego's own on
 
 
-@dataclass(frozen=True)
+@dataclass
 class EgoTick:
     """The ego's state at one tick, for n egos at once (arrays of shape ``(n,)``).
 
