@@ -1,8 +1,14 @@
 """Record Driving-v0 reference outputs (obs, rewards, signals, scores, predictions) to a pickle."""
-import os, sys, pickle, time
+
+import os
+import pickle
+import sys
+import time
+
 sys.path.insert(0, os.getcwd())
-import numpy as np
 import gymnasium as gym
+import numpy as np
+
 import evoplan_gym
 from evoplan_gym.policies.driving_drivers import ExpertDriver, LapseDriver
 
@@ -12,13 +18,37 @@ CONFIGS = {
     "single": {"layout": "single", "split": "eval"},
     "grid_train": {"layout": "grid", "split": "train"},
     "single_peds": {"layout": "single", "split": "eval", "pedestrians": True},
-    "grid_peds_dense": {"layout": "grid", "split": "eval", "pedestrians": True, "traffic_density": 2.0, "terminate_on_collision": False},
-    "single_nolights": {"layout": "single", "split": "train", "traffic_lights": False, "scoring": False},
-    "fast": {"layout": "grid", "split": "eval", "simulation_frequency": 5, "decision_period": 5, "max_vehicles": 15},
-    "peds_noscore": {"layout": "single", "split": "eval", "pedestrians": True, "scoring": False, "terminate_on_collision": False},
+    "grid_peds_dense": {
+        "layout": "grid",
+        "split": "eval",
+        "pedestrians": True,
+        "traffic_density": 2.0,
+        "terminate_on_collision": False,
+    },
+    "single_nolights": {
+        "layout": "single",
+        "split": "train",
+        "traffic_lights": False,
+        "scoring": False,
+    },
+    "fast": {
+        "layout": "grid",
+        "split": "eval",
+        "simulation_frequency": 5,
+        "decision_period": 5,
+        "max_vehicles": 15,
+    },
+    "peds_noscore": {
+        "layout": "single",
+        "split": "eval",
+        "pedestrians": True,
+        "scoring": False,
+        "terminate_on_collision": False,
+    },
 }
 DRIVERS = ("expert", "lapse", "random", "cycle")
 CYCLE = (0, 1, 1, 0, 1, 2, 1, 1, 3, 0)
+
 
 def episode(cfg_name, driver_name, route_id, seed):
     env = gym.make("evoplan/Driving-v0", config=CONFIGS[cfg_name])
@@ -31,7 +61,11 @@ def episode(cfg_name, driver_name, route_id, seed):
     obs, info = env.reset(seed=seed, options={"route_id": route_id})
     if driver_name in ("expert", "lapse"):
         driver.reset(seed=seed)
-    rec = {"reset": (obs.tobytes(), dict(info["signals"]), info["route_id"]), "steps": [], "pred": []}
+    rec = {
+        "reset": (obs.tobytes(), dict(info["signals"]), info["route_id"]),
+        "steps": [],
+        "pred": [],
+    }
     t = 0
     done = False
     while not done:
@@ -55,7 +89,9 @@ def episode(cfg_name, driver_name, route_id, seed):
             "signals": list(info["signals"].items()),
             "rewards": list(info["rewards"].items()),
             "keyword": info["keyword"],
-            "metrics": sorted(info["episode_metrics"].items()) if "episode_metrics" in info else None,
+            "metrics": sorted(info["episode_metrics"].items())
+            if "episode_metrics" in info
+            else None,
             "time": base.time,
             "progress": base.progress,
             "counts": sorted(base._score.counts.items()),
@@ -65,6 +101,7 @@ def episode(cfg_name, driver_name, route_id, seed):
         done = term or trunc
     rec["final_metrics"] = sorted(base.episode_metrics().items())
     return rec
+
 
 def main(out):
     episodes = {}
@@ -79,6 +116,7 @@ def main(out):
         print(job, len(episodes[job]["steps"]), f"{time.time() - start:.0f}s", flush=True)
     with open(out, "wb") as f:
         pickle.dump(episodes, f)
+
 
 if __name__ == "__main__":
     main(sys.argv[1])
