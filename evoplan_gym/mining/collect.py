@@ -213,7 +213,7 @@ def _units(env: EnvName) -> tuple[float, dict[str, str]]:
             "crowd_count": "1",
         }
         return 0.25, {name: units.get(name, "m") for name in SIGNAL_NAMES}
-    from evoplan_gym.envs.driving.env import SIGNAL_UNITS
+    from evoplan_gym.envs.driving.signals import SIGNAL_UNITS
 
     unit = {name: text.split(",")[0].strip() for name, text in SIGNAL_UNITS.items()}
     return 1.0, {name: "1" if text.startswith("1 if") else text for name, text in unit.items()}

@@ -33,10 +33,4 @@ class DrivingSignals:
         self.env = driving_env(env)
 
     def current(self) -> dict[str, float]:
-        env = self.env
-        last_accel = env._last_accel
-        try:
-            # front_before == front now: no stop line is crossed, so no infraction is scored.
-            return env._tick_signals(front_before=env._front())
-        finally:
-            env._last_accel = last_accel
+        return self.env.current_signals()

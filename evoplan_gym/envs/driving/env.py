@@ -249,11 +249,7 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
         )
         self._collided = False
         self._finished = False
-        signals = self._signals(self._front(), self._walker_clearance())
-        info = {
-            "signals": {name: float(value[0]) for name, value in signals.items()},
-            "route_id": self.route.route_id,
-        }
+        info = {"signals": self.current_signals(), "route_id": self.route.route_id}
         return self._observation(), info
 
     def _spawn_traffic(self) -> None:
@@ -592,6 +588,13 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
         return clearance(
             ego.position, np.array(ego.heading), ego.LENGTH / 2, ego.WIDTH / 2, walkers, present
         )
+
+    def current_signals(self) -> dict[str, float]:
+        """The signals of the current tick, as ``reset`` reports them (``step`` reports the worst
+        case over a decision's ticks). Reading them changes nothing in the env, so a policy
+        whose ``predict`` gets no ``info`` (the lapse driver) can read them here."""
+        signals = self._signals(self._front(), self._walker_clearance())
+        return {name: float(value[0]) for name, value in signals.items()}
 
     def _signals(
         self, front_before: float, walkers: npt.NDArray[np.float64] | None
