@@ -174,7 +174,7 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
             "Pair run files by episode ID, on the episodes all of them hold. Each run is "
             "compared with the unshielded run of the "
             "same policy and env config among the files (else the first file): ΔSR, ΔCT and "
-            "agent-initiated ΔCT with McNemar paired 95%% CIs ('ns': the CI contains 0) and "
+            "agent-initiated ΔCT with McNemar paired 95% CIs ('ns': the CI contains 0) and "
             "per-cause collisions; for Driving, DS, RC, Coll, RL, Infr, Vetoes, Succ and ΔDS "
             "with a paired bootstrap CI."
         ),
