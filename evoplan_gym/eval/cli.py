@@ -128,7 +128,7 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         ),
         epilog=(
             "Example: evoplan eval --env crowdnav --policy crowdnav-expert --shield "
-            "configs/shield/crowdnav.yaml --profile privileged --subset val_unseen_120 "
+            "configs/shield/crowdnav.yaml --profile default --subset val_unseen_120 "
             "--out results/runs/expert_mpc.jsonl --workers 2. Exit status: 0 done, 2 bad input, "
             "130 interrupted (rerun to resume)."
         ),
