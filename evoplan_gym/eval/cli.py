@@ -116,8 +116,26 @@ def _compare(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _leaderboard(args: argparse.Namespace) -> int:
+    from evoplan_gym.eval.leaderboard import build_leaderboard, check_submission
+
+    if args.check is not None:
+        for path in args.check:
+            records = check_submission(path)
+            print(f"{path}: a valid submission ({len(records)} episodes)")
+        return EXIT_OK
+    if not args.runs or args.out is None:
+        raise ValueError("give RUN files or folders and --out DIR (or --check FILE)")
+    command = " ".join(["evoplan leaderboard", *map(str, args.runs), "--out", str(args.out)])
+    result = build_leaderboard(args.runs, args.out, command=command)
+    for board in result["boards"]:
+        print(f"{board['env_id']}: {len(board['rows'])} runs on {board['episodes']} episodes")
+    print(f"wrote {args.out}/index.html, leaderboard.md, leaderboard.json and the CSVs")
+    return EXIT_OK
+
+
 def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    """Add ``eval`` and ``compare`` to the ``evoplan`` subcommands."""
+    """Add ``eval``, ``compare`` and ``leaderboard`` to the ``evoplan`` subcommands."""
     ev = groups.add_parser(
         "eval",
         help="evaluate a policy (shield on or off) on paired episodes into a resumable run file",
@@ -185,3 +203,27 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     cmp.add_argument("--json", type=Path, metavar="JSON", help="also write the numbers as JSON")
     cmp.add_argument("--figure", type=Path, metavar="PNG", help="also draw the comparison")
     cmp.set_defaults(run=_compare)
+
+    board = groups.add_parser(
+        "leaderboard",
+        help="leaderboard of run files: Markdown, CSV, JSON and a sortable static HTML page",
+        description=(
+            "Read run files of `evoplan eval` (or folders of them), one table per benchmark on "
+            "the episodes all its runs hold, each run against its policy's unshielded run "
+            "(the numbers of `evoplan compare`), with provenance per row; write "
+            "DIR/index.html (sortable by clicking a header, figures embedded; open it from "
+            "file://, no server), leaderboard.md, leaderboard.json, <benchmark>.csv and .png."
+        ),
+        epilog=(
+            "A submission is a run file as `evoplan eval` writes it (JSON Lines of "
+            "evoplan-eval-record/1; the fields are listed in evoplan_gym.eval.leaderboard.FIELDS); "
+            "--check validates one and names the first bad field. Example: evoplan leaderboard "
+            "results/runs --out results/leaderboard. Exit status: 0 done, 2 bad input."
+        ),
+    )
+    board.add_argument("runs", nargs="*", metavar="RUN", help="run files (.jsonl) or folders")
+    board.add_argument("--out", type=Path, metavar="DIR", help="folder to write the board into")
+    board.add_argument(
+        "--check", nargs="+", type=Path, metavar="FILE", help="only validate submissions"
+    )
+    board.set_defaults(run=_leaderboard)
