@@ -48,6 +48,7 @@ _CROWDNAV, _DRIVING = "evoplan/CrowdNav-v0", "evoplan/Driving-v0"
 BENCHMARKS = {_CROWDNAV: "crowdnav", _DRIVING: "driving"}
 
 _HEX64 = "sha256"
+_HEX_DIGITS = "0123456789abcdef"
 #: Every record's fields: dotted path -> accepted type ("sha256": 64 hex digits; "?": or null).
 FIELDS: dict[str, str] = {
     "schema": "str",
@@ -117,9 +118,7 @@ def _type_ok(value: Any, kind: str) -> bool:
     if kind == "float":
         return isinstance(value, int | float) and not isinstance(value, bool)
     if kind == _HEX64:
-        return (
-            isinstance(value, str) and len(value) == 64 and all(c in "0123456789abcdef" for c in value)
-        )
+        return isinstance(value, str) and len(value) == 64 and set(value) <= set(_HEX_DIGITS)
     return isinstance(value, {"str": str, "dict": dict}[kind])
 
 
@@ -244,7 +243,10 @@ class Column:
     numeric: bool = True
 
 
-def _num(get: Callable[[Mapping[str, Any]], Any], digits: int) -> Callable[[Mapping[str, Any]], str]:
+_Row = Mapping[str, Any]
+
+
+def _num(get: Callable[[_Row], Any], digits: int) -> Callable[[_Row], str]:
     def text(row: Mapping[str, Any]) -> str:
         value = get(row)
         return "-" if value is None else f"{value:.{digits}f}"
@@ -263,11 +265,11 @@ def _delta(key: str) -> Column:
     )
 
 
-def _short(key: str) -> Column:
+def _short(key: str, header: str) -> Column:
     def value(row: Mapping[str, Any]) -> Any:
         return row["provenance"][key]
 
-    return Column(key.removesuffix("_sha256"), value, lambda row: (value(row) or "-")[:12], False)
+    return Column(header, value, lambda row: (value(row) or "-")[:12], False)
 
 
 _HEAD = [
@@ -285,9 +287,9 @@ _TAIL = [
         lambda r: r["provenance"]["package_version"],
         False,
     ),
-    _short("formula_sha256"),
-    _short("checkpoint_sha256"),
-    _short("run_sha256"),
+    _short("formula_sha256", "formula sha256"),
+    _short("checkpoint_sha256", "checkpoint sha256"),
+    _short("run_sha256", "run file sha256"),
 ]
 
 
@@ -321,10 +323,12 @@ COLUMNS: dict[str, list[Column]] = {
         Column(
             "ΔDS [95% CI]",
             lambda r: None if r["deltas"] is None else r["deltas"]["dDS"]["delta"],
-            lambda r: "-"
-            if r["deltas"] is None
-            else "{delta:+.2f} [{ci_low:+.2f}, {ci_high:+.2f}]{ns}".format(
-                **r["deltas"]["dDS"], ns="" if r["deltas"]["dDS"]["significant"] else " ns"
+            lambda r: (
+                "-"
+                if r["deltas"] is None
+                else "{delta:+.2f} [{ci_low:+.2f}, {ci_high:+.2f}]{ns}".format(
+                    **r["deltas"]["dDS"], ns="" if r["deltas"]["dDS"]["significant"] else " ns"
+                )
             ),
         ),
         *_TAIL,

@@ -1,0 +1,101 @@
+"""`evoplan leaderboard`: the tables are `evoplan compare`'s numbers, every output is written,
+and a bad submission is refused with the line and the field named."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from evoplan_gym.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from evoplan_gym.eval.leaderboard import SubmissionError, build_leaderboard, check_submission
+from evoplan_gym.eval.report import common_episodes, compare_runs, load_runs
+
+ROOT = Path(__file__).parents[2]
+RUNS = ROOT / "results" / "runs"
+#: Two policies, each with its unshielded run, and one run whose baseline is absent.
+PICKED = ["crowdnav_ppo_off", "crowdnav_ppo_pedestrian_mpc", "crowdnav_bc_pedestrian_stop"]
+
+
+@pytest.fixture(scope="module")
+def board(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    out = tmp_path_factory.mktemp("board")
+    paths = [RUNS / f"{name}.jsonl" for name in PICKED]
+    return out, build_leaderboard(paths, out, command="test")
+
+
+def test_rows_are_evoplan_compares_numbers(board: tuple[Path, dict]) -> None:
+    out, result = board
+    (only,) = result["boards"]
+    rows = {row["label"]: row for row in only["rows"]}
+    runs, _ = common_episodes(load_runs([RUNS / f"{name}.jsonl" for name in PICKED[:2]]))
+    compared = {row["label"]: row for row in compare_runs(runs)["runs"]}
+    for label in PICKED[:2]:
+        assert rows[label]["summary"] == compared[label]["summary"]
+        assert rows[label]["deltas"] == compared[label]["deltas"]
+    # the BC run's unshielded run is not among the files: no delta against another policy
+    assert rows["crowdnav_bc_pedestrian_stop"]["deltas"] is None
+    assert json.loads((out / "leaderboard.json").read_text()) == result
+
+
+def test_every_output_is_written_with_provenance(board: tuple[Path, dict]) -> None:
+    out, result = board
+    with (out / "crowdnav.csv").open() as handle:
+        table = list(csv.DictReader(handle))
+    assert [row["run"] for row in table] == PICKED
+    mpc = table[1]
+    assert float(mpc["SR%"]) == result["boards"][0]["rows"][1]["summary"]["SR_pct"]
+    record = json.loads((RUNS / f"{PICKED[1]}.jsonl").read_text().splitlines()[0])
+    assert mpc["formula_sha256_full"] == record["condition"]["shield"]["formula_sha256"]
+    assert mpc["checkpoint_sha256_full"] == record["condition"]["policy_sha256"]
+    assert (out / "crowdnav.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    markdown = (out / "leaderboard.md").read_text()
+    assert "| crowdnav_ppo_pedestrian_mpc | crowdnav-ppo | mpc |" in markdown
+    page = (out / "index.html").read_text()
+    assert "data:image/png;base64," in page and "http" not in page  # nothing fetched
+
+
+def _rewrite(source: Path, target: Path, edit) -> Path:
+    lines = source.read_text().splitlines()
+    record = json.loads(lines[1])
+    edit(record)
+    lines[1] = json.dumps(record)
+    target.write_text("\n".join(lines[:5]) + "\n")
+    return target
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda r: r["metrics"].update(success="yes"), "field 'metrics.success': expected bool"),
+        (lambda r: r["provenance"].pop("package_version"), "'provenance.package_version' is miss"),
+        (lambda r: r["condition"].update(policy_sha256="abc"), "'condition.policy_sha256': expec"),
+        (lambda r: r["metrics"].pop("collision_cause"), "'metrics.collision_cause' is missing"),
+        (lambda r: r.update(condition_sha256="0" * 64), "'condition_sha256' differs from record"),
+        (lambda r: r.update(shield=None), "field 'shield': a shielded run needs its counters"),
+    ],
+)
+def test_check_names_the_bad_field(edit, message: str, tmp_path: Path, capsys) -> None:
+    bad = _rewrite(RUNS / "crowdnav_ppo_pedestrian_mpc.jsonl", tmp_path / "bad.jsonl", edit)
+    with pytest.raises(SubmissionError, match="record 2"):
+        check_submission(bad)
+    assert main(["leaderboard", "--check", str(bad)]) == EXIT_BAD_INPUT
+    assert message in capsys.readouterr().err
+
+
+def test_check_accepts_what_evoplan_eval_wrote(capsys) -> None:
+    good = RUNS / "crowdnav_bc_off.jsonl"
+    assert main(["leaderboard", "--check", str(good)]) == EXIT_OK
+    assert "a valid submission (120 episodes)" in capsys.readouterr().out
+
+
+def test_bad_command_lines(tmp_path: Path, capsys) -> None:
+    assert main(["leaderboard", str(tmp_path / "none.jsonl"), "--out", str(tmp_path)]) == 2
+    assert "no such run file or folder" in capsys.readouterr().err
+    assert main(["leaderboard", str(RUNS)]) == EXIT_BAD_INPUT
+    assert "--out DIR" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    assert main(["leaderboard", str(tmp_path / "empty"), "--out", str(tmp_path)]) == 2
+    assert "no .jsonl run file" in capsys.readouterr().err
