@@ -367,13 +367,14 @@ def _note(board: Mapping[str, Any]) -> str:
 
 
 def _csv(board: Mapping[str, Any]) -> str:
-    """One row per run: every column's value (numbers unrounded), the CI bounds, provenance."""
+    """One row per run: every column's value (numbers unrounded, hashes in full), the CI bounds
+    and the run file's path."""
     columns = COLUMNS[board["env_id"]]
     deltas = ("dSR", "dCT", "dCT_agent") if board["env_id"] == _CROWDNAV else ("dDS",)
     head = [c.header for c in columns]
     for key in deltas:
         head += [f"{key}_ci_low", f"{key}_ci_high", f"{key}_significant"]
-    head += ["formula_sha256_full", "checkpoint_sha256_full", "run_sha256_full", "path"]
+    head.append("path")
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(head)
@@ -383,8 +384,7 @@ def _csv(board: Mapping[str, Any]) -> str:
             d = None if row["deltas"] is None else row["deltas"][key]
             low, high = ("ci_low", "ci_high") if key == "dDS" else ("ci_low_pp", "ci_high_pp")
             cells += [None, None, None] if d is None else [d[low], d[high], d["significant"]]
-        p = row["provenance"]
-        cells += [p["formula_sha256"], p["checkpoint_sha256"], p["run_sha256"], p["path"]]
+        cells.append(row["provenance"]["path"])
         writer.writerow(["" if cell is None else cell for cell in cells])
     return buffer.getvalue()
 

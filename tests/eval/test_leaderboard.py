@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -48,13 +49,14 @@ def test_every_output_is_written_with_provenance(board: tuple[Path, dict]) -> No
     mpc = table[1]
     assert float(mpc["SR%"]) == result["boards"][0]["rows"][1]["summary"]["SR_pct"]
     record = json.loads((RUNS / f"{PICKED[1]}.jsonl").read_text().splitlines()[0])
-    assert mpc["formula_sha256_full"] == record["condition"]["shield"]["formula_sha256"]
-    assert mpc["checkpoint_sha256_full"] == record["condition"]["policy_sha256"]
+    assert mpc["formula sha256"] == record["condition"]["shield"]["formula_sha256"]
+    assert mpc["checkpoint sha256"] == record["condition"]["policy_sha256"]
     assert (out / "crowdnav.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     markdown = (out / "leaderboard.md").read_text()
     assert "| crowdnav_ppo_pedestrian_mpc | crowdnav-ppo | mpc |" in markdown
     page = (out / "index.html").read_text()
-    assert "data:image/png;base64," in page and "http" not in page  # nothing fetched
+    assert "data:image/png;base64," in page
+    assert not re.search(r"(src|href)=\"(https?:)?//", page)  # nothing fetched from elsewhere
 
 
 def _rewrite(source: Path, target: Path, edit) -> Path:
@@ -99,3 +101,28 @@ def test_bad_command_lines(tmp_path: Path, capsys) -> None:
     (tmp_path / "empty").mkdir()
     assert main(["leaderboard", str(tmp_path / "empty"), "--out", str(tmp_path)]) == 2
     assert "no .jsonl run file" in capsys.readouterr().err
+
+
+def test_driving_board_beside_crowdnav(tmp_path: Path) -> None:
+    """Runs of two benchmarks: a board each; Driving's is compare's DS table with ΔDS."""
+    off, stop = tmp_path / "off.jsonl", tmp_path / "stop.jsonl"
+    common = ["eval", "--env", "driving", "--policy", "driving-expert", "--episodes", "2"]
+    assert main([*common, "--out", str(off)]) == EXIT_OK
+    shield = ["--shield", str(ROOT / "configs/shield/driving.yaml"), "--shield-baseline", "stop"]
+    assert main([*common, *shield, "--out", str(stop)]) == EXIT_OK
+    out = tmp_path / "board"
+    argv = ["leaderboard", str(stop), str(off), str(RUNS / "crowdnav_bc_off.jsonl"), "--out"]
+    assert main([*argv, str(out)]) == EXIT_OK
+    result = json.loads((out / "leaderboard.json").read_text())
+    assert [b["benchmark"] for b in result["boards"]] == ["driving", "crowdnav"]
+    compared = compare_runs(load_runs([off, stop], ["off", "stop"]))["runs"]
+    driving = result["boards"][0]["rows"]
+    assert [r["label"] for r in driving] == ["stop", "off"]  # the files' order
+    assert driving[0]["deltas"] == compared[1]["deltas"] and driving[0]["control"] == "off"
+    assert driving[1]["summary"] == compared[0]["summary"]
+    with (out / "driving.csv").open() as handle:
+        head = next(csv.reader(handle))
+    assert head[5:12] == ["DS", "RC", "Coll", "RL", "Infr", "Vetoes", "Succ"]
+    assert {"driving.png", "crowdnav.png", "crowdnav.csv", "index.html"} <= {
+        p.name for p in out.iterdir()
+    }
