@@ -31,7 +31,7 @@ from typing import Any
 
 from evoplan_gym.atomic_io import atomic_write
 from evoplan_gym.envs.driving.scoring import INFRACTIONS
-from evoplan_gym.eval.records import SCHEMA, file_sha256, read_records
+from evoplan_gym.eval.records import file_sha256, read_records
 from evoplan_gym.eval.report import Run, _ci, common_episodes, compare_runs
 
 __all__ = [
@@ -167,8 +167,6 @@ def check_submission(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
                 f"{where}: field 'condition_sha256' differs from record 1's: a submission holds "
                 "one condition; split the file by condition"
             )
-        if record["schema"] != SCHEMA:  # read_records refuses it already; kept for clarity
-            raise SubmissionError(f"{where}: field 'schema': expected {SCHEMA!r}")
     return records
 
 
@@ -418,6 +416,7 @@ table.board th[aria-sort=ascending]::after { content: " ▲"; }
 table.board th[aria-sort=descending]::after { content: " ▼"; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; }
 td code { font-size: 12px; }
+div.wide { overflow-x: auto; }
 img { max-width: 100%; border: 1px solid #ddd; }
 """
 
@@ -435,7 +434,8 @@ def _html(boards: Sequence[Mapping[str, Any]], out: Path, command: str) -> str:
         columns = COLUMNS[board["env_id"]]
         parts.append(f'<h2 id="{board["benchmark"]}">{esc(board["env_id"])}</h2>')
         parts.append(f"<p>{esc(_note(board))}</p>")
-        parts.append(f'<table class="board" id="board-{board["benchmark"]}"><thead><tr>')
+        parts.append(f'<div class="wide"><table class="board" id="board-{board["benchmark"]}">')
+        parts.append("<thead><tr>")
         for c in columns:
             parts.append(f'<th data-type="{"num" if c.numeric else "text"}">{esc(c.header)}</th>')
         parts.append("</tr></thead><tbody>")
@@ -453,7 +453,7 @@ def _html(boards: Sequence[Mapping[str, Any]], out: Path, command: str) -> str:
                 shown = "" if value is None else esc(str(value), quote=True)
                 cells.append(f'<td class="{kind}" data-v="{shown}">{text}</td>')
             parts.append("<tr>" + "".join(cells) + "</tr>")
-        parts.append("</tbody></table>")
+        parts.append("</tbody></table></div>")
         png = (out / board["figure"]).read_bytes()
         data = base64.b64encode(png).decode("ascii")
         parts.append(

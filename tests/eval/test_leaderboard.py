@@ -6,6 +6,8 @@ from __future__ import annotations
 import csv
 import json
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -57,6 +59,18 @@ def test_every_output_is_written_with_provenance(board: tuple[Path, dict]) -> No
     page = (out / "index.html").read_text()
     assert "data:image/png;base64," in page
     assert not re.search(r"(src|href)=\"(https?:)?//", page)  # nothing fetched from elsewhere
+
+
+def test_leaderboard_help_loads_no_machinery() -> None:
+    code = (
+        "import contextlib, io, sys\nfrom evoplan_gym.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    try:\n        main(['leaderboard', '--help'])\n    except SystemExit:\n        pass\n"
+        "print(sorted(m for m in ('numpy', 'matplotlib', 'evoplan_gym.eval.leaderboard') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
 
 
 def _rewrite(source: Path, target: Path, edit) -> Path:
