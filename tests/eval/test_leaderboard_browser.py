@@ -94,9 +94,21 @@ def test_sorting_by_clicking_and_every_figure_loads(
     assert [success[label] for label in labels] == sorted(success.values(), reverse=True)
     assert labels[0] == "crowdnav_bc_pedestrian_mpc"  # 87.5%, the best of these
 
+    run = table.find_elements(By.CSS_SELECTOR, "thead th")[0]
+    run.click()  # a text column sorts by its text
+    assert shown()[0] == sorted(PICKED)
+
+    # self-contained: no network fetch (a CDN script would be listed; file:// ones are not),
+    # no external script or stylesheet, every figure embedded
+    fetched = browser.execute_script(
+        "return performance.getEntriesByType('resource').map((entry) => entry.name)"
+    )
+    assert fetched == []
+    assert browser.find_elements(By.CSS_SELECTOR, "script[src], link[rel=stylesheet]") == []
     images = browser.find_elements(By.TAG_NAME, "img")
     assert images
     for image in images:
+        assert image.get_attribute("src").startswith("data:image/png;base64,")
         assert browser.execute_script(
             "return arguments[0].complete && arguments[0].naturalWidth > 0", image
         ), image.get_attribute("alt")
