@@ -117,10 +117,10 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _leaderboard(args: argparse.Namespace) -> int:
-    from evoplan_gym.eval.leaderboard import build_leaderboard, check_submission
+    from evoplan_gym.eval.leaderboard import build_leaderboard, check_submission, run_files
 
     if args.check is not None:
-        for path in args.check:
+        for path in run_files(args.check):
             records = check_submission(path)
             print(f"{path}: a valid submission ({len(records)} episodes)")
         return EXIT_OK
@@ -224,6 +224,10 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     board.add_argument("runs", nargs="*", metavar="RUN", help="run files (.jsonl) or folders")
     board.add_argument("--out", type=Path, metavar="DIR", help="folder to write the board into")
     board.add_argument(
-        "--check", nargs="+", type=Path, metavar="FILE", help="only validate submissions"
+        "--check",
+        nargs="+",
+        type=Path,
+        metavar="FILE",
+        help="only validate submissions (or folders)",
     )
     board.set_defaults(run=_leaderboard)

@@ -112,6 +112,13 @@ def test_bad_command_lines(tmp_path: Path, capsys) -> None:
     assert "no such run file or folder" in capsys.readouterr().err
     assert main(["leaderboard", str(RUNS)]) == EXIT_BAD_INPUT
     assert "--out DIR" in capsys.readouterr().err
+    (tmp_path / "again").mkdir()
+    again = tmp_path / "again" / "crowdnav_bc_off.jsonl"
+    again.write_bytes((RUNS / "crowdnav_bc_off.jsonl").read_bytes())
+    argv = ["leaderboard", str(RUNS / "crowdnav_bc_off.jsonl"), str(again), "--out", str(tmp_path)]
+    assert main(argv) == EXIT_BAD_INPUT
+    assert "a run named 'crowdnav_bc_off' is already in" in capsys.readouterr().err
+    assert main(["leaderboard", "--check", str(tmp_path / "again")]) == EXIT_OK
     (tmp_path / "empty").mkdir()
     assert main(["leaderboard", str(tmp_path / "empty"), "--out", str(tmp_path)]) == 2
     assert "no .jsonl run file" in capsys.readouterr().err
