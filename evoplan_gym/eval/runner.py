@@ -365,6 +365,12 @@ def run_eval(
                 bar.set_postfix(_running(chosen))
         except KeyboardInterrupt:
             interrupted = True
+        except SystemError as error:
+            # Ctrl-C that lands inside a numba-compiled call surfaces as "CPUDispatcher(...)
+            # returned a result with an exception set", caused by the KeyboardInterrupt.
+            if not isinstance(error.__cause__ or error.__context__, KeyboardInterrupt):
+                raise
+            interrupted = True
         finally:
             bar.close()
             if pool is not None:
