@@ -1,0 +1,11 @@
+"""Predictors that make an env shieldable without hand-writing ``predict_signals``.
+
+- :class:`SnapshotPredictor`: a wrapper that copies the simulator and steps the copy, for any env
+  whose state can be copied (most pure-Python simulators, e.g. highway-env);
+- :func:`highway_signals`: the signal extractor for stock highway-env envs.
+"""
+
+from evoplan_gym.predictors.highway import highway_signals
+from evoplan_gym.predictors.snapshot import SignalExtractor, SnapshotPredictor
+
+__all__ = ["SignalExtractor", "SnapshotPredictor", "highway_signals"]
