@@ -17,7 +17,7 @@ from evoplan_gym.predictors import (
 from evoplan_gym.predictors.error import QUANTILES
 
 
-class BiasedCorridor(gym.Env[np.ndarray, int]):
+class BiasedCorridor(gym.Env[Any, Any]):
     """A robot moving 0.25 m per FORWARD; its model predicts the gap 0.1 m too large."""
 
     signal_names, safe_action = ("gap",), 0
