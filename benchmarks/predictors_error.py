@@ -5,7 +5,7 @@ through ``SnapshotPredictor`` + ``highway_signals`` (zero by construction), rand
 K = 5 steps, episodes seeded 0 .. N-1 (default configs). Also runs ``check_signal_predictor`` on
 ``SnapshotPredictor(CrowdNav-v0)`` (the issue's bar; too slow for the test suite).
 
-    nice -n 10 python benchmarks/predictors_error.py
+    nice -n 10 python benchmarks/predictors_error.py --highway-episodes 20
 
 Writes ``results/predictors_error.json`` (quantiles per signal and step), ``.md`` (the tables)
 and ``results/predictors_error_crowdnav.png`` (CrowdNav's errors against the horizon step).
