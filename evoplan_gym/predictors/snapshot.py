@@ -77,13 +77,15 @@ class SnapshotPredictor(gym.Wrapper[Any, Any, Any, Any]):
     """Make an env shieldable: ``info["signals"]`` on every reset and step, and an exact
     ``predict_signals`` that steps a copy of the simulator along each candidate plan.
 
-    >>> import gymnasium as gym, highway_env  # doctest: +SKIP
-    >>> from evoplan_gym.predictors import SnapshotPredictor, highway_signals  # doctest: +SKIP
-    >>> from evoplan_gym.wrappers import ShieldWrapper  # doctest: +SKIP
-    >>> env = ShieldWrapper(  # doctest: +SKIP
+    >>> import gymnasium as gym, highway_env
+    >>> from evoplan_gym.predictors import SnapshotPredictor, highway_signals
+    >>> from evoplan_gym.wrappers import ShieldWrapper
+    >>> env = ShieldWrapper(
     ...     SnapshotPredictor(gym.make("highway-fast-v0"), signals=highway_signals),
     ...     "G(ttc >= 1.5) & G(lead_gap >= 5)",
     ... )
+    >>> type(env.predictor).__name__, env.predictor.safe_action  # SLOWER
+    ('SnapshotPredictor', 4)
 
     :param env: the env to make shieldable; its ``action_space`` must be ``Discrete`` for the
         shield, and it must be deterministic under ``reset(seed=...)``.
