@@ -37,7 +37,7 @@ EnvKind = Literal["crowdnav", "driving"]
 
 def mlp(inputs: int, outputs: int) -> Any:
     """Two hidden layers of 256 with ReLU: the paper's BC network (a ``torch.nn.Sequential``)."""
-    nn = require("torch.nn", "sb3", "the learned policies")
+    nn = require("torch.nn", "sb3", "a learned policy")
     return nn.Sequential(
         nn.Linear(inputs, HIDDEN[0]),
         nn.ReLU(),
@@ -85,7 +85,7 @@ class BCPolicy(BasePolicy):
         return observations
 
     def logits(self, observations: npt.NDArray[np.float32]) -> npt.NDArray[np.float64]:
-        torch = require("torch", "sb3", "the learned policies")
+        torch = require("torch", "sb3", "a learned policy")
         with torch.no_grad():
             out = self.network(torch.as_tensor(self.inputs(observations)))
         return np.asarray(out.numpy(), dtype=np.float64)
@@ -97,7 +97,7 @@ class BCPolicy(BasePolicy):
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the weights and :class:`BCMeta` to ``path`` (atomically)."""
-        torch = require("torch", "sb3", "the learned policies")
+        torch = require("torch", "sb3", "a learned policy")
         buffer = io.BytesIO()
         torch.save(
             {
@@ -113,7 +113,7 @@ class BCPolicy(BasePolicy):
     @classmethod
     def load(cls, path: str | os.PathLike[str], env: gym.Env[Any, Any] | None = None) -> BCPolicy:
         """A policy saved by :meth:`save` (weights only: nothing in the file is executed)."""
-        torch = require("torch", "sb3", "the learned policies")
+        torch = require("torch", "sb3", "a learned policy")
         document = torch.load(Path(path), map_location="cpu", weights_only=True)
         if not isinstance(document, dict) or document.get("format") != FORMAT:
             raise ValueError(f"{path}: not a BC policy file (format {FORMAT!r} expected)")

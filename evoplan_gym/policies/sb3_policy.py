@@ -33,7 +33,7 @@ _ALGORITHMS = ("PPO", "A2C", "DQN")
 
 def load_sb3_model(path: str | os.PathLike[str]) -> Any:
     """An SB3 zip as the algorithm it was saved by (PPO, A2C or DQN, read from the zip)."""
-    sb3 = require("stable_baselines3", "sb3", "the learned policies")
+    sb3 = require("stable_baselines3", "sb3", "a learned policy")
     from stable_baselines3.common.save_util import load_from_zip_file
 
     data, _, _ = load_from_zip_file(Path(path), load_data=True, device="cpu")
@@ -119,7 +119,7 @@ class SB3Policy:
 
     def action_probabilities(self, observation: Any) -> npt.NDArray[np.float64]:
         """``pi(b | obs)`` for the next ``predict`` on this observation (memory not advanced)."""
-        torch = require("torch", "sb3", "the learned policies")
+        torch = require("torch", "sb3", "a learned policy")
         observations, _ = batch(observation)
         stack = (
             self._stack

@@ -120,7 +120,7 @@ class BCTrainConfig:
 # ---------------------------------------------------------------------- helpers
 def _torch_seed(seed: int) -> Any:
     """torch, seeded, deterministic and on one thread (more only fight over two shared cores)."""
-    torch = require("torch", "sb3", "the learned policies")
+    torch = require("torch", "sb3", "a learned policy")
     torch.set_num_threads(1)
     torch.manual_seed(seed)
     torch.use_deterministic_algorithms(True)
@@ -234,7 +234,7 @@ def evaluate(
     from evoplan_gym.policies.registry import load_policy
 
     # one observation at a time: threads only contend
-    require("torch", "sb3", "the learned policies").set_num_threads(1)
+    require("torch", "sb3", "a learned policy").set_num_threads(1)
 
     envs: dict[str, tuple[Any, Any]] = {}
     outcomes = []
@@ -448,7 +448,7 @@ def train_ppo(
     """Train (or resume from ``out_dir/latest.zip``) until ``timesteps`` in total; returns the
     path of the latest checkpoint."""
     # small MLPs: threads only contend for the cores
-    require("torch", "sb3", "the learned policies").set_num_threads(1)
+    require("torch", "sb3", "a learned policy").set_num_threads(1)
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.logger import configure
