@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import multiprocessing
 import signal
+import threading
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -291,6 +292,30 @@ def _running(records: Sequence[Mapping[str, Any]]) -> dict[str, str]:
     return shown
 
 
+class _DeferredInterrupt:
+    """The first Ctrl-C asks the run to stop after the episode in progress (its record is
+    written); a second one interrupts at once. A KeyboardInterrupt raised anywhere (inside
+    numpy, numba or pymunk) could otherwise surface as another exception mid-episode."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: Any = None
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __enter__(self) -> _DeferredInterrupt:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
 def run_eval(
     condition: Condition,
     out: str | Path,
@@ -336,7 +361,9 @@ def run_eval(
         tasks = _tasks(todo, condition.seed)
         prior = condition.shield is not None and bool(condition.shield.alpha)
         pool = None
+        deferred = _DeferredInterrupt()
         try:
+            deferred.__enter__()
             if workers == 1 or len(tasks) <= 1:
                 results: Iterator[dict[str, Any]] = (
                     _run_episode(env, policy, ref, seed, prior) for ref, seed in tasks
@@ -363,6 +390,9 @@ def run_eval(
                 ran += 1
                 bar.update()
                 bar.set_postfix(_running(chosen))
+                if deferred.requested:
+                    interrupted = True
+                    break
         except KeyboardInterrupt:
             interrupted = True
         except SystemError as error:
@@ -372,6 +402,7 @@ def run_eval(
                 raise
             interrupted = True
         finally:
+            deferred.__exit__()
             bar.close()
             if pool is not None:
                 pool.terminate()
