@@ -66,7 +66,7 @@ def run_episode(
             return {"episode_id": episode_id, "steps": steps, **metrics, "violations": violations}
 
 
-def summarise(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
+def rates(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
     """Rates over episodes: success, CT, timeout, each collision cause; mean steps."""
     n = len(outcomes)
     causes = Counter(o["collision_cause"] for o in outcomes if o["collision"])
@@ -77,6 +77,13 @@ def summarise(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
         "timeout": sum(not o["success"] and not o["collision"] for o in outcomes) / n,
         "causes": {cause: causes[cause] / n for cause in COLLISION_CAUSES},
         "mean_steps": float(np.mean([o["steps"] for o in outcomes])),
+    }
+
+
+def summarise(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
+    """:func:`rates`, plus how often each formula clause is violated per tick."""
+    return {
+        **rates(outcomes),
         "clause_violation_frac": {
             clause: count / sum(o["steps"] for o in outcomes)
             for clause, count in sum((o["violations"] for o in outcomes), Counter()).most_common()

@@ -19,14 +19,15 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from collections import Counter
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+# benchmarks/ is on sys.path when this script runs: one definition of the CrowdNav rates
+from crowdnav_policies import rates
+
 from evoplan_gym.atomic_io import atomic_write
-from evoplan_gym.envs.crowdnav.env import COLLISION_CAUSES
 from evoplan_gym.envs.driving.scoring import INFRACTIONS
 from evoplan_gym.policies.episodes import starts
 from evoplan_gym.policies.registry import CHECKPOINTS, checkpoint_path
@@ -34,19 +35,6 @@ from evoplan_gym.policies.train import evaluate
 
 CROWDNAV = ["crowdnav-ppo", "crowdnav-bc", "crowdnav-greedy"]
 DRIVING = ["driving-ppo", "driving-bc", "driving-expert", "driving-lapse"]
-
-
-def crowdnav_summary(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
-    n = len(outcomes)
-    causes = Counter(o["collision_cause"] for o in outcomes if o["collision"])
-    return {
-        "episodes": n,
-        "success": sum(o["success"] for o in outcomes) / n,
-        "ct": sum(o["collision"] for o in outcomes) / n,
-        "timeout": sum(not o["success"] and not o["collision"] for o in outcomes) / n,
-        "causes": {cause: causes[cause] / n for cause in COLLISION_CAUSES},
-        "mean_steps": float(np.mean([o["steps"] for o in outcomes])),
-    }
 
 
 def driving_summary(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
@@ -114,7 +102,7 @@ def main() -> None:
         for name in args.crowdnav_policies:
             begin = time.perf_counter()
             outcomes = evaluate(name, "crowdnav", plan)
-            summary = crowdnav_summary(outcomes)
+            summary = rates(outcomes)
             summary["wall_s"] = round(time.perf_counter() - begin, 1)
             print(crowdnav_row(name, summary))
             runs.append({"policy": name, **summary, "outcomes": outcomes})
