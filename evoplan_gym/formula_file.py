@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from evoplan_gym.atomic_io import atomic_write
+from evoplan_gym.data import is_name, shipped_path
 from evoplan_gym.stl import Formula, Implies, Or, conjuncts, parse
 
 __all__ = [
@@ -202,10 +203,12 @@ def _clause_text(clause: Formula) -> str:
 
 
 def as_formula(spec: Formula | str | os.PathLike[str]) -> Formula:
-    """Accept a formula, its text, or the path of a formula file (what users pass around).
+    """Accept a formula, its text, the path of a formula file, or a shipped formula's name
+    (``"paper_scand"``: what users pass around).
 
     A string is a path when it names an existing file or ends in ``.stl`` (so a mistyped file
-    name is reported as missing, not as a syntax error); otherwise it is formula text.
+    name is reported as missing, not as a syntax error); a bare name (letters, digits, ``_``,
+    ``-``; never valid formula text) is a shipped formula; otherwise it is formula text.
     """
     if isinstance(spec, Formula):
         return spec
@@ -213,7 +216,12 @@ def as_formula(spec: Formula | str | os.PathLike[str]) -> Formula:
         spec_path = spec.strip()
         if spec_path.endswith(".stl") or os.path.isfile(spec_path):
             return load_formula(spec_path)
+        if is_name(spec_path):
+            return load_formula(shipped_path("formulas", spec_path))
         return parse(spec)
     if isinstance(spec, os.PathLike):
         return load_formula(spec)
-    raise TypeError(f"expected a Formula, formula text or an .stl path, got {type(spec).__name__}")
+    raise TypeError(
+        "expected a Formula, formula text, an .stl path or a shipped formula's name, got "
+        f"{type(spec).__name__}"
+    )

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 from hypothesis import given, settings
 
+from evoplan_gym.data import shipped_names
 from evoplan_gym.formula_file import (
     FormulaFile,
     FormulaFileError,
@@ -22,6 +23,7 @@ from evoplan_gym.stl import Always, And, Atom, Or, STLSyntaxError, conjuncts, pa
 from tests.helpers.stl_strategies import PAPER_FORMULA as PAPER
 from tests.helpers.stl_strategies import formulas
 
+ROOT = Path(__file__).parents[1]
 DEMO = parse("G(x <= 1) & (y > 0 | x < 2) & (x > 0 -> F[0,3](y < 1)) & !(x > 5 & y > 5)")
 
 
@@ -381,5 +383,19 @@ def test_as_formula_errors():
         as_formula("nowhere.stl")
     with pytest.raises(STLSyntaxError):
         as_formula("formulas/nowhere.txt")  # not .stl: read as formula text
-    with pytest.raises(TypeError, match=r"expected a Formula, formula text or an \.stl path"):
+    with pytest.raises(TypeError, match=r"expected a Formula, formula text, an \.stl path"):
         as_formula(3)
+    with pytest.raises(FileNotFoundError, match=r"did you mean 'paper_scand'\?"):
+        as_formula("paper_scnd")  # a bare name: a shipped formula, misspelt
+
+
+def test_a_shipped_formula_loads_by_name_and_equals_the_repo_file():
+    for name in shipped_names("formulas"):
+        assert as_formula(name) == load_formula(ROOT / "configs" / "formulas" / f"{name}.stl")
+    assert "paper_scand" in shipped_names("formulas")
+
+
+def test_a_local_file_wins_over_a_shipped_name(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    save_formula(tmp_path / "paper_scand", parse("G(x >= 1)"))
+    assert as_formula("paper_scand") == parse("G(x >= 1)")

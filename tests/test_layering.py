@@ -5,7 +5,7 @@ since a deferred import is still a dependency. Lowest layer first:
 
 0. ``stl``: the formula language, importing nothing else of evoplan-gym;
 1. ``predictor``, ``config``, ``llm``, ``traces``, ``formula_file``, ``atomic_io``, ``_lazy``,
-   ``extras``;
+   ``extras``, ``data`` (the shipped files, found by name);
 2. ``envs`` and the package root (whose ``__init__`` registers the env ids);
 3. ``wrappers``, ``policies``, ``mining``, ``planner``, ``predictors``;
 4. ``integrations``, ``eval``, ``loop``;
@@ -27,7 +27,11 @@ PACKAGE = Path(__file__).parents[1] / "evoplan_gym"
 ROOT_NAME = "evoplan_gym"
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("stl",),
-    ("predictor", "config", "llm", "traces", "formula_file", "atomic_io", "_lazy", "extras"),
+    (
+        *("predictor", "config", "llm", "traces", "formula_file", "atomic_io", "_lazy"),
+        "extras",
+        "data",
+    ),
     ("envs", ""),  # "": the package root, evoplan_gym/__init__.py
     ("wrappers", "policies", "mining", "planner", "predictors"),
     ("integrations", "eval", "loop"),

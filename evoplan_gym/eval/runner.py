@@ -30,6 +30,7 @@ import numpy as np
 
 import evoplan_gym
 from evoplan_gym.config import load_config, to_dict
+from evoplan_gym.data import shipped_names
 from evoplan_gym.eval.episodes import EpisodeRef, catalogue, select
 from evoplan_gym.eval.policy import resolve_policy
 from evoplan_gym.eval.records import (
@@ -93,7 +94,7 @@ class EvalConfig:
     split: str | None = None  # None: the env's evaluation split (crowdnav val_unseen, ...)
     episodes: int | None = None  # a stratified draw of N; None with no subset: all
     subset: str | None = None  # a shipped list, e.g. val_unseen_300
-    shield: Path | None = None  # a configs/shield/*.yaml file
+    shield: Path | None = None  # a configs/shield/*.yaml file or a shipped one's name
     shield_baseline: Literal["stop"] | None = None  # STOP-on-veto instead of MPC
     profile: str = "default"  # the shield file's gate profile
     formula: str | None = None  # overrides the shield file's formula
@@ -115,11 +116,10 @@ def condition_from_config(config: EvalConfig) -> Condition:
         raise ValueError(f"--split: {env_id} has no split setting; drop --split")
     shield = None
     if config.shield is not None or config.shield_baseline is not None:
-        path = config.shield
+        path: str | Path | None = config.shield
         if path is None:
-            short = next((k for k, (i, _) in ENV_ALIASES.items() if i == env_id), None)
-            path = Path(f"configs/shield/{short}.yaml")
-            if short is None or not path.is_file():
+            path = next((k for k, (i, _) in ENV_ALIASES.items() if i == env_id), None)
+            if path is None or path not in shipped_names("shield"):
                 raise ValueError("--shield-baseline stop needs the shield file: pass --shield F")
         kind: Literal["mpc", "stop"] = "stop" if config.shield_baseline == "stop" else "mpc"
         shield = shield_spec(

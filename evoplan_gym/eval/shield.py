@@ -20,7 +20,7 @@ from evoplan_gym.config import ConfigError, load_config
 from evoplan_gym.eval.records import file_sha256
 from evoplan_gym.formula_file import as_formula, formula_hash
 from evoplan_gym.wrappers import ShieldConfig, ShieldWrapper, StopOnVetoWrapper
-from evoplan_gym.wrappers.shield import resolve_config_path
+from evoplan_gym.wrappers.shield import resolve_config_path, shield_config_path
 
 __all__ = ["ShieldSpec", "shield_spec", "wrap_shield"]
 
@@ -59,14 +59,15 @@ def shield_spec(
     formula: str | None = None,
     alpha: float | None = None,
 ) -> ShieldSpec:
-    """Resolve a shield file, one of its gate ``profiles`` and overrides into settings.
+    """Resolve a shield file (or a shipped one's name), one of its gate ``profiles`` and
+    overrides into settings.
 
     :param formula: overrides the file's ``formula`` (an .stl path or formula text, relative to
         the working directory).
     :param alpha: overrides the file's ``alpha`` (MPC only).
     :raises ConfigError: a bad shield file or an unknown profile.
     """
-    path = os.fspath(config)
+    path = os.fspath(shield_config_path(config))  # a shipped name resolved to its file
     settings = load_config(path, ShieldConfig)
     try:
         gate = settings.gate(profile)

@@ -72,6 +72,7 @@ import numpy as np
 import numpy.typing as npt
 
 from evoplan_gym.config import ConfigError, load_config
+from evoplan_gym.data import is_name, shipped_path
 from evoplan_gym.formula_file import as_formula, formula_hash, read_formula_file
 from evoplan_gym.predictor import SignalPredictor, find_signal_predictor
 from evoplan_gym.stl import (
@@ -100,6 +101,7 @@ __all__ = [
     "read_margin",
     "rescale",
     "resolve_config_path",
+    "shield_config_path",
 ]
 
 ObsType = TypeVar("ObsType")
@@ -256,6 +258,17 @@ class ShieldConfig:
                 f"no gate profile {profile!r}; {hint}profiles: {', '.join(self.profiles)}"
             )
         return self.profiles[profile]
+
+
+def shield_config_path(spec: str | os.PathLike[str]) -> Path:
+    """A shield config given as a path or as a shipped config's name (``"crowdnav"``).
+
+    :raises FileNotFoundError: a name that is neither a file nor shipped (listing the shipped).
+    """
+    text = os.fspath(spec)
+    if os.path.isfile(text) or not is_name(text):
+        return Path(text)
+    return shipped_path("shield", text)
 
 
 def resolve_config_path(config: str | os.PathLike[str], value: str) -> str:
@@ -554,13 +567,15 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
     ) -> ShieldWrapper[ObsType]:
         """Build the shield a ``configs/shield/*.yaml`` file describes, with gate ``profile``.
 
-        The config's ``formula`` (and a ``margin`` given as a file) is resolved relative to the
-        config file. ``overrides`` are keyword arguments of the constructor that replace the
-        file's values (``alpha=0.3``, ``prior=...``, ``formula=...``).
+        ``path`` may also name a shipped config (``"crowdnav"``, ``"driving"``). The config's
+        ``formula`` (and a ``margin`` given as a file) is resolved relative to the config file.
+        ``overrides`` are keyword arguments of the constructor that replace the file's values
+        (``alpha=0.3``, ``prior=...``, ``formula=...``).
 
         :raises ConfigError: the file does not fit :class:`ShieldConfig` (naming key and line).
         :raises KeyError: ``profile`` is not one of the file's ``profiles``.
         """
+        path = shield_config_path(path)
         config = load_config(path, ShieldConfig)
 
         def resolve(value: str) -> str:

@@ -76,6 +76,18 @@ def test_shield_settings_in_the_record(tmp_path: Path) -> None:
         condition_from_config(EvalConfig(**{**vars(config), "profile": "nope"}))
 
 
+def test_a_shipped_shield_by_name_is_its_repo_file() -> None:
+    by_name = EvalConfig(
+        env="crowdnav", policy="crowdnav-greedy", out=Path("x"), shield=Path("crowdnav")
+    )
+    by_path = EvalConfig(**{**vars(by_name), "shield": SHIELD})
+    stop = EvalConfig(**{**vars(by_name), "shield": None, "shield_baseline": "stop"})
+    named, pathed, stopped = (condition_from_config(c).shield for c in (by_name, by_path, stop))
+    assert named is not None and pathed is not None and stopped is not None
+    assert named.config_sha256 == pathed.config_sha256 == stopped.config_sha256
+    assert named.formula_sha256 == pathed.formula_sha256 and stopped.kind == "stop"
+
+
 def test_two_workers_write_the_same_records_as_one(tmp_path: Path) -> None:
     one = run_eval(GREEDY, tmp_path / "one.jsonl", episodes=3, progress=False)
     two = run_eval(GREEDY, tmp_path / "two.jsonl", episodes=3, workers=2, progress=False)

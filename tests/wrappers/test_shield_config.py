@@ -155,3 +155,12 @@ def test_the_audit_counts_certified_followed_plans() -> None:
     )
     assert 0 < audit.certified <= audit.steps and 0 <= audit.violated <= audit.certified
     assert audit.margin == 0.05 and audit.faults == 0
+
+
+def test_a_shipped_config_loads_by_name_as_its_repo_file() -> None:
+    env = gym.make("evoplan/CrowdNav-v0")
+    by_name = ShieldWrapper.from_config(env, "crowdnav")
+    by_path = ShieldWrapper.from_config(env, CONFIGS / "crowdnav.yaml")
+    assert by_name.formula == by_path.formula and by_name.imminence == by_path.imminence
+    with pytest.raises(FileNotFoundError, match="did you mean 'driving'"):
+        ShieldWrapper.from_config(env, "drivin")
