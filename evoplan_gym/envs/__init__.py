@@ -7,6 +7,8 @@ One subpackage per env; each env module loads only on ``gym.make`` (or a direct 
   robot, crowd, sensing, layout and navgrid modules that later envs import.
 - ``evoplan/Driving-v0``: :class:`~evoplan_gym.envs.driving.DrivingEnv`, keyword driving
   through signalised intersections (highway-env) with CARLA-leaderboard scoring.
+- ``evoplan/Factory-v0``: :class:`~evoplan_gym.envs.factory.env.FactoryEnv`, pick-and-drop
+  missions on a warehouse floor among workers, built from CrowdNav's modules.
 
 ``import evoplan_gym`` registers the ids without importing gymnasium itself (so that the CLI and
 ``evoplan_gym.stl`` stay light): at once when gymnasium is already loaded, else right after
@@ -28,6 +30,7 @@ __all__ = ["ENV_IDS", "register_envs", "register_when_gymnasium_loads"]
 _ENTRY_POINTS = {
     "evoplan/CrowdNav-v0": "evoplan_gym.envs.crowdnav.env:CrowdNavEnv",
     "evoplan/Driving-v0": "evoplan_gym.envs.driving.env:DrivingEnv",
+    "evoplan/Factory-v0": "evoplan_gym.envs.factory.env:FactoryEnv",
 }
 ENV_IDS: tuple[str, ...] = tuple(_ENTRY_POINTS)
 

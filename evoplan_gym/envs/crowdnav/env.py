@@ -161,6 +161,11 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
                 f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
             )
         self.render_mode = render_mode
+        self._make_spaces()
+        self.episodes: EpisodeSet = load_split(self.config.split)  # the split's episode list
+
+    def _make_spaces(self) -> None:
+        """Action and observation spaces from ``self.config`` (shared with the Factory env)."""
         self.limits = self.config.robot
         rays = self.config.sensing.num_rays
         self.action_space = spaces.Discrete(4)
@@ -178,7 +183,6 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
                     "humans_mask": spaces.MultiBinary(MAX_HUMANS),
                 }
             )
-        self.episodes: EpisodeSet = load_split(self.config.split)  # the split's episode list
         self._window: Any = None
         self.episode: Episode | None = None
 
@@ -210,11 +214,20 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
             episode = self.episodes[options["episode_id"]]
         else:
             episode = self.episodes.sample(self.np_random)
-        self.episode = episode
-        self.layout: Layout = world(episode.layout_id, episode.layout_seed)[0]
-        self.distance_field = _distance_field(
+        layout = world(episode.layout_id, episode.layout_seed)[0]
+        field = _distance_field(
             episode.layout_id, episode.layout_seed, (episode.goal[0], episode.goal[1])
         )
+        return self._begin(episode, layout, field)
+
+    def _begin(
+        self, episode: Episode, layout: Layout, distance_field: DistanceField
+    ) -> tuple[Any, dict[str, Any]]:
+        """Build the world of ``episode`` on ``layout`` and return the first observation and
+        info (the Factory env starts its episodes here, on its own layouts)."""
+        self.episode = episode
+        self.layout: Layout = layout
+        self.distance_field = distance_field
         self.goal = np.array(episode.goal, dtype=np.float64)
         self.scene = StaticScene(
             self.layout.segments,
@@ -564,17 +577,26 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         through a wall; its clearances then go negative, which is what a shield needs to see).
         """
         roll = self.predict_robot(actions)
-        n, k = roll["x"].shape
+        k = roll["x"].shape[1]
         humans = self.bodies[:-1]
         times = np.arange(1, k + 1) * self.limits.step_s
         future = humans[None, :, :2] + times[:, None, None] * humans[None, :, 2:]  # (K, H, 2)
+        return self.signals_along(roll, future, np.broadcast_to(humans[:, 2:], future.shape))
+
+    def signals_along(
+        self, roll: dict[str, np.ndarray], humans_pos: np.ndarray, humans_vel: np.ndarray
+    ) -> dict[str, np.ndarray]:
+        """Every signal along a robot rollout ``roll`` (arrays (N, K), see :meth:`predict_robot`)
+        with the humans at ``humans_pos`` and moving at ``humans_vel``, (K, H, 2) each, at the K
+        ticks: the one definition of the signals every prediction of this env reads."""
+        n, k = roll["x"].shape
         m = n * k
         world = self.scene.signals(
             np.stack([roll["x"].ravel(), roll["y"].ravel()], axis=1),
             roll["yaw"].ravel(),
             roll["speed"].ravel(),
-            np.broadcast_to(future, (n, *future.shape)).reshape(m, -1, 2),
-            np.broadcast_to(humans[:, 2:], (m, *humans[:, 2:].shape)),
+            np.broadcast_to(humans_pos, (n, *humans_pos.shape)).reshape(m, -1, 2),
+            np.broadcast_to(humans_vel, (n, *humans_vel.shape)).reshape(m, -1, 2),
             self.humans_radius,
         )
         own = kinematic_signals(
