@@ -253,9 +253,14 @@ class FactoryEnv(CrowdNavEnv):
         truncated = not terminated and self.steps >= self.config.max_episode_steps
         info.pop("episode_metrics", None)
         if terminated or truncated:
-            metrics = self._episode_metrics(done, info.get("collision_cause"))
-            metrics["delivered"] = sum(where == "delivered" for where in self.boxes.values())
-            metrics["boxes"] = len(self.boxes)
-            info["episode_metrics"] = metrics
+            info["episode_metrics"] = self.metrics(info.get("collision_cause"))
         info["mission"] = self._mission_info(event)
         return obs, float(sum(rewards.values())), terminated, truncated, info
+
+    def metrics(self, collision_cause: str | None = None) -> dict[str, Any]:
+        """The episode so far in CrowdNav's terms (success, path length, time, clearance, Hall
+        zone fractions, P_int), plus boxes delivered; what ``episode_metrics`` reports."""
+        metrics = self._episode_metrics(self.mission_done, collision_cause)
+        metrics["delivered"] = sum(where == "delivered" for where in self.boxes.values())
+        metrics["boxes"] = len(self.boxes)
+        return metrics

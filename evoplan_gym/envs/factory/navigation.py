@@ -1,0 +1,268 @@
+"""Grounding a roadmap action into motion: a global route on the grid, a local time-stamped plan.
+
+**Global stage.** :func:`global_route` is CrowdNav's geodesic wavefront
+(:meth:`~evoplan_gym.envs.crowdnav.navgrid.NavGrid.distance_field`, an exact 8-connected
+Dijkstra, as good as A* on this grid) over the warehouse's navigation grid restricted to an
+*admissible* region: the corridor of the roadmap edge (the aisle it names), minus the discs
+around people observed standing still that a robot centre must keep out of to respect the
+clearance floor. No route means the edge is blocked (the execution loop's ``route-blocked``).
+
+**Local stage.** :func:`plan_legs` tracks the route with the four discrete actions (a
+pure-pursuit rule, :func:`track_action`) under the robot's acceleration and turn-rate limits,
+using the robot's exact analytic rollout (:func:`~evoplan_gym.envs.crowdnav.robot.rollout`), so
+the result is a sequence of actions with a pose every 0.25 s. Its predicted signal trace is
+CrowdNav's signal kernels along that rollout with the people predicted forward
+(:func:`predict_people`): at constant velocity for ``walker_horizon_s``; after that only people
+standing still are kept (a walker's later whereabouts are unknown, and the online monitor and
+the shield handle them during execution). :func:`ground_legs` tries the plan after waiting 0, 1,
+2, … s and keeps the first whose trace satisfies the formula (STL robustness ≥ 0).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from evoplan_gym.envs.crowdnav.navgrid import NavGrid
+from evoplan_gym.envs.crowdnav.robot import Action, DiffDriveLimits, RobotState, rollout
+from evoplan_gym.stl import Formula, clause_robustness
+
+__all__ = [
+    "Leg",
+    "MotionPlan",
+    "admissible_region",
+    "global_route",
+    "ground_legs",
+    "plan_legs",
+    "predict_people",
+    "track_action",
+]
+
+_FAR = 1.0e4  # m: where a person no longer predicted is put, out of every sensor's range
+STANDING_SPEED = 0.2  # m/s: an observed person slower than this counts as standing still
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One stretch of a grounded action: follow ``route`` (P, 2), then stop and dwell
+    ``dwell_steps`` steps at its end when ``stop``, else pass through within ``pass_radius``."""
+
+    route: np.ndarray
+    stop: bool = False
+    dwell_steps: int = 0
+    pass_radius: float = 0.5
+
+
+@dataclass(frozen=True)
+class MotionPlan:
+    """A grounded action: time-stamped actions and poses and the predicted signal trace.
+
+    :param actions: (K,) the discrete actions, one per 0.25 s step, waits included.
+    :param times: (K,) the time at the end of each step, s from now.
+    :param poses: (K, 3) the predicted pose ``[x, y, yaw]`` at the end of each step.
+    :param signals: every signal name -> (K,) its predicted value at each step.
+    :param rho: STL robustness of ``signals`` at sample 0 (≥ 0: admissible).
+    :param wait_steps: leading STOP steps (waiting for the way to clear).
+    :param legs: the legs the actions track.
+    """
+
+    actions: np.ndarray
+    times: np.ndarray
+    poses: np.ndarray
+    signals: dict[str, np.ndarray]
+    rho: float
+    wait_steps: int
+    legs: tuple[Leg, ...]
+
+
+def admissible_region(
+    grid: NavGrid,
+    corridor: Sequence[tuple[np.ndarray, np.ndarray]],
+    half_width: float,
+    people: np.ndarray,
+    people_radius: np.ndarray,
+    keep_out: float,
+) -> np.ndarray:
+    """Free cells within ``half_width`` of any corridor segment ``(a, b)`` and at least
+    ``radius + keep_out`` from every person in ``people`` (rows x, y), as a (ny, nx) mask."""
+    ny, nx = grid.shape
+    centres = grid.cell_centres(*np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij"))
+    inside = np.zeros((ny, nx), dtype=bool)
+    for a, b in corridor:
+        d = b - a
+        t = np.clip(((centres - a) @ d) / max(float(d @ d), 1e-12), 0.0, 1.0)
+        near = np.hypot(*np.moveaxis(centres - a - t[..., None] * d, -1, 0)) <= half_width
+        inside |= near
+    for (px, py), radius in zip(people, people_radius, strict=True):
+        inside &= np.hypot(centres[..., 0] - px, centres[..., 1] - py) >= radius + keep_out
+    return inside & grid.free
+
+
+def global_route(
+    grid: NavGrid, start: np.ndarray, goal: np.ndarray, region: np.ndarray
+) -> np.ndarray | None:
+    """The geodesic route (P, 2) from ``start`` to ``goal`` through ``region`` (start and goal
+    points included), or ``None`` when the goal cannot be reached inside it."""
+    free = region.copy()
+    iy, ix, inside = grid.cell_of(start)
+    if not bool(inside):
+        return None
+    free[iy, ix] = True  # the robot stands there, whoever is near
+    sub = NavGrid(grid.clearance, grid.resolution, grid.width, grid.height,
+                  grid.surface_distance, free)  # fmt: skip
+    if not bool(sub.is_free(goal)):
+        return None
+    try:
+        cells = sub.distance_field(goal).path(start)
+    except ValueError:
+        return None
+    return np.concatenate([np.asarray(start, float)[None], cells[1:-1], np.asarray(goal)[None]])
+
+
+def track_action(
+    limits: DiffDriveLimits,
+    pose: tuple[float, float, float, float],
+    route: np.ndarray,
+    *,
+    stop: bool,
+    lookahead: float = 0.7,
+    stop_radius: float = 0.15,
+) -> int:
+    """The discrete action a pure-pursuit tracker takes at ``pose`` (x, y, yaw, speed) to follow
+    ``route``: turn when the lookahead point is more than 20° off the heading, brake when the
+    end (if ``stop``) is within braking distance, else drive forward."""
+    x, y, yaw, speed = pose
+    offsets = route - (x, y)
+    distances = np.hypot(offsets[:, 0], offsets[:, 1])
+    nearest = int(np.argmin(distances))
+    ahead = np.flatnonzero(distances[nearest:] >= lookahead)
+    target = route[nearest + int(ahead[0])] if ahead.size else route[-1]
+    to_end = float(distances[-1])
+    if stop:
+        if to_end <= stop_radius:
+            return int(Action.STOP)
+        braking = speed * speed / (2.0 * limits.max_decel) + 0.5 * speed * limits.step_s
+        if to_end <= braking:
+            return int(Action.STOP)
+    error = (math.atan2(target[1] - y, target[0] - x) - yaw + math.pi) % (2 * math.pi) - math.pi
+    if abs(error) > math.radians(20.0):
+        return int(Action.LEFT if error > 0 else Action.RIGHT)
+    return int(Action.FORWARD)
+
+
+def _leg_done(leg: Leg, x: float, y: float, speed: float) -> bool:
+    to_end = math.hypot(leg.route[-1, 0] - x, leg.route[-1, 1] - y)
+    if leg.stop:
+        return speed < 0.05 and to_end <= 0.3
+    return to_end <= leg.pass_radius
+
+
+def plan_legs(
+    limits: DiffDriveLimits,
+    state: RobotState,
+    legs: Sequence[Leg],
+    *,
+    wait_steps: int = 0,
+    max_steps: int = 600,
+) -> np.ndarray | None:
+    """The tracker's actions along ``legs`` from ``state`` (simulated with the robot's exact
+    rollout), after ``wait_steps`` STOPs; ``None`` when they do not finish in ``max_steps``."""
+    actions = [int(Action.STOP)] * wait_steps
+    current = state.copy()
+    if wait_steps:
+        current = _advance(limits, current, np.array(actions))
+    for leg in legs:
+        dwelt = 0
+        while True:
+            x, y, yaw, speed = (float(v[0]) for v in (current.x, current.y, current.yaw,
+                                                      current.speed))  # fmt: skip
+            if _leg_done(leg, x, y, speed):
+                if dwelt >= leg.dwell_steps:
+                    break
+                action, dwelt = int(Action.STOP), dwelt + 1
+            else:
+                action = track_action(limits, (x, y, yaw, speed), leg.route, stop=leg.stop)
+            actions.append(action)
+            if len(actions) > max_steps:
+                return None
+            current = _advance(limits, current, np.array([action]))
+    return np.array(actions, dtype=np.int64)
+
+
+def _advance(limits: DiffDriveLimits, state: RobotState, actions: np.ndarray) -> RobotState:
+    roll = rollout(limits, state, actions[None])
+    return RobotState(
+        roll["x"][:, -1], roll["y"][:, -1], roll["yaw"][:, -1], roll["speed"][:, -1],
+        roll["yaw_rate"][:, -1], roll["accel"][:, -1],
+    )  # fmt: skip
+
+
+def predict_people(
+    positions: np.ndarray, velocities: np.ndarray, steps: int, step_s: float, walker_horizon_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """People's predicted positions and velocities (K, H, 2) at the next ``steps`` ticks: constant
+    velocity up to ``walker_horizon_s``; beyond it, walkers are dropped (moved out of range) and
+    people standing still (slower than :data:`STANDING_SPEED`) stay where they are."""
+    times = np.arange(1, steps + 1) * step_s
+    clipped = np.minimum(times, walker_horizon_s)
+    future = positions[None] + clipped[:, None, None] * velocities[None]
+    speeds = np.hypot(velocities[:, 0], velocities[:, 1])
+    gone = (times[:, None] > walker_horizon_s) & (speeds[None] >= STANDING_SPEED)
+    future[gone] = _FAR
+    vel = np.broadcast_to(velocities, future.shape).copy()
+    vel[gone] = 0.0
+    vel[:, speeds < STANDING_SPEED] = 0.0
+    return future, vel
+
+
+class _SignalModel(Protocol):
+    """What grounding reads of an env: the robot's limits and state, the people, and the
+    signal kernels along a rollout (``FactoryEnv.signals_along``)."""
+
+    limits: DiffDriveLimits
+    state: RobotState
+
+    def human_states(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def signals_along(
+        self, roll: dict[str, np.ndarray], humans_pos: np.ndarray, humans_vel: np.ndarray
+    ) -> dict[str, np.ndarray]: ...
+
+
+def ground_legs(
+    env: _SignalModel,
+    legs: Sequence[Leg],
+    formula: Formula,
+    *,
+    walker_horizon_s: float = 3.0,
+    max_wait_s: float = 6.0,
+    wait_step_s: float = 1.0,
+    max_steps: int = 600,
+) -> tuple[MotionPlan | None, float]:
+    """The first admissible :class:`MotionPlan` along ``legs`` from the env's current state,
+    waiting 0, ``wait_step_s``, … up to ``max_wait_s`` first; ``(None, best rho)`` when none
+    is. The trace checked is the predicted one from the next tick on."""
+    limits = env.limits
+    people, velocities = env.human_states()
+    best = -math.inf
+    wait_every = max(1, round(wait_step_s / limits.step_s))
+    for wait in range(0, round(max_wait_s / limits.step_s) + 1, wait_every):
+        actions = plan_legs(limits, env.state, legs, wait_steps=wait, max_steps=max_steps)
+        if actions is None:
+            continue
+        roll = rollout(limits, env.state, actions[None])
+        future, future_vel = predict_people(
+            people, velocities, len(actions), limits.step_s, walker_horizon_s
+        )
+        signals = {k: v[0] for k, v in env.signals_along(roll, future, future_vel).items()}
+        rho = float(np.min(clause_robustness(formula, signals, 0)))
+        best = max(best, rho)
+        if rho >= 0:
+            poses = np.stack([roll["x"][0], roll["y"][0], roll["yaw"][0]], axis=1)
+            times = np.arange(1, len(actions) + 1) * limits.step_s
+            return MotionPlan(actions, times, poses, signals, rho, wait, tuple(legs)), rho
+    return None, best

@@ -1,0 +1,513 @@
+"""The constrained execution loop: plan, ground each action, check it with STL, commit or replan.
+
+For a Factory-v0 mission (:class:`~evoplan_gym.envs.factory.env.FactoryEnv`):
+
+1. **Plan** with the evolutionary planner (:func:`~evoplan_gym.planner.solve.solve_problem`) on
+   the mission's PDDL problem from the current symbolic state (where the robot is, what it
+   carries, what is delivered) plus the failure facts in force.
+2. **Ground** the next action (:mod:`~evoplan_gym.envs.factory.navigation`): a ``move`` becomes
+   a route through its aisle, a ``pick``/``drop`` an approach to one of the station's docking
+   spots, a stop, and the way back; the local stage turns it into time-stamped actions and the
+   predicted signal trace.
+3. **Check** the trace against the formula (STL robustness ≥ 0, waiting up to ``max_wait_s``
+   for the way to clear). On success the action is **dispatched**; otherwise the executed
+   prefix stays committed (it is never re-run: the next problem starts from the state it
+   reached), a **failure fact** joins the initial state and the planner is called again:
+   ``(route-blocked A B)`` (and its reverse: an aisle blocks both ways) when the move has no
+   admissible route, ``(no-safe-approach robot1 S)`` when every approach to station ``S`` passes
+   inside the clearance floor of an observed person.
+4. **Expiry rule**: a failure fact holds for ``fact_ttl_s`` seconds of simulated time after it
+   was added (a blocked aisle can clear); when no plan exists under the facts in force, the
+   robot waits (STOP) until the earliest one expires and replans. A mission with no plan and no
+   fact to wait for, past ``max_time_s`` or past ``max_replans``, ends with a report saying why.
+5. **Execute** under an online monitor: the env is wrapped in a
+   :class:`~evoplan_gym.wrappers.ShieldWrapper` (which vetoes actions whose short predicted
+   rollout violates the formula) inside an :class:`~evoplan_gym.wrappers.STLMonitor`; the loop
+   recomputes the formula's robustness on each measured tick and holds the robot (STOP through
+   the shield) for up to ``monitor_hold_s`` while it is negative.
+
+Every decision is a JSON line in the decision log (``log_path``): plans, dispatches with their
+ρ, rejections with their failure facts, expiries, monitor holds and the final report.
+
+The default formula is the hand-written pedestrian clearance formula
+``configs/formulas/crowdnav_pedestrian.stl`` (clearance ≥ 0.4 m, front clearance ≥ 0.6 m, time
+to collision ≥ 1.5 s): the mined CrowdNav formula is too loose to decide grounding (its floors
+sit below the robot's own braking distance).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evoplan_gym.atomic_io import atomic_write
+from evoplan_gym.envs.crowdnav.robot import Action
+from evoplan_gym.envs.factory.env import FactoryEnv
+from evoplan_gym.envs.factory.navigation import (
+    STANDING_SPEED,
+    Leg,
+    MotionPlan,
+    admissible_region,
+    global_route,
+    ground_legs,
+    track_action,
+)
+from evoplan_gym.envs.factory.warehouse import (
+    DOCK,
+    ROBOT,
+    STATIONS,
+    WAYPOINTS,
+    domain_path,
+    navgrid,
+    problem_text,
+)
+from evoplan_gym.formula_file import as_formula
+from evoplan_gym.planner.budget import EvolutionConfig
+from evoplan_gym.planner.pddl import PlanStep, parse_problem_text, read_pddl
+from evoplan_gym.planner.solve import solve_problem
+from evoplan_gym.stl import Always, Atom, Formula, clause_robustness, conjuncts
+from evoplan_gym.wrappers.monitor import STLMonitor
+from evoplan_gym.wrappers.shield import ShieldWrapper
+
+__all__ = ["DEFAULT_FORMULA", "ExecutionLoop", "LoopConfig", "MissionReport", "clearance_floor"]
+
+#: The hand-written clearance formula the loop checks by default (see the module docstring).
+DEFAULT_FORMULA = str(
+    Path(__file__).resolve().parents[2] / "configs" / "formulas" / "crowdnav_pedestrian.stl"
+)
+_SPOT_OFFSETS = (0.0, -0.6, 0.6)  # m along the wall: the docking spots tried at a station
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """Settings of the execution loop."""
+
+    formula: str = DEFAULT_FORMULA  # formula text or .stl path: Φ_mob
+    aisle_half_width: float = 1.3  # m, the corridor a move's route must stay in
+    walker_horizon_s: float = 3.0  # s, how far ahead walkers are predicted (constant velocity)
+    max_wait_s: float = 6.0  # s, longest wait for the way to clear before an action is rejected
+    fact_ttl_s: float = 30.0  # s of simulated time a failure fact holds
+    max_replans: int = 40
+    max_time_s: float = 600.0  # s of simulated time before the mission is given up
+    shield_horizon: int = 5  # steps the shield looks ahead
+    monitor_hold_s: float = 2.0  # s the online monitor may hold the robot at a time
+    planner_time_limit_s: float = 10.0
+    seed: int = 0  # the planner's seed
+
+    def __post_init__(self) -> None:
+        for name in ("aisle_half_width", "walker_horizon_s", "fact_ttl_s", "max_time_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"LoopConfig.{name} must be > 0, got {getattr(self, name)}")
+        if self.max_wait_s < 0 or self.monitor_hold_s < 0 or self.max_replans < 0:
+            raise ValueError("LoopConfig: max_wait_s, monitor_hold_s and max_replans must be >= 0")
+
+
+def clearance_floor(formula: Formula) -> float:
+    """The floor of the formula's ``G(ped_clearance >= c)`` clause: how far a robot must stay
+    from a person, which grounding keeps standing people out of routes by.
+
+    :raises ValueError: the formula has no such clause.
+    """
+    for clause in conjuncts(formula):
+        if isinstance(clause, Always) and isinstance(clause.child, Atom):
+            atom = clause.child
+            if atom.signal == "ped_clearance" and atom.op in (">=", ">"):
+                return float(atom.threshold)
+    raise ValueError(
+        f"the loop's formula needs a G(ped_clearance >= c) clause (the clearance floor); "
+        f"got {formula}"
+    )
+
+
+@dataclass
+class MissionReport:
+    """How a mission went: the verdict, why, and the paper's table columns."""
+
+    mission: str
+    seed: int
+    pedestrians: int
+    success: bool
+    reason: str
+    collision_cause: str | None
+    agent_collision: bool
+    metrics: dict[str, Any]
+    route_pct: float
+    replans: int
+    failure_facts: list[str]
+    executed: list[str]
+    monitor_holds: int
+    shield_vetoes: int
+    plan_wall_s: float
+    wall_s: float
+    sim_time_s: float
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second (planning, grounding, checks, physics)."""
+        return self.sim_time_s / self.wall_s if self.wall_s > 0 else math.inf
+
+    def as_json(self) -> dict[str, Any]:
+        return {**asdict(self), "real_time_factor": self.real_time_factor}
+
+
+@dataclass
+class _Symbolic:
+    """The PDDL state the executed prefix reached."""
+
+    at: str = DOCK
+    holding: str | None = None
+    delivered: list[str] = field(default_factory=list)
+
+
+class ExecutionLoop:
+    """Run one mission on ``env`` (see the module docstring).
+
+    :param env: a :class:`FactoryEnv` (it is wrapped in the shield and the monitor here).
+    :param config: the loop's settings.
+    :param log_path: where the decision log goes (JSON lines), written when :meth:`run` ends.
+    :param on_frame: called with each rendered frame (``env`` made with ``render_mode=
+        "rgb_array"``), e.g. to record a GIF.
+    """
+
+    def __init__(
+        self,
+        env: FactoryEnv,
+        config: LoopConfig | None = None,
+        *,
+        log_path: str | os.PathLike[str] | None = None,
+        on_frame: Callable[[np.ndarray], None] | None = None,
+    ) -> None:
+        self.config = config or LoopConfig()
+        self.env = env
+        self.formula = as_formula(self.config.formula)
+        self.floor = clearance_floor(self.formula)
+        self.shield = ShieldWrapper(env, self.formula, horizon=self.config.shield_horizon)
+        self.monitor = STLMonitor(self.shield, self.formula)
+        self.log_path = log_path
+        self.on_frame = on_frame
+        self.domain_text = read_pddl(domain_path())
+        self.log: list[dict[str, Any]] = []
+
+    # ------------------------------------------------------------------ bookkeeping
+    @property
+    def now(self) -> float:
+        return self.env.steps * self.env.limits.step_s
+
+    def _record(self, event: str, **fields: Any) -> None:
+        self.log.append({"t": round(self.now, 3), "event": event, **fields})
+
+    # ------------------------------------------------------------------ the loop
+    def run(self, seed: int, *, workers: tuple[Any, ...] | None = None) -> MissionReport:
+        """Reset the env with ``seed`` (and scripted ``workers``, if given) and run the mission."""
+        start = time.perf_counter()
+        options = {"workers": workers} if workers is not None else None
+        _, info = self.monitor.reset(seed=seed, options=options)
+        self._latest: dict[str, float] = info["signals"]
+        self.vetoes = 0
+        self.log = []
+        self.state = _Symbolic()
+        self.facts: dict[str, float] = {}  # fact -> expiry (s of simulated time)
+        self.executed: list[str] = []
+        self.replans = 0
+        self.added: list[str] = []
+        self.holds = 0
+        self.plan_wall = 0.0
+        self.ended: tuple[bool, str] | None = None  # (terminated by the env, why) once over
+        self.cause: str | None = None
+        remaining: list[PlanStep] = []
+        reason = ""
+        try:
+            reason = self._mission(remaining)
+        finally:
+            report = self._report(seed, reason, remaining, time.perf_counter() - start)
+            self._record("end", **report.as_json())
+            if self.log_path is not None:
+                atomic_write(self.log_path, "".join(json.dumps(e) + "\n" for e in self.log))
+        return report
+
+    def _mission(self, remaining: list[PlanStep]) -> str:
+        config = self.config
+        plan = self._plan()
+        while True:
+            if self.ended is not None:
+                return self.ended[1]
+            if self.now >= config.max_time_s:
+                return f"mission time limit {config.max_time_s:g} s reached"
+            if isinstance(plan, str):  # no plan under the facts in force
+                if not self.facts:
+                    return f"no admissible plan: {plan}"
+                until = min(self.facts.values())
+                self._record("wait", reason=plan, until=round(until, 3), facts=sorted(self.facts))
+                self._hold_until(until)
+                plan = self._plan()
+                continue
+            remaining[:] = plan
+            if not plan:
+                return "mission complete" if self.env.mission_done else "plan ended early"
+            step = plan[0]
+            last = len(plan) == 1
+            motion, facts, rho = self._ground(step, last)
+            if motion is None:
+                for fact in facts:
+                    self._add_fact(fact)
+                self._record("reject", action=str(step), rho=_finite(rho), facts=facts)
+                if self.replans >= config.max_replans:
+                    return f"replan limit {config.max_replans} reached"
+                self.replans += 1
+                plan = self._plan()
+                continue
+            self._record(
+                "dispatch",
+                action=str(step),
+                rho=_finite(motion.rho),
+                wait_s=motion.wait_steps * self.env.limits.step_s,
+                planned_steps=len(motion.actions),
+            )
+            done, facts = self._execute(step, motion)
+            if self.ended is not None:
+                continue
+            if not done:
+                for fact in facts:
+                    self._add_fact(fact)
+                self._record("abort", action=str(step), facts=facts)
+                if self.replans >= config.max_replans:
+                    return f"replan limit {config.max_replans} reached"
+                self.replans += 1
+                plan = self._plan()
+                continue
+            self._commit(step)
+            plan = plan[1:]
+            remaining[:] = plan
+
+    # ------------------------------------------------------------------ planning
+    def _expire(self) -> None:
+        for fact, expiry in sorted(self.facts.items()):
+            if self.now >= expiry:
+                del self.facts[fact]
+                self._record("expire", fact=fact)
+
+    def _add_fact(self, fact: str) -> None:
+        self.facts[fact] = self.now + self.config.fact_ttl_s
+        self.added.append(fact)
+
+    def _plan(self) -> list[PlanStep] | str:
+        """A plan from the committed state under the facts in force, or why there is none."""
+        self._expire()
+        state = self.state
+        text = problem_text(
+            self.env.mission,
+            f"(at {ROBOT} {state.at})",
+            tuple(state.delivered),
+            state.holding is None,
+            tuple(sorted(self.facts)),
+            holding=state.holding,
+        )
+        began = time.perf_counter()
+        problem = parse_problem_text(domain_path(), self.domain_text, "<loop>", text)
+        budget = EvolutionConfig(
+            time_limit_s=self.config.planner_time_limit_s, seed=self.config.seed, improve_s=0.5
+        )
+        run = solve_problem(problem, config=budget)
+        elapsed = time.perf_counter() - began
+        self.plan_wall += elapsed
+        facts = sorted(self.facts)
+        if not run.solved or run.result is None:
+            why = run.unsolvable or "planner budget exhausted"
+            self._record("plan", solved=False, reason=why, facts=facts, wall_s=round(elapsed, 4))
+            return why
+        steps = list(run.result.best.result.steps)
+        self._record(
+            "plan", solved=True, plan=[str(s) for s in steps], facts=facts, wall_s=round(elapsed, 4)
+        )
+        return steps
+
+    def _commit(self, step: PlanStep) -> None:
+        if step.action == "move":
+            self.state.at = step.args[2]
+        elif step.action == "pick":
+            self.state.holding = step.args[1]
+        elif step.action == "drop":
+            self.state.holding = None
+            self.state.delivered.append(step.args[1])
+        self.executed.append(str(step))
+        self._record("commit", action=str(step))
+
+    # ------------------------------------------------------------------ grounding
+    def _standing_people(self) -> tuple[np.ndarray, np.ndarray]:
+        positions, velocities = self.env.human_states()
+        still = np.hypot(velocities[:, 0], velocities[:, 1]) < STANDING_SPEED
+        return positions[still], self.env.humans_radius[still]
+
+    def _route(
+        self, corridor: list[tuple[np.ndarray, np.ndarray]], start: np.ndarray, goal: np.ndarray
+    ) -> np.ndarray | None:
+        people, radii = self._standing_people()
+        region = admissible_region(
+            navgrid(),
+            corridor,
+            self.config.aisle_half_width,
+            people,
+            radii,
+            self.env.limits.radius + self.floor,
+        )
+        return global_route(navgrid(), start, goal, region)
+
+    def _ground(self, step: PlanStep, last: bool) -> tuple[MotionPlan | None, list[str], float]:
+        """The admissible motion of ``step``, or the failure facts that say why there is none."""
+        here = self.env.robot_position()
+        if step.action == "move":
+            _, a, b = step.args
+            pa, pb = np.array(WAYPOINTS[a]), np.array(WAYPOINTS[b])
+            route = self._route([(here, pa), (pa, pb)], here, pb)
+            blocked = [f"(route-blocked {a} {b})", f"(route-blocked {b} {a})"]
+            if route is None:
+                return None, blocked, -math.inf
+            motion, rho = self._check([Leg(route, stop=last)])
+            return motion, ([] if motion else blocked), rho
+        station = STATIONS[step.args[2]]
+        wp = np.array(WAYPOINTS[station.waypoint])
+        best = -math.inf
+        for offset in _SPOT_OFFSETS:
+            spot = np.array(station.spot) + (offset, 0.0)
+            approach = self._route([(here, wp), (wp, spot)], here, spot)
+            back = self._route([(spot, wp)], spot, wp)
+            if approach is None or back is None:
+                continue
+            legs = [Leg(approach, stop=True, dwell_steps=2), Leg(back, stop=last)]
+            motion, rho = self._check(legs)
+            best = max(best, rho)
+            if motion is not None:
+                return motion, [], rho
+        return None, [f"(no-safe-approach {ROBOT} {station.name})"], best
+
+    def _check(self, legs: list[Leg]) -> tuple[MotionPlan | None, float]:
+        return ground_legs(
+            self.env,
+            legs,
+            self.formula,
+            walker_horizon_s=self.config.walker_horizon_s,
+            max_wait_s=self.config.max_wait_s,
+        )
+
+    # ------------------------------------------------------------------ execution
+    def _step(self, action: int) -> None:
+        _, _, terminated, truncated, info = self.monitor.step(action)
+        self._latest = info["signals"]
+        self.vetoes += bool(info["shield"]["vetoed"])
+        if self.on_frame is not None:
+            frame = self.env.render()
+            if frame is not None:
+                self.on_frame(frame)
+        if terminated or truncated:
+            self.cause = info.get("collision_cause")
+            why = (
+                "mission complete"
+                if self.env.mission_done
+                else f"collision ({self.cause})"
+                if self.cause
+                else "episode step limit reached"
+            )
+            self.ended = (True, why)
+
+    def _tick_rho(self) -> float:
+        """The formula's robustness on the latest measured tick (the online monitor)."""
+        latest = {name: [self._latest[name]] for name in self.formula.signals}
+        return float(np.min(clause_robustness(self.formula, latest, 0)))
+
+    def _hold_until(self, until: float) -> None:
+        while self.now < until and self.ended is None and self.now < self.config.max_time_s:
+            self._step(int(Action.STOP))
+
+    def _execute(self, step: PlanStep, motion: MotionPlan) -> tuple[bool, list[str]]:
+        """Track ``motion``'s legs closed-loop through the shield; ``(finished, facts)``."""
+        env = self.env
+        budget = 2 * len(motion.actions) + 40
+        taken = 0
+        for _ in range(motion.wait_steps):
+            self._step(int(Action.STOP))
+            taken += 1
+        hold_steps = round(self.config.monitor_hold_s / env.limits.step_s)
+        held = 0
+        carrying = env.carrying
+        for leg in motion.legs:
+            dwelt = 0
+            while self.ended is None:
+                x, y, yaw, speed = (float(v[0]) for v in (env.state.x, env.state.y,
+                                                          env.state.yaw, env.state.speed))  # fmt: skip
+                to_end = math.hypot(leg.route[-1, 0] - x, leg.route[-1, 1] - y)
+                if leg.stop and speed < 0.05 and to_end <= 0.3:
+                    if dwelt >= leg.dwell_steps:
+                        break
+                    action, dwelt = int(Action.STOP), dwelt + 1
+                elif not leg.stop and to_end <= leg.pass_radius:
+                    break
+                else:
+                    action = track_action(env.limits, (x, y, yaw, speed), leg.route, stop=leg.stop)
+                rho_now = self._tick_rho()
+                if rho_now < 0 and held < hold_steps:
+                    if held == 0:
+                        self.holds += 1
+                        self._record("monitor_hold", action=str(step), rho=rho_now)
+                    action, held = int(Action.STOP), held + 1
+                elif rho_now >= 0:
+                    held = 0
+                self._step(action)
+                taken += 1
+                if taken > budget:
+                    return False, self._failure_facts(step)
+        if self.ended is not None:
+            return False, []
+        if step.action == "pick" and env.carrying == carrying:
+            return False, self._failure_facts(step)
+        if step.action == "drop" and env.carrying is not None:
+            return False, self._failure_facts(step)
+        return True, []
+
+    def _failure_facts(self, step: PlanStep) -> list[str]:
+        if step.action == "move":
+            _, a, b = step.args
+            # the robot is somewhere on the edge: plan on from whichever end is nearer
+            here = self.env.robot_position()
+            self.state.at = min((a, b), key=lambda w: math.dist(here, WAYPOINTS[w]))
+            return [f"(route-blocked {a} {b})", f"(route-blocked {b} {a})"]
+        return [f"(no-safe-approach {ROBOT} {step.args[2]})"]
+
+    # ------------------------------------------------------------------ the report
+    def _report(
+        self, seed: int, reason: str, remaining: list[PlanStep], wall: float
+    ) -> MissionReport:
+        metrics = self.env.metrics(self.cause)
+        moves_done = sum(a.startswith("(move") for a in self.executed)
+        moves_left = sum(s.action == "move" for s in remaining)
+        success = bool(metrics["success"]) and self.cause is None
+        return MissionReport(
+            mission=self.env.mission.name,
+            seed=seed,
+            pedestrians=len(self.env.humans_radius),
+            success=success,
+            reason=reason or "interrupted",
+            collision_cause=self.cause,
+            agent_collision=self.cause is not None and self.cause != "human_into_static",
+            metrics=metrics,
+            route_pct=100.0 * moves_done / max(1, moves_done + (0 if success else moves_left)),
+            replans=self.replans,
+            failure_facts=self.added,
+            executed=list(self.executed),
+            monitor_holds=self.holds,
+            shield_vetoes=self.vetoes,
+            plan_wall_s=self.plan_wall,
+            wall_s=wall,
+            sim_time_s=self.now,
+        )
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
