@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import unified_planning.model as up_model
 
 from evoplan_gym.atomic_io import atomic_write
 from evoplan_gym.envs.crowdnav.robot import Action
@@ -67,11 +68,10 @@ from evoplan_gym.envs.factory.warehouse import (
     WAYPOINTS,
     domain_path,
     navgrid,
-    problem_text,
 )
 from evoplan_gym.formula_file import as_formula
 from evoplan_gym.planner.budget import EvolutionConfig
-from evoplan_gym.planner.pddl import PlanStep, parse_problem_text, read_pddl
+from evoplan_gym.planner.pddl import PlanStep, load_problem
 from evoplan_gym.planner.solve import solve_problem
 from evoplan_gym.stl import Always, Atom, Formula, clause_robustness, conjuncts
 from evoplan_gym.wrappers.monitor import STLMonitor
@@ -91,13 +91,13 @@ class LoopConfig:
     """Settings of the execution loop."""
 
     formula: str = DEFAULT_FORMULA  # formula text or .stl path: Φ_mob
-    aisle_half_width: float = 1.3  # m, the corridor a move's route must stay in
+    aisle_half_width: float = 1.6  # m, the corridor a move's route must stay in
     walker_horizon_s: float = 3.0  # s, how far ahead walkers are predicted (constant velocity)
     max_wait_s: float = 6.0  # s, longest wait for the way to clear before an action is rejected
     fact_ttl_s: float = 30.0  # s of simulated time a failure fact holds
     max_replans: int = 40
     max_time_s: float = 600.0  # s of simulated time before the mission is given up
-    shield_horizon: int = 5  # steps the shield looks ahead
+    shield_horizon: int = 8  # steps the shield looks ahead (2 s: braking takes 1.4 s)
     monitor_hold_s: float = 2.0  # s the online monitor may hold the robot at a time
     planner_time_limit_s: float = 10.0
     seed: int = 0  # the planner's seed
@@ -193,7 +193,7 @@ class ExecutionLoop:
         self.monitor = STLMonitor(self.shield, self.formula)
         self.log_path = log_path
         self.on_frame = on_frame
-        self.domain_text = read_pddl(domain_path())
+        self._base: dict[Path, up_model.Problem] = {}
         self.log: list[dict[str, Any]] = []
 
     # ------------------------------------------------------------------ bookkeeping
@@ -301,17 +301,8 @@ class ExecutionLoop:
     def _plan(self) -> list[PlanStep] | str:
         """A plan from the committed state under the facts in force, or why there is none."""
         self._expire()
-        state = self.state
-        text = problem_text(
-            self.env.mission,
-            f"(at {ROBOT} {state.at})",
-            tuple(state.delivered),
-            state.holding is None,
-            tuple(sorted(self.facts)),
-            holding=state.holding,
-        )
         began = time.perf_counter()
-        problem = parse_problem_text(domain_path(), self.domain_text, "<loop>", text)
+        problem = self._problem()
         budget = EvolutionConfig(
             time_limit_s=self.config.planner_time_limit_s, seed=self.config.seed, improve_s=0.5
         )
@@ -328,6 +319,30 @@ class ExecutionLoop:
             "plan", solved=True, plan=[str(s) for s in steps], facts=facts, wall_s=round(elapsed, 4)
         )
         return steps
+
+    def _problem(self) -> up_model.Problem:
+        """The mission's problem (parsed once) from the committed state, facts in force added."""
+        path = self.env.mission_file
+        if path not in self._base:
+            self._base[path] = load_problem(domain_path(), path)
+        problem = self._base[path].clone()
+        state, obj = self.state, problem.object
+
+        def put(name: str, args: tuple[str, ...], value: bool) -> None:
+            problem.set_initial_value(problem.fluent(name)(*(obj(a) for a in args)), value)
+
+        for waypoint in WAYPOINTS:
+            put("at", (ROBOT, waypoint), waypoint == state.at)
+        put("hand-empty", (ROBOT,), state.holding is None)
+        for box, station in self.env.mission.boxes.items():
+            done = box in state.delivered
+            put("delivered", (box,), done)
+            put("holding", (ROBOT, box), box == state.holding)
+            put("box-at", (box, station), not done and box != state.holding)
+        for fact in self.facts:
+            name, *args = fact.strip("()").split()
+            put(name, tuple(args), True)
+        return problem
 
     def _commit(self, step: PlanStep) -> None:
         if step.action == "move":
@@ -357,6 +372,7 @@ class ExecutionLoop:
             people,
             radii,
             self.env.limits.radius + self.floor,
+            self.env.robot_position(),
         )
         return global_route(navgrid(), start, goal, region)
 
@@ -395,6 +411,7 @@ class ExecutionLoop:
             self.formula,
             walker_horizon_s=self.config.walker_horizon_s,
             max_wait_s=self.config.max_wait_s,
+            rho_now=self._tick_rho(),
         )
 
     # ------------------------------------------------------------------ execution

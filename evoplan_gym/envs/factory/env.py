@@ -73,7 +73,7 @@ class FactoryConfig:
     max_episode_steps: int = 2400  # 600 s of simulated time at 0.25 s a step
     goal_radius: float = 0.35  # m, how close to the dock counts as back
     station_radius: float = 0.4  # m, how close to a station's spot a stop must be
-    goal_distance_scale: float = 25.0  # m, normalisation of the goal distance observation
+    goal_distance_scale: float = 50.0  # m, normalisation of the goal distance observation
     observation: Literal["vector", "dict"] = "vector"
     robot: DiffDriveLimits = field(default_factory=DiffDriveLimits)
     sensing: SensorConfig = field(default_factory=SensorConfig)
@@ -131,7 +131,7 @@ class FactoryEnv(CrowdNavEnv):
             )
         self.render_mode = render_mode
         self._make_spaces()
-        self.mission, _ = resolve_mission(self.factory_config.mission)
+        self.mission, self.mission_file = resolve_mission(self.factory_config.mission)
 
     @staticmethod
     def default_config() -> dict[str, Any]:
@@ -149,7 +149,7 @@ class FactoryEnv(CrowdNavEnv):
         if unknown:
             raise ValueError(f"unknown reset option(s) {sorted(unknown)}; valid: 'workers', 'mission'")
         if "mission" in options:
-            self.mission, _ = resolve_mission(str(options["mission"]))
+            self.mission, self.mission_file = resolve_mission(str(options["mission"]))
         episode_seed = int(self.np_random.integers(2**31))
         start = (*WAYPOINTS[DOCK], 0.0)
         if "workers" in options:

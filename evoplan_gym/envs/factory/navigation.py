@@ -86,9 +86,12 @@ def admissible_region(
     people: np.ndarray,
     people_radius: np.ndarray,
     keep_out: float,
+    robot: np.ndarray,
 ) -> np.ndarray:
     """Free cells within ``half_width`` of any corridor segment ``(a, b)`` and at least
-    ``radius + keep_out`` from every person in ``people`` (rows x, y), as a (ny, nx) mask."""
+    ``radius + keep_out`` from every person in ``people`` (rows x, y), as a (ny, nx) mask. A
+    person the ``robot`` is already closer to than that keeps it out of the cells closer still
+    (a route may lead away from a person, never nearer)."""
     ny, nx = grid.shape
     centres = grid.cell_centres(*np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij"))
     inside = np.zeros((ny, nx), dtype=bool)
@@ -98,7 +101,10 @@ def admissible_region(
         near = np.hypot(*np.moveaxis(centres - a - t[..., None] * d, -1, 0)) <= half_width
         inside |= near
     for (px, py), radius in zip(people, people_radius, strict=True):
-        inside &= np.hypot(centres[..., 0] - px, centres[..., 1] - py) >= radius + keep_out
+        now = math.hypot(robot[0] - px, robot[1] - py) - grid.resolution
+        inside &= np.hypot(centres[..., 0] - px, centres[..., 1] - py) >= min(
+            radius + keep_out, now
+        )
     return inside & grid.free
 
 
@@ -107,17 +113,24 @@ def global_route(
 ) -> np.ndarray | None:
     """The geodesic route (P, 2) from ``start`` to ``goal`` through ``region`` (start and goal
     points included), or ``None`` when the goal cannot be reached inside it."""
-    free = region.copy()
-    iy, ix, inside = grid.cell_of(start)
-    if not bool(inside):
+    rows, cols = np.nonzero(region)
+    if rows.size == 0:
         return None
-    free[iy, ix] = True  # the robot stands there, whoever is near
-    sub = NavGrid(grid.clearance, grid.resolution, grid.width, grid.height,
-                  grid.surface_distance, free)  # fmt: skip
-    if not bool(sub.is_free(goal)):
+    # The search runs on the region's bounding box (plus a margin), a few thousand cells.
+    margin = 5
+    y0, x0 = max(0, rows.min() - margin), max(0, cols.min() - margin)
+    y1, x1 = min(region.shape[0], rows.max() + margin + 1), min(region.shape[1], cols.max() + margin + 1)
+    offset = np.array([x0, y0]) * grid.resolution
+    # A robot pressed against a wall or a person's keep-out starts from the clearance band
+    # beside the region, which the wavefront extends into (see NavGrid.distance_field).
+    sub = NavGrid(grid.clearance, grid.resolution, (x1 - x0) * grid.resolution,
+                  (y1 - y0) * grid.resolution, grid.surface_distance[y0:y1, x0:x1],
+                  region[y0:y1, x0:x1].copy())  # fmt: skip
+    local_goal, local_start = np.asarray(goal) - offset, np.asarray(start) - offset
+    if not bool(sub.is_free(local_goal)):
         return None
     try:
-        cells = sub.distance_field(goal).path(start)
+        cells = sub.distance_field(local_goal).path(local_start) + offset
     except ValueError:
         return None
     return np.concatenate([np.asarray(start, float)[None], cells[1:-1], np.asarray(goal)[None]])
@@ -242,10 +255,13 @@ def ground_legs(
     max_wait_s: float = 6.0,
     wait_step_s: float = 1.0,
     max_steps: int = 600,
+    rho_now: float = 0.0,
 ) -> tuple[MotionPlan | None, float]:
     """The first admissible :class:`MotionPlan` along ``legs`` from the env's current state,
     waiting 0, ``wait_step_s``, … up to ``max_wait_s`` first; ``(None, best rho)`` when none
-    is. The trace checked is the predicted one from the next tick on."""
+    is. The trace checked is the predicted one from the next tick on; it is admissible when its
+    robustness is at least ``min(0, rho_now)``, the formula's robustness on the present tick (a
+    robot a person has already come too close to may move away, not nearer)."""
     limits = env.limits
     people, velocities = env.human_states()
     best = -math.inf
@@ -261,7 +277,7 @@ def ground_legs(
         signals = {k: v[0] for k, v in env.signals_along(roll, future, future_vel).items()}
         rho = float(np.min(clause_robustness(formula, signals, 0)))
         best = max(best, rho)
-        if rho >= 0:
+        if rho >= min(0.0, rho_now):
             poses = np.stack([roll["x"][0], roll["y"][0], roll["yaw"][0]], axis=1)
             times = np.arange(1, len(actions) + 1) * limits.step_s
             return MotionPlan(actions, times, poses, signals, rho, wait, tuple(legs)), rho

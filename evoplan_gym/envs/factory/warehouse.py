@@ -1,13 +1,14 @@
 """The Factory-v0 warehouse: shelf rows, aisles, pick and drop stations, a dock, and its roadmap.
 
-One fixed floor (22.4 m x 16 m, the scale of the paper's Gazebo factory): five shelf rows
-(1.2 m x 8 m furniture boxes) leave six 2.5 m aisles running north-south between a 4 m cross
-aisle along the south wall and one along the north wall. The roadmap the PDDL planner moves on
-has a waypoint at each end of each aisle (``s0``-``s5`` south, ``n0``-``n5`` north); its edges
-are the aisles and the stretches of cross aisle between neighbouring waypoints. ``s0`` is the
-dock. A pick station sits against the north wall at the head of each aisle (``pick0``-``pick5``,
-reached from ``n0``-``n5``), two drop stations against the south wall (``drop4``, ``drop5``,
-reached from ``s4`` and ``s5``).
+One fixed floor, 40.8 m x 36 m, sized so that 50 workers give the paper's densest setting
+(0.043 people per m² of walkable floor, the paper's 0.041): nine shelf rows (1.2 m x 28 m
+furniture boxes) leave ten 3 m aisles running north-south between a 4 m cross aisle along the
+south wall and one along the north wall. The roadmap the PDDL planner moves on has a waypoint at
+each end of each aisle (``s0``-``s9`` south, ``n0``-``n9`` north); its edges are the aisles and
+the stretches of cross aisle between neighbouring waypoints. ``s0`` is the dock. A pick station
+sits against the north wall at the head of each aisle (``pick0``-``pick9``, reached from
+``n0``-``n9``), two drop stations against the south wall (``drop6``, ``drop8``, reached from
+``s6`` and ``s8``).
 
 Workers are :class:`~evoplan_gym.envs.crowdnav.episodes.HumanScript` rows, so CrowdNav's
 social-force crowd moves them: walkers pacing an aisle or a cross aisle, pickers standing at a
@@ -55,12 +56,19 @@ __all__ = [
     "warehouse_layout",
 ]
 
-WIDTH, HEIGHT = 22.4, 16.0
-SHELF_X = ((2.5, 3.7), (6.2, 7.4), (9.9, 11.1), (13.6, 14.8), (17.3, 18.5))
-SHELF_Y = (4.0, 12.0)
+_AISLES, _AISLE_WIDTH, _SHELF_WIDTH, _CROSS_AISLE = 10, 3.0, 1.2, 4.0
+WIDTH = _AISLES * _AISLE_WIDTH + (_AISLES - 1) * _SHELF_WIDTH
+HEIGHT = 36.0
+#: Each shelf row's x extent, m.
+SHELF_X = tuple(
+    (_AISLE_WIDTH + k * (_AISLE_WIDTH + _SHELF_WIDTH),
+     _AISLE_WIDTH + k * (_AISLE_WIDTH + _SHELF_WIDTH) + _SHELF_WIDTH)
+    for k in range(_AISLES - 1)
+)  # fmt: skip
+SHELF_Y = (_CROSS_AISLE, HEIGHT - _CROSS_AISLE)
 #: Centre line of each aisle (between the walls and shelf rows), m.
-AISLE_X = (1.25, 4.95, 8.65, 12.35, 16.05, 20.45)
-SOUTH_Y, NORTH_Y = 2.0, 14.0
+AISLE_X = tuple(_AISLE_WIDTH / 2 + k * (_AISLE_WIDTH + _SHELF_WIDTH) for k in range(_AISLES))
+SOUTH_Y, NORTH_Y = _CROSS_AISLE / 2, HEIGHT - _CROSS_AISLE / 2
 ROBOT = "robot1"
 DOCK = "s0"
 
@@ -94,7 +102,7 @@ STATIONS: dict[str, Station] = {
     },
     **{
         f"drop{i}": Station(f"drop{i}", f"s{i}", (AISLE_X[i], 0.8), drop=True)
-        for i in (4, 5)
+        for i in (6, 8)
     },
 }
 
@@ -109,11 +117,11 @@ class Mission:
 
 
 MISSIONS: dict[str, Mission] = {
-    "M1": Mission("M1", {"box1": "pick1"}, "one box from the second aisle's head"),
-    "M2": Mission("M2", {"box1": "pick3"}, "one box from the middle of the floor"),
-    "M3": Mission("M3", {"box1": "pick5"}, "one box from the far aisle"),
-    "M4": Mission("M4", {"box1": "pick0", "box2": "pick2"}, "two boxes, two trips"),
-    "M5": Mission("M5", {"box1": "pick4", "box2": "pick1"}, "two boxes, far then near"),
+    "M1": Mission("M1", {"box1": "pick2"}, "one box from a near aisle's head"),
+    "M2": Mission("M2", {"box1": "pick5"}, "one box from the middle of the floor"),
+    "M3": Mission("M3", {"box1": "pick9"}, "one box from the far aisle"),
+    "M4": Mission("M4", {"box1": "pick0", "box2": "pick4"}, "two boxes, two trips"),
+    "M5": Mission("M5", {"box1": "pick7", "box2": "pick3"}, "two boxes, far then near"),
 }
 
 
@@ -275,42 +283,20 @@ def resolve_mission(mission: str) -> tuple[Mission, Path]:
     )
 
 
-def mission_problem(mission: Mission, facts: tuple[str, ...] = ()) -> str:
-    """The PDDL problem of ``mission`` from the dock, with extra ``facts`` (failure atoms such
-    as ``(route-blocked n2 s2)``) in its initial state."""
-    return problem_text(mission, f"(at {ROBOT} {DOCK})", (), True, facts)
-
-
-def problem_text(
-    mission: Mission,
-    robot_at: str,
-    delivered: tuple[str, ...],
-    hand_empty: bool,
-    facts: tuple[str, ...],
-    holding: str | None = None,
-) -> str:
-    """The problem of ``mission`` from any state: where the robot is, what it carries, which
-    boxes are already delivered, and the failure ``facts`` in force."""
+def mission_problem(mission: Mission) -> str:
+    """The PDDL problem of ``mission``: the roadmap and stations, the robot at the dock with its
+    hand empty, each box at its pick station; every box delivered and the robot docked."""
     waypoints = " ".join(WAYPOINTS)
     stations = " ".join(STATIONS)
     boxes = " ".join(mission.boxes)
-    init = [robot_at]
+    init = [f"(at {ROBOT} {DOCK})", f"(hand-empty {ROBOT})"]
     for a, b in edges():
         init += [f"(edge {a} {b})", f"(edge {b} {a})"]
     for station in STATIONS.values():
         init.append(f"(attached {station.name} {station.waypoint})")
         if station.drop:
             init.append(f"(drop-station {station.name})")
-    for box, station_name in mission.boxes.items():
-        if box in delivered:
-            init.append(f"(delivered {box})")
-        elif box != holding:
-            init.append(f"(box-at {box} {station_name})")
-    if hand_empty:
-        init.append(f"(hand-empty {ROBOT})")
-    if holding is not None:
-        init.append(f"(holding {ROBOT} {holding})")
-    init += list(facts)
+    init += [f"(box-at {box} {station})" for box, station in mission.boxes.items()]
     goal = [f"(delivered {box})" for box in mission.boxes] + [f"(at {ROBOT} {DOCK})"]
     body = "\n    ".join(init)
     return (
