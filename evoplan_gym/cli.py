@@ -16,6 +16,7 @@ from typing import Any
 
 from evoplan_gym import __version__
 from evoplan_gym.eval.cli import add_commands as add_eval_commands
+from evoplan_gym.loop.cli import add_commands as add_loop_commands
 from evoplan_gym.mining.cli import add_commands as add_mining_commands
 from evoplan_gym.planner.cli import add_commands as add_planner_commands
 from evoplan_gym.policies.cli import add_commands as add_policy_commands
@@ -143,6 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_policy_commands(groups)
     add_mining_commands(groups)
     add_eval_commands(groups)
+    add_loop_commands(groups)
     return parser
 
 

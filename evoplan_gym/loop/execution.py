@@ -22,8 +22,9 @@ For a Factory-v0 mission (:class:`~evoplan_gym.envs.factory.env.FactoryEnv`):
    fact to wait for, past ``max_time_s`` or past ``max_replans``, ends with a report saying why.
 5. **Execute** under an online monitor: the env is wrapped in a
    :class:`~evoplan_gym.wrappers.ShieldWrapper` (which vetoes actions whose short predicted
-   rollout violates the formula) inside an :class:`~evoplan_gym.wrappers.STLMonitor`; the loop
-   recomputes the formula's robustness on each measured tick and holds the robot (STOP through
+   rollout violates the formula); above it, the loop recomputes the formula's robustness on each
+   measured tick (``info["signals"]``, as :class:`~evoplan_gym.wrappers.STLMonitor` reads them,
+   but per tick rather than over the whole episode each step) and holds the robot (STOP through
    the shield) for up to ``monitor_hold_s`` while it is negative.
 
 Every decision is a JSON line in the decision log (``log_path``): plans, dispatches with their
@@ -74,7 +75,6 @@ from evoplan_gym.planner.budget import EvolutionConfig
 from evoplan_gym.planner.pddl import PlanStep, load_problem
 from evoplan_gym.planner.solve import solve_problem
 from evoplan_gym.stl import Always, Atom, Formula, clause_robustness, conjuncts
-from evoplan_gym.wrappers.monitor import STLMonitor
 from evoplan_gym.wrappers.shield import ShieldWrapper
 
 __all__ = ["DEFAULT_FORMULA", "ExecutionLoop", "LoopConfig", "MissionReport", "clearance_floor"]
@@ -134,16 +134,18 @@ class MissionReport:
     mission: str
     seed: int
     pedestrians: int
-    success: bool
+    success: bool  # completed with no agent-initiated collision
+    completed: bool  # every box delivered and back at the dock
     reason: str
-    collision_cause: str | None
-    agent_collision: bool
+    collisions: int
+    agent_collisions: int  # contacts with the robot moving (not human_into_static)
     metrics: dict[str, Any]
     route_pct: float
     replans: int
     failure_facts: list[str]
     executed: list[str]
     monitor_holds: int
+    measured_rho: float
     shield_vetoes: int
     plan_wall_s: float
     wall_s: float
@@ -173,8 +175,8 @@ class ExecutionLoop:
     :param env: a :class:`FactoryEnv` (it is wrapped in the shield and the monitor here).
     :param config: the loop's settings.
     :param log_path: where the decision log goes (JSON lines), written when :meth:`run` ends.
-    :param on_frame: called with each rendered frame (``env`` made with ``render_mode=
-        "rgb_array"``), e.g. to record a GIF.
+    :param on_frame: called with a rendered frame every ``frame_every`` steps (``env`` made
+        with ``render_mode="rgb_array"``), e.g. to record a GIF.
     """
 
     def __init__(
@@ -184,15 +186,16 @@ class ExecutionLoop:
         *,
         log_path: str | os.PathLike[str] | None = None,
         on_frame: Callable[[np.ndarray], None] | None = None,
+        frame_every: int = 1,
     ) -> None:
         self.config = config or LoopConfig()
         self.env = env
         self.formula = as_formula(self.config.formula)
         self.floor = clearance_floor(self.formula)
         self.shield = ShieldWrapper(env, self.formula, horizon=self.config.shield_horizon)
-        self.monitor = STLMonitor(self.shield, self.formula)
         self.log_path = log_path
         self.on_frame = on_frame
+        self.frame_every = max(1, int(frame_every))
         self._base: dict[Path, up_model.Problem] = {}
         self.log: list[dict[str, Any]] = []
 
@@ -205,13 +208,14 @@ class ExecutionLoop:
         self.log.append({"t": round(self.now, 3), "event": event, **fields})
 
     # ------------------------------------------------------------------ the loop
-    def run(self, seed: int, *, workers: tuple[Any, ...] | None = None) -> MissionReport:
-        """Reset the env with ``seed`` (and scripted ``workers``, if given) and run the mission."""
+    def run(self, seed: int, *, options: dict[str, Any] | None = None) -> MissionReport:
+        """Reset the env with ``seed`` and ``options`` (``mission``, ``pedestrians`` or scripted
+        ``workers``, see :meth:`FactoryEnv.reset`) and run the mission."""
         start = time.perf_counter()
-        options = {"workers": workers} if workers is not None else None
-        _, info = self.monitor.reset(seed=seed, options=options)
+        _, info = self.shield.reset(seed=seed, options=options)
         self._latest: dict[str, float] = info["signals"]
         self.vetoes = 0
+        self.measured_rho = self._tick_rho()
         self.log = []
         self.state = _Symbolic()
         self.facts: dict[str, float] = {}  # fact -> expiry (s of simulated time)
@@ -221,7 +225,6 @@ class ExecutionLoop:
         self.holds = 0
         self.plan_wall = 0.0
         self.ended: tuple[bool, str] | None = None  # (terminated by the env, why) once over
-        self.cause: str | None = None
         remaining: list[PlanStep] = []
         reason = ""
         try:
@@ -416,23 +419,20 @@ class ExecutionLoop:
 
     # ------------------------------------------------------------------ execution
     def _step(self, action: int) -> None:
-        _, _, terminated, truncated, info = self.monitor.step(action)
+        _, _, terminated, truncated, info = self.shield.step(action)
         self._latest = info["signals"]
+        if "collision_cause" in info:
+            self._record("collision", cause=info["collision_cause"])
+        self.measured_rho = min(self.measured_rho, self._tick_rho())
         self.vetoes += bool(info["shield"]["vetoed"])
-        if self.on_frame is not None:
+        if self.on_frame is not None and self.env.steps % self.frame_every == 0:
             frame = self.env.render()
             if frame is not None:
                 self.on_frame(frame)
         if terminated or truncated:
-            self.cause = info.get("collision_cause")
-            why = (
-                "mission complete"
-                if self.env.mission_done
-                else f"collision ({self.cause})"
-                if self.cause
-                else "episode step limit reached"
-            )
-            self.ended = (True, why)
+            done = self.env.mission_done
+            self.ended = (True, "mission complete" if done else "episode ended: " + (
+                "collision" if terminated else "step limit reached"))  # fmt: skip
 
     def _tick_rho(self) -> float:
         """The formula's robustness on the latest measured tick (the online monitor)."""
@@ -501,24 +501,26 @@ class ExecutionLoop:
     def _report(
         self, seed: int, reason: str, remaining: list[PlanStep], wall: float
     ) -> MissionReport:
-        metrics = self.env.metrics(self.cause)
+        metrics = self.env.metrics()
         moves_done = sum(a.startswith("(move") for a in self.executed)
         moves_left = sum(s.action == "move" for s in remaining)
-        success = bool(metrics["success"]) and self.cause is None
+        completed = bool(metrics["success"])
         return MissionReport(
             mission=self.env.mission.name,
             seed=seed,
             pedestrians=len(self.env.humans_radius),
-            success=success,
+            success=completed and metrics["agent_collisions"] == 0,
+            completed=completed,
             reason=reason or "interrupted",
-            collision_cause=self.cause,
-            agent_collision=self.cause is not None and self.cause != "human_into_static",
+            collisions=metrics["collisions"],
+            agent_collisions=metrics["agent_collisions"],
             metrics=metrics,
-            route_pct=100.0 * moves_done / max(1, moves_done + (0 if success else moves_left)),
+            route_pct=100.0 * moves_done / max(1, moves_done + (0 if completed else moves_left)),
             replans=self.replans,
             failure_facts=self.added,
             executed=list(self.executed),
             monitor_holds=self.holds,
+            measured_rho=self.measured_rho,
             shield_vetoes=self.vetoes,
             plan_wall_s=self.plan_wall,
             wall_s=wall,

@@ -12,7 +12,8 @@ within ``station_radius`` of the pick station where the box waits; it is deliver
 stops there at a drop station. The goal of the observation (and of the progress reward) is the
 next target: the waiting box's station, else the nearest drop station while carrying, else the
 dock. The episode succeeds (terminates) when every box is delivered and the robot is back at the
-dock; touching a worker ends it as in CrowdNav. :mod:`evoplan_gym.loop` drives the same env from
+dock. A contact with a worker is counted with its CrowdNav cause (``info["collision_cause"]``)
+and the work goes on (``end_on_collision: true`` ends the episode, as CrowdNav does). :mod:`evoplan_gym.loop` drives the same env from
 a PDDL plan instead of a learned policy.
 
 Example::
@@ -26,7 +27,8 @@ Example::
     info["signals"]["ped_clearance"], info["mission"]["carrying"]
 
 ``reset(options={"workers": (HumanScript, ...)})`` replaces the seeded workers by a script (a
-blocked aisle, a worker parked at a station); ``options={"mission": "M3"}`` switches mission.
+blocked aisle, a worker parked at a station); ``options={"mission": "M3"}`` switches mission
+(it stays switched) and ``options={"pedestrians": 30}`` sets this episode's worker count.
 """
 
 from __future__ import annotations
@@ -70,12 +72,14 @@ class FactoryConfig:
     standing_fraction: float = 0.3  # share of workers standing at shelf faces, 0-1
     inattentive_fraction: float = 0.25  # share of workers who ignore the robot, 0-1
     human_motion: Literal["social_force", "static"] = "social_force"
+    end_on_collision: bool = False  # CrowdNav's rule; False: count contacts, carry on working
     max_episode_steps: int = 2400  # 600 s of simulated time at 0.25 s a step
     goal_radius: float = 0.35  # m, how close to the dock counts as back
     station_radius: float = 0.4  # m, how close to a station's spot a stop must be
     goal_distance_scale: float = 50.0  # m, normalisation of the goal distance observation
     observation: Literal["vector", "dict"] = "vector"
-    robot: DiffDriveLimits = field(default_factory=DiffDriveLimits)
+    # A warehouse robot drives slower than CrowdNav's 1 m/s: 0.8 m/s brakes within 0.46 m.
+    robot: DiffDriveLimits = field(default_factory=lambda: DiffDriveLimits(cruise_speed=0.8))
     sensing: SensorConfig = field(default_factory=SensorConfig)
     social_force: SocialForceParams = field(default_factory=SocialForceParams)
     reward: RewardConfig = field(default_factory=RewardConfig)
@@ -142,12 +146,19 @@ class FactoryEnv(CrowdNavEnv):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        """Start the mission at the dock; workers drawn from the seed, or ``options["workers"]``."""
+        """Start the mission at the dock; workers drawn from the seed (``options["pedestrians"]``
+        of them, default the config's), or ``options["workers"]``; ``options["mission"]``."""
         super(CrowdNavEnv, self).reset(seed=seed)
         options = options or {}
-        unknown = set(options) - {"workers", "mission"}
+        unknown = set(options) - {"workers", "mission", "pedestrians"}
         if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; valid: 'workers', 'mission'")
+            raise ValueError(
+                f"unknown reset option(s) {sorted(unknown)}; valid: 'workers', 'mission', "
+                "'pedestrians'"
+            )
+        count = int(options.get("pedestrians", self.factory_config.pedestrians))
+        if not 0 <= count <= MAX_HUMANS:
+            raise ValueError(f"options['pedestrians'] must be in 0..{MAX_HUMANS}, got {count}")
         if "mission" in options:
             self.mission, self.mission_file = resolve_mission(str(options["mission"]))
         episode_seed = int(self.np_random.integers(2**31))
@@ -161,12 +172,13 @@ class FactoryEnv(CrowdNavEnv):
         else:
             workers = generate_workers(
                 [episode_seed, 3],
-                self.factory_config.pedestrians,
+                count,
                 standing_fraction=self.factory_config.standing_fraction,
                 keep_clear=(start[:2],),
             )
         self.boxes: dict[str, str] = dict(self.mission.boxes)  # box -> station, robot, delivered
         self.carrying: str | None = None
+        self.collisions: list[str] = []  # the cause of each contact, in order
         goal = self._next_target()
         episode = Episode(
             episode_id=f"factory-{self.mission.name}-{episode_seed}",
@@ -240,8 +252,12 @@ class FactoryEnv(CrowdNavEnv):
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         obs, _, _, _, info = super().step(action)
         collided = "collision_cause" in info
-        event = None if collided else self._station_event()
-        done = not collided and self.mission_done
+        if collided:
+            self.collisions.append(info["collision_cause"])
+            self._contact = None  # a new contact is a new collision
+        ended = collided and self.factory_config.end_on_collision
+        event = None if ended else self._station_event()
+        done = not ended and self.mission_done
         if event is not None:
             self.goal = np.array(self._next_target())
             self.distance_field = _distance_field((float(self.goal[0]), float(self.goal[1])))
@@ -249,18 +265,23 @@ class FactoryEnv(CrowdNavEnv):
             obs = self._observation()
         rewards = info["rewards"]
         rewards["success"] = self.config.reward.success * ((event is not None) + done)
-        terminated = collided or done
+        terminated = ended or done
         truncated = not terminated and self.steps >= self.config.max_episode_steps
         info.pop("episode_metrics", None)
         if terminated or truncated:
-            info["episode_metrics"] = self.metrics(info.get("collision_cause"))
+            info["episode_metrics"] = self.metrics()
         info["mission"] = self._mission_info(event)
         return obs, float(sum(rewards.values())), terminated, truncated, info
 
-    def metrics(self, collision_cause: str | None = None) -> dict[str, Any]:
+    def metrics(self) -> dict[str, Any]:
         """The episode so far in CrowdNav's terms (success, path length, time, clearance, Hall
-        zone fractions, P_int), plus boxes delivered; what ``episode_metrics`` reports."""
-        metrics = self._episode_metrics(self.mission_done, collision_cause)
+        zone fractions, P_int; ``collision_cause`` the first contact's), plus ``collisions`` (every
+        contact), ``agent_collisions`` (those with the robot moving, i.e. not
+        ``human_into_static``) and boxes delivered; what ``episode_metrics`` reports."""
+        first = self.collisions[0] if self.collisions else None
+        metrics = self._episode_metrics(self.mission_done, first)
+        metrics["collisions"] = len(self.collisions)
+        metrics["agent_collisions"] = sum(c != "human_into_static" for c in self.collisions)
         metrics["delivered"] = sum(where == "delivered" for where in self.boxes.values())
         metrics["boxes"] = len(self.boxes)
         return metrics

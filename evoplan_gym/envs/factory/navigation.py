@@ -92,9 +92,18 @@ def admissible_region(
     ``radius + keep_out`` from every person in ``people`` (rows x, y), as a (ny, nx) mask. A
     person the ``robot`` is already closer to than that keeps it out of the cells closer still
     (a route may lead away from a person, never nearer)."""
+    ends = np.array([p for segment in corridor for p in segment], dtype=np.float64)
+    lo = np.floor((ends.min(axis=0) - half_width) / grid.resolution).astype(int)
+    hi = np.ceil((ends.max(axis=0) + half_width) / grid.resolution).astype(int) + 1
     ny, nx = grid.shape
-    centres = grid.cell_centres(*np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij"))
-    inside = np.zeros((ny, nx), dtype=bool)
+    x0, y0 = max(0, lo[0]), max(0, lo[1])
+    x1, y1 = min(nx, hi[0]), min(ny, hi[1])
+    out = np.zeros((ny, nx), dtype=bool)
+    if x1 <= x0 or y1 <= y0:
+        return out
+    # Only the corridor's bounding box is computed: the grid has ~150,000 cells.
+    centres = grid.cell_centres(*np.meshgrid(np.arange(y0, y1), np.arange(x0, x1), indexing="ij"))
+    inside = np.zeros(centres.shape[:2], dtype=bool)
     for a, b in corridor:
         d = b - a
         t = np.clip(((centres - a) @ d) / max(float(d @ d), 1e-12), 0.0, 1.0)
@@ -105,7 +114,8 @@ def admissible_region(
         inside &= np.hypot(centres[..., 0] - px, centres[..., 1] - py) >= min(
             radius + keep_out, now
         )
-    return inside & grid.free
+    out[y0:y1, x0:x1] = inside & grid.free[y0:y1, x0:x1]
+    return out
 
 
 def global_route(
