@@ -17,8 +17,10 @@ For a Factory-v0 mission (:class:`~evoplan_gym.envs.factory.env.FactoryEnv`):
    admissible route, ``(no-safe-approach robot1 S)`` when every approach to station ``S`` passes
    inside the clearance floor of an observed person.
 4. **Expiry rule**: a failure fact holds for ``fact_ttl_s`` seconds of simulated time after it
-   was added (a blocked aisle can clear); when no plan exists under the facts in force, the
-   robot waits (STOP) until the earliest one expires and replans. A mission with no plan and no
+   was added (a blocked aisle can clear), doubled for each earlier time the same fact was added
+   in this mission (a blockage seen again is trusted longer, so the loop cannot cycle between
+   detours whose facts keep expiring); when no plan exists under the facts in force, the robot
+   waits (STOP) until the earliest one expires and replans. A mission with no plan and no
    fact to wait for, past ``max_time_s`` or past ``max_replans``, ends with a report saying why.
 5. **Execute** under an online monitor: the env is wrapped in a
    :class:`~evoplan_gym.wrappers.ShieldWrapper` (which vetoes actions whose short predicted
@@ -275,9 +277,12 @@ class ExecutionLoop:
                 planned_steps=len(motion.actions),
             )
             done, facts = self._execute(step, motion)
-            if self.ended is not None:
+            if done:
+                self._commit(step)
+                plan = plan[1:]
+                remaining[:] = plan
                 continue
-            if not done:
+            if self.ended is None:
                 for fact in facts:
                     self._add_fact(fact)
                 self._record("abort", action=str(step), facts=facts)
@@ -285,10 +290,6 @@ class ExecutionLoop:
                     return f"replan limit {config.max_replans} reached"
                 self.replans += 1
                 plan = self._plan()
-                continue
-            self._commit(step)
-            plan = plan[1:]
-            remaining[:] = plan
 
     # ------------------------------------------------------------------ planning
     def _expire(self) -> None:
@@ -298,7 +299,10 @@ class ExecutionLoop:
                 self._record("expire", fact=fact)
 
     def _add_fact(self, fact: str) -> None:
-        self.facts[fact] = self.now + self.config.fact_ttl_s
+        """Hold ``fact`` for ``fact_ttl_s`` doubled for each earlier time it was added: a
+        blockage met again is trusted longer, so alternating detours cannot cycle forever."""
+        seen = self.added.count(fact)
+        self.facts[fact] = self.now + self.config.fact_ttl_s * 2.0**seen
         self.added.append(fact)
 
     def _plan(self) -> list[PlanStep] | str:
@@ -480,8 +484,8 @@ class ExecutionLoop:
                 taken += 1
                 if taken > budget:
                     return False, self._failure_facts(step)
-        if self.ended is not None:
-            return False, []
+        if self.ended is not None:  # docking ended the episode: the last move is done
+            return self.env.mission_done, []
         if step.action == "pick" and env.carrying == carrying:
             return False, self._failure_facts(step)
         if step.action == "drop" and env.carrying is not None:

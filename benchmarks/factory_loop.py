@@ -1,0 +1,27 @@
+"""Factory-v0 constrained execution loop: the mission table and the crowd-density sweep.
+
+Runs ``evoplan loop-sweep`` twice (resumable: an interrupted run picks up where it stopped):
+
+1. M1-M5 at 9-15 pedestrians (each seed draws its count from the range), seeds 0-4:
+   ``results/factory_missions.{jsonl,md}``;
+2. M1-M5 at 0, 10, 20, 30, 40, 50 pedestrians, seeds 0-1:
+   ``results/factory_density.{jsonl,md,png}`` (the four-panel figure).
+
+Each mission also runs pedestrian-free (the time reference). Real-time factors are measured in
+the same runs (simulated seconds per wall second: planning, grounding, checks and physics).
+
+    nice -n 10 python benchmarks/factory_loop.py
+"""
+
+from __future__ import annotations
+
+import sys
+
+from evoplan_gym.cli import main
+
+if __name__ == "__main__":
+    status = main(["loop-sweep", "--pedestrians", "9-15", "--seeds", "5",
+                   "--out", "results/factory_missions.jsonl"])  # fmt: skip
+    status |= main(["loop-sweep", "--pedestrians", "0,10,20,30,40,50", "--seeds", "2",
+                    "--out", "results/factory_density.jsonl"])  # fmt: skip
+    sys.exit(status)

@@ -1,0 +1,103 @@
+"""The execution loop on scripted floors: blocked aisles, parked workers, no plan at all.
+
+Workers hold still (``human_motion: static``), so each scenario is exact. The executed actions are
+replayed through the planner's own PDDL simulator, an independent check that the committed prefix
+is never re-run and that every replan starts where the prefix left the robot.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+
+from evoplan_gym.envs.crowdnav.episodes import HumanScript
+from evoplan_gym.envs.factory import warehouse as w
+from evoplan_gym.envs.factory.env import FactoryEnv
+from evoplan_gym.loop.execution import ExecutionLoop, LoopConfig
+from evoplan_gym.planner.grounding import GroundedTask
+from evoplan_gym.planner.pddl import load_problem, parse_plan_text
+
+
+def parked(x: float, y: float) -> HumanScript:
+    return HumanScript("standing", (x, y), (), 0.0, True, -1, 0.25)
+
+
+def blocked_aisle(k: int) -> tuple[HumanScript, ...]:
+    """Two people side by side across the middle of aisle ``k``: no 0.4 m way past them."""
+    x = w.AISLE_X[k]
+    return (parked(x - 0.75, 18.0), parked(x + 0.75, 18.0))
+
+
+def run(tmp_path, workers, mission="M1", **config):
+    env = FactoryEnv({"mission": mission, "human_motion": "static"})
+    log = tmp_path / "decisions.jsonl"
+    report = ExecutionLoop(env, LoopConfig(**config), log_path=log).run(
+        0, options={"workers": workers}
+    )
+    return report, [json.loads(line) for line in log.read_text().splitlines()]
+
+
+def replay(mission_path, executed):
+    """Apply the executed actions in the PDDL task; fails on any inapplicable (re-run) step."""
+    task = GroundedTask.from_problem(load_problem(w.domain_path(), mission_path))
+    state = task.initial_state
+    for step in parse_plan_text("\n".join(executed)):
+        action = task.lookup(step.action, step.args)
+        assert task.applicable(state, action), f"{step} re-run or out of order"
+        state = task.apply(state, action)
+    return task, state
+
+
+def test_a_blocked_aisle_yields_route_blocked_and_a_replan_through_another_aisle(tmp_path):
+    workers = sum((blocked_aisle(k) for k in range(4)), ())  # aisles 0-3 blocked
+    report, log = run(tmp_path, workers)
+    rejected = [e for e in log if e["event"] == "reject"]
+    assert rejected, "the first plan must try a blocked aisle"
+    aisle = re.compile(r"\(route-blocked ([sn])(\d) ([sn])(\d)\)")
+    blocked = {m.groups() for e in rejected for f in e["facts"] if (m := aisle.match(f))}
+    assert any(a != b and i == j and int(i) < 4 for a, i, b, j in blocked)
+    plans = [e for e in log if e["event"] == "plan" and e["solved"]]
+    assert len(plans) >= 2 and "(route-blocked" in " ".join(plans[-1]["facts"])
+    aisles_used = {
+        int(step[-2]) for step in report.executed
+        if re.fullmatch(r"\(move robot1 [sn](\d) [sn]\1\)", step)
+    }  # fmt: skip
+    assert aisles_used and min(aisles_used) >= 4  # every aisle move went through a free aisle
+    assert report.success and report.completed and report.collisions == 0
+    task, state = replay(w.mission_path("M1"), report.executed)
+    assert task.is_goal(state)
+
+
+def test_a_worker_parked_at_a_drop_station_yields_no_safe_approach_and_another_station(
+    tmp_path,
+):
+    report, log = run(tmp_path, (parked(*w.STATIONS["drop6"].spot),))
+    assert "(no-safe-approach robot1 drop6)" in report.failure_facts
+    drops = [step for step in report.executed if step.startswith("(drop")]
+    assert drops == ["(drop robot1 box1 drop8 s8)"]
+    assert report.success
+    # the committed prefix (move, pick, moves) was not re-run after the replan
+    task, state = replay(w.mission_path("M1"), report.executed)
+    assert task.is_goal(state)
+    commits = [e["action"] for e in log if e["event"] == "commit"]
+    assert commits == report.executed and len(set(commits[:3])) == 3
+
+
+def test_when_every_drop_station_is_taken_the_loop_waits_for_expiry_and_reports(tmp_path):
+    workers = (parked(*w.STATIONS["drop6"].spot), parked(*w.STATIONS["drop8"].spot))
+    report, log = run(tmp_path, workers, fact_ttl_s=60.0, max_time_s=300.0)
+    assert not report.success and report.reason == "mission time limit 300 s reached"
+    waits = [e for e in log if e["event"] == "wait"]
+    assert waits and all(e["until"] > e["t"] for e in waits)
+    assert any(e["event"] == "expire" for e in log)
+    assert report.route_pct < 100 and log[-1]["event"] == "end"
+
+
+def test_a_mission_with_no_admissible_plan_ends_with_the_proof(tmp_path):
+    text = w.mission_problem(w.MISSIONS["M1"]).replace("(attached pick2 n2)", "")
+    path = tmp_path / "unreachable.pddl"
+    path.write_text(text)
+    report, log = run(tmp_path, (), mission=str(path))
+    assert not report.success and report.reason.startswith("no admissible plan: ")
+    assert "unreachable" in report.reason
+    assert report.executed == [] and report.sim_time_s == 0.0
