@@ -20,8 +20,26 @@ import sys
 from evoplan_gym.cli import main
 
 if __name__ == "__main__":
-    status = main(["loop-sweep", "--pedestrians", "9-15", "--seeds", "5",
-                   "--out", "results/factory_missions.jsonl"])  # fmt: skip
-    status |= main(["loop-sweep", "--pedestrians", "0,10,20,30,40,50", "--seeds", "2",
-                    "--out", "results/factory_density.jsonl"])  # fmt: skip
+    status = main(
+        [
+            "loop-sweep",
+            "--pedestrians",
+            "9-15",
+            "--seeds",
+            "5",
+            "--out",
+            "results/factory_missions.jsonl",
+        ]
+    )
+    status |= main(
+        [
+            "loop-sweep",
+            "--pedestrians",
+            "0,10,20,30,40,50",
+            "--seeds",
+            "2",
+            "--out",
+            "results/factory_density.jsonl",
+        ]
+    )
     sys.exit(status)

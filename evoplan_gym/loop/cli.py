@@ -59,8 +59,10 @@ def _loop(args: argparse.Namespace) -> int:
         print(json.dumps(report.as_json(), indent=2))
     else:
         verdict = "SUCCESS" if report.success else "FAILED"
-        print(f"{verdict}: mission {report.mission}, seed {report.seed}, "
-              f"{report.pedestrians} pedestrians: {report.reason}")  # fmt: skip
+        print(
+            f"{verdict}: mission {report.mission}, seed {report.seed}, "
+            f"{report.pedestrians} pedestrians: {report.reason}"
+        )
         print(
             f"  time {metrics['time']:.1f} s, path {metrics['path_length']:.1f} m, route "
             f"{report.route_pct:.0f} %, replans {report.replans}, collisions {report.collisions} "
@@ -93,11 +95,19 @@ def _write_gif(path: str, frames: list[Any], fps: float) -> None:
 
     if not frames:
         raise ValueError("--record: no frames were rendered")
-    images = [Image.fromarray(frame).reduce(2).convert("P", palette=Image.Palette.ADAPTIVE)
-              for frame in frames]  # fmt: skip
+    images = [
+        Image.fromarray(frame).reduce(2).convert("P", palette=Image.Palette.ADAPTIVE)
+        for frame in frames
+    ]
     buffer = io.BytesIO()
-    images[0].save(buffer, format="GIF", save_all=True, append_images=images[1:],
-                   duration=round(1000 / fps), loop=0)  # fmt: skip
+    images[0].save(
+        buffer,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=round(1000 / fps),
+        loop=0,
+    )
     atomic_write(path, buffer.getvalue())
 
 
@@ -154,8 +164,11 @@ def add_commands(groups: Any) -> None:
             "it fails, 2 on bad input."
         ),
     )
-    loop.add_argument("--mission", default="M1",
-                      help="M1-M5, or the path of a problem file for the factory domain")  # fmt: skip
+    loop.add_argument(
+        "--mission",
+        default="M1",
+        help="M1-M5, or the path of a problem file for the factory domain",
+    )
     loop.add_argument("--pedestrians", type=int, default=12, help="workers on the floor (0-50)")
     loop.add_argument("--seed", type=int, default=0, help="seeds the workers")
     loop.add_argument("--record", metavar="OUT.gif", help="write a top-down GIF of the run")
@@ -175,9 +188,11 @@ def add_commands(groups: Any) -> None:
             "(.png)."
         ),
     )
-    sweep.add_argument("--pedestrians", default="0,10,20,30,40,50",
-                       help="counts and ranges, e.g. 0,10,20 or 9-15 (each seed draws its "
-                            "count from a range)")  # fmt: skip
+    sweep.add_argument(
+        "--pedestrians",
+        default="0,10,20,30,40,50",
+        help="counts and ranges, e.g. 0,10,20 or 9-15 (each seed draws its count from a range)",
+    )
     sweep.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 per setting")
     sweep.add_argument("--missions", default="M1,M2,M3,M4,M5")
     sweep.add_argument("--out", default="factory_sweep.jsonl", help="records file (JSON lines)")

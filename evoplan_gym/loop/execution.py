@@ -47,7 +47,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import unified_planning.model as up_model
@@ -100,6 +100,9 @@ class LoopConfig:
     max_replans: int = 40
     max_time_s: float = 600.0  # s of simulated time before the mission is given up
     shield_horizon: int = 8  # steps the shield looks ahead (2 s: braking takes 1.4 s)
+    # "min": the paper's rule; the clause-aware one stops deciding once a person is inside a
+    # clearance floor (a known limit of ShieldWrapper), which is when a worker walks into a robot
+    shield_decision: Literal["clause", "min"] = "min"
     monitor_hold_s: float = 2.0  # s the online monitor may hold the robot at a time
     planner_time_limit_s: float = 10.0
     seed: int = 0  # the planner's seed
@@ -194,7 +197,12 @@ class ExecutionLoop:
         self.env = env
         self.formula = as_formula(self.config.formula)
         self.floor = clearance_floor(self.formula)
-        self.shield = ShieldWrapper(env, self.formula, horizon=self.config.shield_horizon)
+        self.shield = ShieldWrapper(
+            env,
+            self.formula,
+            horizon=self.config.shield_horizon,
+            decision=self.config.shield_decision,
+        )
         self.log_path = log_path
         self.on_frame = on_frame
         self.frame_every = max(1, int(frame_every))
@@ -217,7 +225,7 @@ class ExecutionLoop:
         _, info = self.shield.reset(seed=seed, options=options)
         self._latest: dict[str, float] = info["signals"]
         self.vetoes = 0
-        self.measured_rho = self._tick_rho()
+        self.measured_rho = self._rho_before = self._tick_rho()
         self.log = []
         self.state = _Symbolic()
         self.facts: dict[str, float] = {}  # fact -> expiry (s of simulated time)
@@ -399,7 +407,7 @@ class ExecutionLoop:
         wp = np.array(WAYPOINTS[station.waypoint])
         best = -math.inf
         for offset in _SPOT_OFFSETS:
-            spot = np.array(station.spot) + (offset, 0.0)
+            spot = np.array(station.spot) + np.array([offset, 0.0])
             approach = self._route([(here, wp), (wp, spot)], here, spot)
             back = self._route([(spot, wp)], spot, wp)
             if approach is None or back is None:
@@ -423,7 +431,8 @@ class ExecutionLoop:
 
     # ------------------------------------------------------------------ execution
     def _step(self, action: int) -> None:
-        _, _, terminated, truncated, info = self.shield.step(action)
+        _, _, terminated, truncated, info = self.shield.step(np.int64(action))
+        self._rho_before = self._tick_rho()
         self._latest = info["signals"]
         if "collision_cause" in info:
             self._record("collision", cause=info["collision_cause"])
@@ -435,8 +444,12 @@ class ExecutionLoop:
                 self.on_frame(frame)
         if terminated or truncated:
             done = self.env.mission_done
-            self.ended = (True, "mission complete" if done else "episode ended: " + (
-                "collision" if terminated else "step limit reached"))  # fmt: skip
+            self.ended = (
+                True,
+                "mission complete"
+                if done
+                else "episode ended: " + ("collision" if terminated else "step limit reached"),
+            )
 
     def _tick_rho(self) -> float:
         """The formula's robustness on the latest measured tick (the online monitor)."""
@@ -461,8 +474,9 @@ class ExecutionLoop:
         for leg in motion.legs:
             dwelt = 0
             while self.ended is None:
-                x, y, yaw, speed = (float(v[0]) for v in (env.state.x, env.state.y,
-                                                          env.state.yaw, env.state.speed))  # fmt: skip
+                x, y, yaw, speed = (
+                    float(v[0]) for v in (env.state.x, env.state.y, env.state.yaw, env.state.speed)
+                )
                 to_end = math.hypot(leg.route[-1, 0] - x, leg.route[-1, 1] - y)
                 if leg.stop and speed < 0.05 and to_end <= 0.3:
                     if dwelt >= leg.dwell_steps:
@@ -473,7 +487,10 @@ class ExecutionLoop:
                 else:
                     action = track_action(env.limits, (x, y, yaw, speed), leg.route, stop=leg.stop)
                 rho_now = self._tick_rho()
-                if rho_now < 0 and held < hold_steps:
+                # Holding still helps when the robot closes in, not when a person closes in on
+                # a robot already stopped: then the tracker (and the shield) may move it away.
+                cornered = speed < 0.05 and rho_now < self._rho_before
+                if rho_now < 0 and held < hold_steps and not cornered:
                     if held == 0:
                         self.holds += 1
                         self._record("monitor_hold", action=str(step), rho=rho_now)

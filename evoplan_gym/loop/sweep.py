@@ -204,8 +204,11 @@ def density_figure(records: Sequence[dict[str, Any]], path: str | os.PathLike[st
 
     fig, axes = plt.subplots(1, 4, figsize=(16, 3.8), constrained_layout=True)
     ax = axes[0]
-    for key, label in (("social_frac", "social <3.6 m"), ("personal_frac", "personal <1.2 m"),
-                       ("intimate_frac", "intimate <0.45 m")):  # fmt: skip
+    for key, label in (
+        ("social_frac", "social <3.6 m"),
+        ("personal_frac", "personal <1.2 m"),
+        ("intimate_frac", "intimate <0.45 m"),
+    ):
         mean, sem = series(lambda r, k=key: 100 * r["metrics"][k])
         ax.errorbar(counts, mean, sem, marker="o", capsize=3, label=label)
     ax.set(title="(a) zone occupancy", ylabel="% of ticks")

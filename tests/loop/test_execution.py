@@ -59,9 +59,10 @@ def test_a_blocked_aisle_yields_route_blocked_and_a_replan_through_another_aisle
     plans = [e for e in log if e["event"] == "plan" and e["solved"]]
     assert len(plans) >= 2 and "(route-blocked" in " ".join(plans[-1]["facts"])
     aisles_used = {
-        int(step[-2]) for step in report.executed
+        int(step[-2])
+        for step in report.executed
         if re.fullmatch(r"\(move robot1 [sn](\d) [sn]\1\)", step)
-    }  # fmt: skip
+    }
     assert aisles_used and min(aisles_used) >= 4  # every aisle move went through a free aisle
     assert report.success and report.completed and report.collisions == 0
     task, state = replay(w.mission_path("M1"), report.executed)
@@ -97,7 +98,7 @@ def test_a_mission_with_no_admissible_plan_ends_with_the_proof(tmp_path):
     text = w.mission_problem(w.MISSIONS["M1"]).replace("(attached pick2 n2)", "")
     path = tmp_path / "unreachable.pddl"
     path.write_text(text)
-    report, log = run(tmp_path, (), mission=str(path))
+    report, _ = run(tmp_path, (), mission=str(path))
     assert not report.success and report.reason.startswith("no admissible plan: ")
     assert "unreachable" in report.reason
     assert report.executed == [] and report.sim_time_s == 0.0

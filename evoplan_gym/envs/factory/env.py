@@ -13,8 +13,8 @@ stops there at a drop station. The goal of the observation (and of the progress 
 next target: the waiting box's station, else the nearest drop station while carrying, else the
 dock. The episode succeeds (terminates) when every box is delivered and the robot is back at the
 dock. A contact with a worker is counted with its CrowdNav cause (``info["collision_cause"]``)
-and the work goes on (``end_on_collision: true`` ends the episode, as CrowdNav does). :mod:`evoplan_gym.loop` drives the same env from
-a PDDL plan instead of a learned policy.
+and the work goes on (``end_on_collision: true`` ends the episode, as CrowdNav does).
+:mod:`evoplan_gym.loop` drives the same env from a PDDL plan instead of a learned policy.
 
 Example::
 
@@ -51,7 +51,6 @@ from evoplan_gym.envs.factory.warehouse import (
     DOCK,
     STATIONS,
     WAYPOINTS,
-    Mission,
     generate_workers,
     navgrid,
     resolve_mission,
@@ -166,9 +165,7 @@ class FactoryEnv(CrowdNavEnv):
         if "workers" in options:
             workers = tuple(options["workers"])
             if not all(isinstance(w, HumanScript) for w in workers) or len(workers) > MAX_HUMANS:
-                raise TypeError(
-                    f"options['workers'] must be at most {MAX_HUMANS} HumanScript rows"
-                )
+                raise TypeError(f"options['workers'] must be at most {MAX_HUMANS} HumanScript rows")
         else:
             workers = generate_workers(
                 [episode_seed, 3],

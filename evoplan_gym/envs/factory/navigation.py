@@ -129,13 +129,21 @@ def global_route(
     # The search runs on the region's bounding box (plus a margin), a few thousand cells.
     margin = 5
     y0, x0 = max(0, rows.min() - margin), max(0, cols.min() - margin)
-    y1, x1 = min(region.shape[0], rows.max() + margin + 1), min(region.shape[1], cols.max() + margin + 1)
+    y1, x1 = (
+        min(region.shape[0], rows.max() + margin + 1),
+        min(region.shape[1], cols.max() + margin + 1),
+    )
     offset = np.array([x0, y0]) * grid.resolution
     # A robot pressed against a wall or a person's keep-out starts from the clearance band
     # beside the region, which the wavefront extends into (see NavGrid.distance_field).
-    sub = NavGrid(grid.clearance, grid.resolution, (x1 - x0) * grid.resolution,
-                  (y1 - y0) * grid.resolution, grid.surface_distance[y0:y1, x0:x1],
-                  region[y0:y1, x0:x1].copy())  # fmt: skip
+    sub = NavGrid(
+        grid.clearance,
+        grid.resolution,
+        (x1 - x0) * grid.resolution,
+        (y1 - y0) * grid.resolution,
+        grid.surface_distance[y0:y1, x0:x1],
+        region[y0:y1, x0:x1].copy(),
+    )
     local_goal, local_start = np.asarray(goal) - offset, np.asarray(start) - offset
     if not bool(sub.is_free(local_goal)):
         return None
@@ -201,8 +209,9 @@ def plan_legs(
     for leg in legs:
         dwelt = 0
         while True:
-            x, y, yaw, speed = (float(v[0]) for v in (current.x, current.y, current.yaw,
-                                                      current.speed))  # fmt: skip
+            x, y, yaw, speed = (
+                float(v[0]) for v in (current.x, current.y, current.yaw, current.speed)
+            )
             if _leg_done(leg, x, y, speed):
                 if dwelt >= leg.dwell_steps:
                     break
@@ -219,13 +228,21 @@ def plan_legs(
 def _advance(limits: DiffDriveLimits, state: RobotState, actions: np.ndarray) -> RobotState:
     roll = rollout(limits, state, actions[None])
     return RobotState(
-        roll["x"][:, -1], roll["y"][:, -1], roll["yaw"][:, -1], roll["speed"][:, -1],
-        roll["yaw_rate"][:, -1], roll["accel"][:, -1],
-    )  # fmt: skip
+        roll["x"][:, -1],
+        roll["y"][:, -1],
+        roll["yaw"][:, -1],
+        roll["speed"][:, -1],
+        roll["yaw_rate"][:, -1],
+        roll["accel"][:, -1],
+    )
 
 
 def predict_people(
-    positions: np.ndarray, velocities: np.ndarray, steps: int, step_s: float, walker_horizon_s: float
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    steps: int,
+    step_s: float,
+    walker_horizon_s: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """People's predicted positions and velocities (K, H, 2) at the next ``steps`` ticks: constant
     velocity up to ``walker_horizon_s``; beyond it, walkers are dropped (moved out of range) and

@@ -61,10 +61,12 @@ WIDTH = _AISLES * _AISLE_WIDTH + (_AISLES - 1) * _SHELF_WIDTH
 HEIGHT = 36.0
 #: Each shelf row's x extent, m.
 SHELF_X = tuple(
-    (_AISLE_WIDTH + k * (_AISLE_WIDTH + _SHELF_WIDTH),
-     _AISLE_WIDTH + k * (_AISLE_WIDTH + _SHELF_WIDTH) + _SHELF_WIDTH)
+    (
+        _AISLE_WIDTH + k * (_AISLE_WIDTH + _SHELF_WIDTH),
+        _AISLE_WIDTH + k * (_AISLE_WIDTH + _SHELF_WIDTH) + _SHELF_WIDTH,
+    )
     for k in range(_AISLES - 1)
-)  # fmt: skip
+)
 SHELF_Y = (_CROSS_AISLE, HEIGHT - _CROSS_AISLE)
 #: Centre line of each aisle (between the walls and shelf rows), m.
 AISLE_X = tuple(_AISLE_WIDTH / 2 + k * (_AISLE_WIDTH + _SHELF_WIDTH) for k in range(_AISLES))
@@ -100,10 +102,7 @@ STATIONS: dict[str, Station] = {
         f"pick{i}": Station(f"pick{i}", f"n{i}", (x, HEIGHT - 0.8), drop=False)
         for i, x in enumerate(AISLE_X)
     },
-    **{
-        f"drop{i}": Station(f"drop{i}", f"s{i}", (AISLE_X[i], 0.8), drop=True)
-        for i in (6, 8)
-    },
+    **{f"drop{i}": Station(f"drop{i}", f"s{i}", (AISLE_X[i], 0.8), drop=True) for i in (6, 8)},
 }
 
 
@@ -209,6 +208,7 @@ def generate_workers(
     taken = [np.array(p) for p in keep_clear]
     while len(workers) < count:
         standing = rng.random() < standing_fraction
+        waypoints: tuple[tuple[float, float], ...]
         if standing:
             start, waypoints = _picker_spot(rng), ()
         else:
@@ -217,7 +217,7 @@ def generate_workers(
             start = (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]))
             waypoints = (b, a)
         ok = bool(grid.clearance_at(np.array(start)) > 0.3) and all(
-            grid.clearance_at(np.array(w)) > 0.3 for w in waypoints
+            grid.clearance_at(np.array(point)) > 0.3 for point in waypoints
         )
         if not ok or any(np.hypot(*(np.array(start) - p)) < 1.5 for p in taken):
             continue

@@ -36,7 +36,7 @@ def test_a_mission_is_found_by_path_and_a_bad_name_is_refused(tmp_path):
     assert (mission.boxes, found) == ({"b7": "pick4"}, path)
     with pytest.raises(ValueError, match=r"unknown mission 'M9'.*'M1'"):
         w.resolve_mission("M9")
-    with pytest.raises(ValueError, match="pedestrians must be in 0..50"):
+    with pytest.raises(ValueError, match=r"pedestrians must be in 0\.\.50"):
         gym.make("evoplan/Factory-v0", config={"pedestrians": 51})
 
 
@@ -72,9 +72,14 @@ def test_stopping_at_the_stations_picks_and_delivers_and_docking_ends_the_missio
     events, terminated = [], False
     for goal in stops:
         region = nav.admissible_region(
-            w.navgrid(), [(env.robot_position(), np.array(goal))], 40.0,
-            np.empty((0, 2)), np.empty(0), 0.65, env.robot_position(),
-        )  # fmt: skip
+            w.navgrid(),
+            [(env.robot_position(), np.array(goal))],
+            40.0,
+            np.empty((0, 2)),
+            np.empty(0),
+            0.65,
+            env.robot_position(),
+        )
         route = nav.global_route(w.navgrid(), env.robot_position(), np.array(goal), region)
         assert route is not None
         actions = nav.plan_legs(env.limits, env.state, [nav.Leg(route, stop=True)], max_steps=900)
@@ -93,8 +98,9 @@ def test_a_grounded_plan_is_what_the_physics_executes_bit_for_bit():
     env = FactoryEnv({"pedestrians": 0})
     env.reset(seed=0)
     a, b = np.array(w.WAYPOINTS["s0"]), np.array(w.WAYPOINTS["n0"])
-    region = nav.admissible_region(w.navgrid(), [(a, b)], 1.6, np.empty((0, 2)), np.empty(0),
-                                   0.65, a)  # fmt: skip
+    region = nav.admissible_region(
+        w.navgrid(), [(a, b)], 1.6, np.empty((0, 2)), np.empty(0), 0.65, a
+    )
     route = nav.global_route(w.navgrid(), env.robot_position(), b, region)
     formula = parse("G(ped_clearance >= 0.4)")
     plan, rho = nav.ground_legs(env, [nav.Leg(route, stop=True)], formula)
