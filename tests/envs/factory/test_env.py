@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 import evoplan_gym  # noqa: F401  (registers the ids)
-from evoplan_gym.envs.crowdnav.episodes import HumanScript
 from evoplan_gym.envs.crowdnav.sensing import SIGNAL_NAMES
 from evoplan_gym.envs.factory import navigation as nav
 from evoplan_gym.envs.factory import warehouse as w
@@ -15,10 +14,6 @@ from evoplan_gym.envs.factory.env import FactoryEnv
 from evoplan_gym.planner.grounding import GroundedTask
 from evoplan_gym.planner.pddl import load_problem
 from evoplan_gym.stl import parse
-
-
-def standing(x: float, y: float) -> HumanScript:
-    return HumanScript("standing", (x, y), (), 0.0, True, -1, 0.25)
 
 
 @pytest.mark.parametrize("name", sorted(w.MISSIONS))
