@@ -7,6 +7,9 @@ One subpackage per env; each env module loads only on ``gym.make`` (or a direct 
   robot, crowd, sensing, layout and navgrid modules that later envs import.
 - ``evoplan/Driving-v0``: :class:`~evoplan_gym.envs.driving.DrivingEnv`, keyword driving
   through signalised intersections (highway-env) with CARLA-leaderboard scoring.
+- ``multi_crowdnav_v0`` (PettingZoo, not a Gymnasium id): N robots in a CrowdNav world,
+  ``from evoplan_gym.envs import multi_crowdnav_v0; multi_crowdnav_v0.parallel_env()``; the
+  package :mod:`evoplan_gym.envs.multi_crowdnav` (and PettingZoo) loads on that first access.
 
 ``import evoplan_gym`` registers the ids without importing gymnasium itself (so that the CLI and
 ``evoplan_gym.stl`` stay light): at once when gymnasium is already loaded, else right after
@@ -15,6 +18,7 @@ gymnasium's own import finishes.
 
 from __future__ import annotations
 
+import importlib
 import importlib.abc
 import importlib.machinery
 import importlib.util
@@ -23,13 +27,25 @@ import types
 from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["ENV_IDS", "register_envs", "register_when_gymnasium_loads"]
+__all__ = ["ENV_IDS", "multi_crowdnav_v0", "register_envs", "register_when_gymnasium_loads"]
 
 _ENTRY_POINTS = {
     "evoplan/CrowdNav-v0": "evoplan_gym.envs.crowdnav.env:CrowdNavEnv",
     "evoplan/Driving-v0": "evoplan_gym.envs.driving.env:DrivingEnv",
 }
 ENV_IDS: tuple[str, ...] = tuple(_ENTRY_POINTS)
+#: PettingZoo-style names (``<env>_v<N>``) -> the env package, imported on first access.
+_PETTINGZOO_ENVS = {"multi_crowdnav_v0": "evoplan_gym.envs.multi_crowdnav"}
+
+
+def __getattr__(name: str) -> Any:
+    """``multi_crowdnav_v0``: the env package, imported now (it needs the multiagent extra)."""
+    module = _PETTINGZOO_ENVS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = importlib.import_module(module)
+    globals()[name] = value
+    return value
 
 
 def register_envs() -> None:

@@ -1,0 +1,737 @@
+"""multi_crowdnav_v0: several robots with their own goals in one CrowdNav world (PettingZoo).
+
+The world is CrowdNav-v0's, built from the same modules: the layouts and episodes, the
+social-force crowd (which now yields to every robot), the differential-drive kinematics, and the
+sensing kernels, all called once for every robot at a time. Each agent (``robot_0`` ...) has
+CrowdNav-v0's observation and action spaces (other robots show in the human-range rays, as the
+discs they are), its own reward terms, termination and episode metrics, and reports every
+CrowdNav signal in ``infos[agent]["signals"]``, with the same definitions (``ped_*`` are humans
+only) plus two robot-robot signals:
+
+- ``robot_clearance``: surface to surface to the nearest other robot still running (m, capped at
+  ``sensing.sensor_range``);
+- ``robot_ttc``: time to touching another robot at the current velocities (s, capped at
+  ``sensing.ttc_cap``).
+
+Example::
+
+    from evoplan_gym.envs import multi_crowdnav_v0
+
+    env = multi_crowdnav_v0.parallel_env(num_robots=4, config={"num_humans": 20})
+    observations, infos = env.reset(seed=0)
+    while env.agents:
+        actions = {agent: env.action_space(agent).sample() for agent in env.agents}
+        observations, rewards, terminations, truncations, infos = env.step(actions)
+
+An agent leaves ``env.agents`` on reaching its goal or touching a human or another robot (its
+body is then taken off the floor: it blocks no one), or when the episode is truncated. Episodes
+are the CrowdNav split's, with more robots drawn per episode
+(:mod:`~evoplan_gym.envs.multi_crowdnav.episodes`); ``reset(options={"episode_id": ...})`` picks
+one, else the seed draws one. :meth:`MultiCrowdNavEnv.predict_signals` is the per-agent model a
+shield looks ahead with: constant-velocity humans, the agent's analytic rollout, and the other
+robots at constant velocity or, when given, under their already-chosen plans.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+import warnings
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+import pymunk
+import pymunk.batch
+from gymnasium import spaces
+
+from evoplan_gym.config import to_dict, with_overrides
+from evoplan_gym.envs.crowdnav.crowd import Crowd
+from evoplan_gym.envs.crowdnav.env import (
+    _HALL_ZONES,
+    _STANDING_RETURN_SPEED,
+    CrowdNavConfig,
+    _distance_field,
+    _resized_humans,
+)
+from evoplan_gym.envs.crowdnav.episodes import EpisodeSet, load_split, world
+from evoplan_gym.envs.crowdnav.layout import WALL_RADIUS
+from evoplan_gym.envs.crowdnav.robot import Action, RobotState, rollout, step_profile
+from evoplan_gym.envs.crowdnav.sensing import SIGNAL_NAMES, StaticScene, kinematic_signals
+from evoplan_gym.envs.multi_crowdnav.episodes import MultiEpisode, multi_episode
+from evoplan_gym.extras import require
+
+_pettingzoo = require("pettingzoo", "multiagent", "the multi-robot env multi_crowdnav_v0")
+from pettingzoo import ParallelEnv  # noqa: E402
+
+__all__ = ["ROBOT_SIGNALS", "SIGNAL_NAMES_MULTI", "MultiCrowdNavEnv"]
+
+#: The robot-robot signals added to CrowdNav's.
+ROBOT_SIGNALS = ("robot_clearance", "robot_ttc")
+#: Every signal of ``infos[agent]["signals"]``, in order.
+SIGNAL_NAMES_MULTI = (*SIGNAL_NAMES, *ROBOT_SIGNALS)
+_WALL, _ROBOT, _HUMAN = 1, 2, 3
+_OFF_FLOOR = pymunk.ShapeFilter(categories=0, mask=0)  # a finished robot collides with nothing
+
+
+def robot_signals(
+    pos: np.ndarray,
+    vel: np.ndarray,
+    others_pos: np.ndarray,
+    others_vel: np.ndarray,
+    radius: float,
+    cap: float,
+    ttc_cap: float,
+) -> dict[str, np.ndarray]:
+    """``robot_clearance`` and ``robot_ttc`` of M poses ``pos``/``vel`` (M, 2) among the other
+    robots ``others_pos``/``others_vel`` (M, R, 2), each (M,); the ttc is ``ped_ttc``'s rule
+    (first touch of two discs at constant velocities)."""
+    d = others_pos - pos[:, None, :]
+    centre = np.sqrt((d**2).sum(axis=-1))
+    reach = 2.0 * radius
+    clearance = np.minimum(centre - reach, cap).min(axis=1, initial=cap)
+    rel = others_vel - vel[:, None, :]
+    closing = -(d * rel).sum(axis=-1)
+    gap2 = centre**2 - reach**2
+    rel2 = (rel**2).sum(axis=-1)
+    disc = closing**2 - rel2 * gap2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        hit = (closing - np.sqrt(np.maximum(disc, 0.0))) / rel2
+    ttc = np.where((closing > 0) & (disc >= 0) & (rel2 > 0), hit, ttc_cap)
+    ttc = np.where(gap2 <= 0, 0.0, np.minimum(ttc, ttc_cap))
+    return {"robot_clearance": clearance, "robot_ttc": ttc.min(axis=1, initial=ttc_cap)}
+
+
+class MultiCrowdNavEnv(ParallelEnv[str, np.ndarray, np.int64]):
+    """N robots in one CrowdNav world; see the module docstring.
+
+    :param num_robots: how many robots (agents ``robot_0`` ... ``robot_{N-1}``).
+    :param config: CrowdNav-v0 settings (:class:`~evoplan_gym.envs.crowdnav.env.CrowdNavConfig`,
+        nested dicts merge), shared by every robot; ``observation`` must be ``"vector"``.
+    :param render_mode: ``"rgb_array"`` (a top-down frame) or ``None``.
+    """
+
+    metadata = {  # noqa: RUF012
+        "name": "multi_crowdnav_v0",
+        "render_modes": ["rgb_array"],
+        "render_fps": 4,
+        "is_parallelizable": True,
+    }
+    safe_action = int(Action.STOP)
+    signal_names = SIGNAL_NAMES_MULTI
+
+    def __init__(
+        self,
+        num_robots: int = 4,
+        config: dict[str, Any] | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if isinstance(num_robots, bool) or not isinstance(num_robots, int) or num_robots < 1:
+            raise ValueError(f"num_robots must be an int >= 1, got {num_robots!r}")
+        self.config: CrowdNavConfig = with_overrides(CrowdNavConfig, config)
+        if self.config.observation != "vector":
+            raise ValueError(
+                "multi_crowdnav_v0 supports observation: 'vector' only (each agent's CrowdNav-v0 "
+                f"vector), got {self.config.observation!r}"
+            )
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        self.num_robots = num_robots
+        self.limits = self.config.robot
+        self.possible_agents = [f"robot_{i}" for i in range(num_robots)]
+        self.agents: list[str] = []
+        self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
+        rays = self.config.sensing.num_rays
+        low = np.concatenate([[0.0, -1.0, -1.0, 0.0, -1.0], np.zeros(2 * rays)]).astype(np.float32)
+        self.observation_spaces = {
+            a: spaces.Box(low, np.ones_like(low), dtype=np.float32) for a in self.possible_agents
+        }
+        self.action_spaces = {a: spaces.Discrete(4) for a in self.possible_agents}
+        self.episodes: EpisodeSet = load_split(self.config.split)
+        self.episode: MultiEpisode | None = None
+        self._np_random, _ = gymnasium.utils.seeding.np_random(None)
+
+    @staticmethod
+    def default_config() -> dict[str, Any]:
+        """CrowdNav-v0's settings with their defaults, as a plain dict."""
+        return to_dict(CrowdNavConfig())
+
+    def observation_space(self, agent: str) -> spaces.Space[Any]:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Space[Any]:
+        return self.action_spaces[agent]
+
+    @property
+    def episode_ids(self) -> tuple[str, ...]:
+        """The seeded episode list: the CrowdNav split's IDs."""
+        return self.episodes.ids
+
+    # ------------------------------------------------------------------ episode set-up
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        """Start an episode: ``options["episode_id"]`` of the split, else one drawn by the seed."""
+        if seed is not None:
+            self._np_random, _ = gymnasium.utils.seeding.np_random(seed)
+        options = options or {}
+        unknown = set(options) - {"episode_id"}
+        if unknown:  # warned, not refused: PettingZoo's API test passes an arbitrary option
+            warnings.warn(
+                f"reset: ignoring unknown option(s) {sorted(unknown)}; valid: 'episode_id'",
+                stacklevel=2,
+            )
+        if "episode_id" in options:
+            base = self.episodes[options["episode_id"]]
+        else:
+            base = self.episodes.sample(self._np_random)
+        humans = base.humans
+        if self.config.num_humans is not None:
+            humans = _resized_humans(base, self.config.num_humans)
+        self.episode = multi_episode(base, self.num_robots, humans)
+        self.layout = world(base.layout_id, base.layout_seed)[0]
+        self.goals = np.array(self.episode.goals, dtype=np.float64)
+        self.fields = [
+            _distance_field(base.layout_id, base.layout_seed, (g[0], g[1]))
+            for g in self.episode.goals
+        ]
+        self.scene = StaticScene(
+            self.layout.segments,
+            wall_radius=WALL_RADIUS,
+            robot_radius=self.limits.radius,
+            sensing=self.config.sensing,
+        )
+        self._build_world(humans)
+        n = self.num_robots
+        # copied: at_rest shares one zeros array between speed, yaw_rate and accel
+        self.state = RobotState.at_rest(np.array(self.episode.starts)).copy()
+        self.agents = list(self.possible_agents)
+        self.live = np.ones(n, dtype=bool)
+        self.steps = 0
+        self._contact: list[tuple[str, float] | None] = [None] * n
+        self._touching_walls = np.zeros(n, dtype=np.int64)
+        self._new_wall_contacts = np.zeros(n, dtype=np.int64)
+        self._metrics = [
+            {
+                "wall_contacts": 0,
+                "path_length": 0.0,
+                "min_clearance": math.inf,
+                "min_robot_clearance": math.inf,
+                "zones": [0, 0, 0],
+                "p_int": 0.0,
+                "ticks": 0,
+            }
+            for _ in range(n)
+        ]
+        positions = self._positions()
+        self._geodesic = np.array(
+            [float(self.fields[i].distance_at(positions[i])) for i in range(n)]
+        )
+        zeros = np.zeros(n)
+        signals = self._signals(np.arange(n), zeros, zeros, zeros)
+        infos = {}
+        for i, agent in enumerate(self.possible_agents):
+            self._account_tick(i, signals[i])
+            infos[agent] = {"signals": signals[i], "episode_id": self.episode.episode_id}
+        return self._observations(np.arange(n)), infos
+
+    def _build_world(self, humans: Sequence[Any]) -> None:
+        attentive = np.array([h.attentive for h in humans], dtype=bool)
+        if self.config.inattentive_fraction is not None:
+            assert self.episode is not None
+            draws = np.random.default_rng([self.episode.episode.seed, 1]).random(len(humans))
+            attentive = draws >= self.config.inattentive_fraction
+        self.humans_radius = np.array([h.radius for h in humans], dtype=np.float64)
+        self.humans_attentive = attentive
+        self._start_delay_s = np.array([h.start_delay_s for h in humans], dtype=np.float64)
+        self.crowd = Crowd(
+            start=np.array([h.start for h in humans], dtype=np.float64).reshape(-1, 2),
+            waypoints=[np.array(h.waypoints, dtype=np.float64).reshape(-1, 2) for h in humans],
+            speed=np.array([h.speed if h.speed > 0 else _STANDING_RETURN_SPEED for h in humans]),
+            attentive=attentive,
+            radius=self.humans_radius,
+            group=np.array([h.group for h in humans], dtype=np.int64),
+            segments=self.layout.segments,
+            wall_radius=WALL_RADIUS,
+            params=self.config.social_force,
+        )
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        space.damping = 1.0
+        for x1, y1, x2, y2 in self.layout.segments:
+            wall = pymunk.Segment(space.static_body, (x1, y1), (x2, y2), WALL_RADIUS)
+            wall.collision_type = _WALL
+            space.add(wall)
+        self._human_shapes: set[pymunk.Shape] = set()
+        bodies = []
+        for human in humans:
+            body = pymunk.Body(70.0, math.inf)
+            body.position = human.start
+            disc = pymunk.Circle(body, human.radius)
+            disc.collision_type = _HUMAN
+            space.add(body, disc)
+            self._human_shapes.add(disc)
+            bodies.append(body)
+        assert self.episode is not None
+        self.robots: list[pymunk.Body] = []
+        self._robot_shapes: list[pymunk.Circle] = []
+        self._robot_of: dict[pymunk.Shape, int] = {}
+        for i, start in enumerate(self.episode.starts):
+            robot = pymunk.Body(50.0, math.inf)  # rows H..H+N-1 of the bulk buffers
+            robot.position = start[:2]
+            robot.angle = start[2]
+            disc = pymunk.Circle(robot, self.limits.radius)
+            disc.collision_type = _ROBOT
+            space.add(robot, disc)
+            self.robots.append(robot)
+            self._robot_shapes.append(disc)
+            self._robot_of[disc] = i
+            bodies.append(robot)
+        space.on_collision(_ROBOT, _HUMAN, begin=self._on_robot_human)
+        space.on_collision(_ROBOT, _ROBOT, begin=self._on_robot_robot)
+        space.on_collision(_ROBOT, _WALL, begin=self._on_wall_begin, separate=self._on_wall_end)
+        self.space = space
+        self._buffer = pymunk.batch.Buffer()
+        pymunk.batch.get_space_bodies(space, pymunk.batch.BodyFields.BODY_ID, self._buffer)
+        ids = np.frombuffer(self._buffer.int_buf(), dtype=np.uint64)
+        if ids[: len(bodies)].tolist() != [body.id for body in bodies]:
+            raise RuntimeError("pymunk.batch returned bodies out of insertion order")
+        self._bulk = np.zeros((len(ids), 4))
+        self._h = len(humans)
+        self.bodies = self._bulk[: self._h + self.num_robots]  # humans' rows, then the robots'
+        self._velocities = np.zeros((len(ids), 2))
+        self._write_buffer = pymunk.batch.Buffer()
+        self._read_bodies()
+
+    # ------------------------------------------------------------------ physics callbacks
+    def _on_robot_human(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
+        for shape in arbiter.shapes:
+            i = self._robot_of.get(shape)
+            if i is not None and self._contact[i] is None:
+                self._contact[i] = ("human", float(abs(self.robots[i].velocity)))
+
+    def _on_robot_robot(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
+        for shape in arbiter.shapes:
+            i = self._robot_of[shape]
+            if self._contact[i] is None:
+                self._contact[i] = ("robot", float(abs(self.robots[i].velocity)))
+
+    def _on_wall_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
+        i = next(self._robot_of[s] for s in arbiter.shapes if s in self._robot_of)
+        if self._touching_walls[i] == 0:
+            self._metrics[i]["wall_contacts"] += 1
+            self._new_wall_contacts[i] += 1
+        self._touching_walls[i] += 1
+
+    def _on_wall_end(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
+        i = next(self._robot_of[s] for s in arbiter.shapes if s in self._robot_of)
+        self._touching_walls[i] = max(0, self._touching_walls[i] - 1)
+
+    # ------------------------------------------------------------------ stepping
+    def _read_bodies(self) -> None:
+        self._buffer.clear()
+        fields = pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.VELOCITY
+        pymunk.batch.get_space_bodies(self.space, fields, self._buffer)
+        self._bulk[:] = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 4)
+
+    def _positions(self) -> np.ndarray:
+        return np.stack([self.state.x, self.state.y], axis=1)
+
+    def _action(self, agent: str, actions: Mapping[str, Any]) -> int:
+        if agent not in actions:
+            raise ValueError(f"step: no action for live agent {agent!r}; give one for each agent")
+        action = actions[agent]
+        try:
+            index = operator.index(action)
+        except TypeError:
+            index = int(np.asarray(action).reshape(-1)[0]) if np.size(action) == 1 else -1
+        if not 0 <= index < 4:
+            raise ValueError(
+                f"actions[{agent!r}] must be an int in 0..3 (STOP/FORWARD/LEFT/RIGHT), "
+                f"got {action!r}"
+            )
+        return index
+
+    def step(
+        self, actions: dict[str, Any]
+    ) -> tuple[
+        dict[str, np.ndarray],
+        dict[str, float],
+        dict[str, bool],
+        dict[str, bool],
+        dict[str, dict[str, Any]],
+    ]:
+        if self.episode is None or not self.agents:
+            raise RuntimeError("call reset() before step() (every agent is done)")
+        unknown = set(actions) - set(self.agents)
+        if unknown:
+            raise ValueError(f"step: actions for agents not running: {sorted(unknown)}")
+        live = np.array([self._index[a] for a in self.agents])
+        chosen = np.array([self._action(a, actions) for a in self.agents])
+        limits, state = self.limits, self.state
+        profiles = [
+            step_profile(limits, state.speed[i], state.yaw_rate[i], int(a))
+            for i, a in zip(live.tolist(), chosen.tolist(), strict=True)
+        ]
+        h = self._h
+        bodies = self.bodies
+        robot_rows = bodies[h + live]
+        if self.config.human_motion == "social_force" and h:
+            self._velocities[:h] = self.crowd.desired_velocities(
+                bodies[:h, :2],
+                bodies[:h, 2:],
+                robot_rows[:, :2],
+                robot_rows[:, 2:],
+                limits.radius,
+                dt=limits.step_s,
+            )
+            waiting = self._start_delay_s > self.steps * limits.step_s
+            self._velocities[:h][waiting] = 0.0
+        else:
+            self._velocities[:h] = 0.0
+        self._write_buffer.set_float_buf(self._velocities)
+        pymunk.batch.set_space_bodies(
+            self.space, pymunk.batch.BodyFields.VELOCITY, self._write_buffer
+        )
+        touched = self._touching_walls[live] > 0
+        self._new_wall_contacts[:] = 0
+        starts = [self.robots[i].position for i in live.tolist()]
+        headings = [self.robots[i].angle for i in live.tolist()]
+        dt = limits.dt
+        for sub in range(limits.substeps):
+            for k, i in enumerate(live.tolist()):
+                robot = self.robots[i]
+                if self._contact[i] is not None:
+                    robot.velocity, robot.angular_velocity = (0.0, 0.0), 0.0
+                    continue
+                headings[k] = heading = robot.angle
+                speed = float(profiles[k][0][sub])
+                robot.velocity = (speed * math.cos(heading), speed * math.sin(heading))
+                robot.angular_velocity = float(profiles[k][1][sub])
+            self.space.step(dt)
+            touched |= self._touching_walls[live] > 0
+        self._read_bodies()
+
+        n = len(live)
+        accel, jerk = np.empty(n), np.empty(n)
+        for k, i in enumerate(live.tolist()):
+            robot = self.robots[i]
+            end_speed = float(profiles[k][0][-1])
+            if touched[k]:  # blocked: what the robot really did, not its wheel command
+                heading = headings[k]
+                measured = robot.velocity.x * math.cos(heading) + robot.velocity.y * math.sin(
+                    heading
+                )
+                end_speed = min(end_speed, max(0.0, measured))
+            accel[k] = (end_speed - float(state.speed[i])) / limits.step_s
+            jerk[k] = (accel[k] - float(state.accel[i])) / limits.step_s
+            state.x[i], state.y[i] = robot.position.x, robot.position.y
+            state.yaw[i], state.speed[i] = robot.angle, end_speed
+            state.yaw_rate[i], state.accel[i] = float(profiles[k][1][-1]), accel[k]
+            self._metrics[i]["path_length"] += float(abs(robot.position - starts[k]))
+        self.steps += 1
+        _, cmd_yaw_rate = limits.commands(chosen)
+        signals = self._signals(live, accel, jerk, cmd_yaw_rate)
+
+        weights = self.config.reward
+        rewards: dict[str, float] = {}
+        terminations: dict[str, bool] = {}
+        truncations: dict[str, bool] = {}
+        infos: dict[str, dict[str, Any]] = {}
+        done = []
+        for k, i in enumerate(live.tolist()):
+            agent = self.possible_agents[i]
+            self._account_tick(i, signals[k])
+            position = (state.x[i], state.y[i])
+            geodesic = float(self.fields[i].distance_at(np.array(position)))
+            progress = self._geodesic[i] - geodesic if math.isfinite(geodesic) else 0.0
+            if math.isfinite(geodesic):
+                self._geodesic[i] = geodesic
+            to_goal = math.hypot(position[0] - self.goals[i, 0], position[1] - self.goals[i, 1])
+            reached = to_goal <= self.config.goal_radius
+            contact = self._contact[i]
+            collided = contact is not None
+            terms = {
+                "progress": weights.progress * progress,
+                "success": weights.success * reached,
+                "collision": weights.collision * collided,
+                "wall_contact": weights.wall_contact * int(self._new_wall_contacts[i]),
+                "step": weights.step,
+            }
+            terminated = bool(reached or collided)
+            truncated = not terminated and self.steps >= self.config.max_episode_steps
+            info: dict[str, Any] = {"signals": signals[k], "rewards": terms}
+            if contact is not None:
+                info["collision_with"] = contact[0]
+            if terminated or truncated:
+                info["episode_metrics"] = self._episode_metrics(i, reached)
+                done.append(i)
+            rewards[agent] = float(sum(terms.values()))
+            terminations[agent], truncations[agent], infos[agent] = terminated, truncated, info
+        observations = self._observations(live)
+        for i in done:
+            self._take_off(i)
+        return observations, rewards, terminations, truncations, infos
+
+    def _take_off(self, i: int) -> None:
+        """Robot ``i`` is done: it leaves the agents and the floor (it collides with nothing)."""
+        self.live[i] = False
+        self.agents.remove(self.possible_agents[i])
+        robot = self.robots[i]
+        robot.velocity, robot.angular_velocity = (0.0, 0.0), 0.0
+        self._robot_shapes[i].filter = _OFF_FLOOR
+        self.space.reindex_shapes_for_body(robot)
+
+    def _account_tick(self, i: int, signals: Mapping[str, float]) -> None:
+        metrics = self._metrics[i]
+        clearance = signals["ped_clearance"]
+        metrics["min_clearance"] = min(metrics["min_clearance"], clearance)
+        metrics["min_robot_clearance"] = min(
+            metrics["min_robot_clearance"], signals["robot_clearance"]
+        )
+        for z, zone in enumerate(_HALL_ZONES):
+            metrics["zones"][z] += clearance < zone
+        metrics["p_int"] += max(0.0, 1.2 - clearance)
+        metrics["ticks"] += 1
+
+    def _episode_metrics(self, i: int, success: bool) -> dict[str, Any]:
+        """CrowdNav-v0's per-episode metrics, with what the robot collided with."""
+        metrics = self._metrics[i]
+        contact = self._contact[i]
+        intimate, personal, social = (count / metrics["ticks"] for count in metrics["zones"])
+        return {
+            "success": bool(success),
+            "collision": contact is not None,
+            "collision_with": None if contact is None else contact[0],
+            "human_collision": contact is not None and contact[0] == "human",
+            "robot_collision": contact is not None and contact[0] == "robot",
+            "wall_contacts": int(metrics["wall_contacts"]),
+            "path_length": float(metrics["path_length"]),
+            "time": self.steps * self.limits.step_s,
+            "min_clearance": float(metrics["min_clearance"]),
+            "min_robot_clearance": float(metrics["min_robot_clearance"]),
+            "intimate_frac": intimate,
+            "personal_frac": personal,
+            "social_frac": social,
+            "p_int": float(metrics["p_int"]),
+        }
+
+    # ------------------------------------------------------------------ signals and observations
+    def _others(self, i: int) -> np.ndarray:
+        """Indices of the running robots other than ``i``."""
+        others = np.flatnonzero(self.live)
+        return others[others != i]
+
+    def _signals(
+        self, robots: np.ndarray, accel: np.ndarray, jerk: np.ndarray, cmd_yaw_rate: np.ndarray
+    ) -> list[dict[str, float]]:
+        """Every signal of each robot in ``robots`` (the measured state)."""
+        state, h = self.state, self._h
+        humans = self.bodies[:h]
+        m = len(robots)
+        pos = np.stack([state.x[robots], state.y[robots]], axis=1)
+        yaw, speed = state.yaw[robots], state.speed[robots]
+        world = self.scene.signals(
+            pos,
+            yaw,
+            speed,
+            np.broadcast_to(humans[None, :, :2], (m, h, 2)),
+            np.broadcast_to(humans[None, :, 2:], (m, h, 2)),
+            self.humans_radius,
+        )
+        own = kinematic_signals(
+            self.limits, speed, state.yaw_rate[robots], accel, jerk, cmd_yaw_rate
+        )
+        vel = speed[:, None] * np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
+        rows = self.bodies[h:]
+        out = []
+        for k, i in enumerate(robots.tolist()):
+            others = self._others(i)
+            pair = robot_signals(
+                pos[k : k + 1],
+                vel[k : k + 1],
+                rows[None, others, :2],
+                rows[None, others, 2:],
+                self.limits.radius,
+                self.config.sensing.sensor_range,
+                self.config.sensing.ttc_cap,
+            )
+            merged = {**own, **world}
+            values = {name: float(merged[name][k]) for name in SIGNAL_NAMES}
+            values.update({name: float(pair[name][0]) for name in ROBOT_SIGNALS})
+            out.append(values)
+        return out
+
+    def _observations(self, robots: np.ndarray) -> dict[str, np.ndarray]:
+        state, cfg, h = self.state, self.config, self._h
+        out = {}
+        for i in robots.tolist():
+            others = self._others(i)
+            discs = np.concatenate([self.bodies[:h, :2], self.bodies[h + others, :2]])
+            radii = np.concatenate([self.humans_radius, np.full(len(others), self.limits.radius)])
+            pos = np.array([state.x[i], state.y[i]])
+            yaw = float(state.yaw[i])
+            to_goal = self.goals[i] - pos
+            bearing = math.atan2(to_goal[1], to_goal[0]) - yaw
+            walls, peds = self.scene.rays(pos, yaw, discs, radii)
+            rays = len(walls)
+            vector = np.empty(5 + 2 * rays, dtype=np.float32)
+            vector[0] = min(float(np.hypot(*to_goal)) / cfg.goal_distance_scale, 1.0)
+            vector[1] = math.cos(bearing)
+            vector[2] = math.sin(bearing)
+            vector[3] = min(state.speed[i] / self.limits.cruise_speed, 1.0)
+            vector[4] = min(max(state.yaw_rate[i] / self.limits.turn_rate, -1.0), 1.0)
+            vector[5 : 5 + rays] = walls
+            vector[5 + rays :] = peds
+            vector[5:] /= cfg.sensing.sensor_range
+            out[self.possible_agents[i]] = vector
+        return out
+
+    # ------------------------------------------------------------------ the predictive model
+    def _rollout(self, robots: np.ndarray, actions: np.ndarray) -> dict[str, np.ndarray]:
+        """Analytic rollout of robot ``robots[n]`` under ``actions[n]`` (N, K)."""
+        state = self.state
+        start = RobotState(*(getattr(state, f)[robots] for f in RobotState.__dataclass_fields__))
+        return rollout(self.limits, start, actions)
+
+    def predict_signals(
+        self,
+        agent: str,
+        actions: np.ndarray,
+        plans: Mapping[str, Sequence[int]] | None = None,
+    ) -> dict[str, np.ndarray]:
+        """Every signal of ``agent`` over the next K steps of each of its plans ``actions``
+        (N, K), as :meth:`CrowdNavEnv.predict_signals` does for one robot.
+
+        :param plans: agent -> the K-step plan another running robot is known to follow (a
+            higher-priority robot's chosen plan; shorter plans hold their last action); every
+            other robot moves at constant velocity, as the humans do. Pure: nothing of the env
+            changes.
+        """
+        if self.episode is None:
+            raise RuntimeError("call reset() before predicting")
+        i = self._index[agent]
+        actions = np.asarray(actions)
+        if actions.ndim != 2 or actions.dtype.kind not in "iu":
+            raise ValueError(
+                f"actions must be an (N, K) integer array, got {actions.dtype} {actions.shape}"
+            )
+        if actions.size and (actions.min() < 0 or actions.max() > 3):
+            raise ValueError("actions must be in 0..3 (STOP/FORWARD/LEFT/RIGHT)")
+        n, k = actions.shape
+        roll = self._rollout(np.full(n, i), actions)
+        h = self._h
+        humans = self.bodies[:h]
+        times = np.arange(1, k + 1) * self.limits.step_s
+        future = humans[None, :, :2] + times[:, None, None] * humans[None, :, 2:]  # (K, H, 2)
+        m = n * k
+        x, y, yaw, speed = (roll[f].ravel() for f in ("x", "y", "yaw", "speed"))
+        pos = np.stack([x, y], axis=1)
+        world = self.scene.signals(
+            pos,
+            yaw,
+            speed,
+            np.broadcast_to(future, (n, *future.shape)).reshape(m, -1, 2),
+            np.broadcast_to(humans[:, 2:], (m, h, 2)),
+            self.humans_radius,
+        )
+        own = kinematic_signals(
+            self.limits,
+            roll["speed"],
+            roll["yaw_rate"],
+            roll["accel"],
+            roll["jerk"],
+            roll["cmd_yaw_rate"],
+        )
+        others_pos, others_vel = self._others_future(i, k, plans or {})
+        pair = robot_signals(
+            pos,
+            speed[:, None] * np.stack([np.cos(yaw), np.sin(yaw)], axis=1),
+            np.broadcast_to(others_pos[None], (n, *others_pos.shape)).reshape(m, -1, 2),
+            np.broadcast_to(others_vel[None], (n, *others_vel.shape)).reshape(m, -1, 2),
+            self.limits.radius,
+            self.config.sensing.sensor_range,
+            self.config.sensing.ttc_cap,
+        )
+        out = {name: value.reshape(n, k) for name, value in world.items()}
+        out.update(own)
+        out.update(pair)
+        return {
+            name: np.asarray(out[name], dtype=np.float64).reshape(n, k)
+            for name in SIGNAL_NAMES_MULTI
+        }
+
+    def _others_future(
+        self, i: int, k: int, plans: Mapping[str, Sequence[int]]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and velocities (K, R, 2) of the other running robots over K steps."""
+        others = self._others(i)
+        rows = self.bodies[self._h + others]
+        times = np.arange(1, k + 1) * self.limits.step_s
+        pos = rows[None, :, :2] + times[:, None, None] * rows[None, :, 2:]
+        vel = np.broadcast_to(rows[None, :, 2:], pos.shape).copy()
+        planned = [
+            (column, list(plans[self.possible_agents[j]]))
+            for column, j in enumerate(others.tolist())
+            if self.possible_agents[j] in plans
+        ]
+        if planned:
+            sequences = np.array(
+                [
+                    (plan + [plan[-1]] * k)[:k] if plan else [self.safe_action] * k
+                    for _, plan in planned
+                ],
+                dtype=np.int64,
+            )
+            roll = self._rollout(others[[c for c, _ in planned]], sequences)
+            columns = [c for c, _ in planned]
+            pos[:, columns, 0], pos[:, columns, 1] = roll["x"].T, roll["y"].T
+            heading = roll["yaw"].T
+            vel[:, columns, 0] = roll["speed"].T * np.cos(heading)
+            vel[:, columns, 1] = roll["speed"].T * np.sin(heading)
+        return pos, vel
+
+    # ------------------------------------------------------------------ rendering
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None or self.episode is None:
+            return None
+        from evoplan_gym.envs.crowdnav.render import render_topdown
+
+        h, live = self._h, np.flatnonzero(self.live)
+        state = self.state
+        return render_topdown(
+            width_m=self.layout.width,
+            height_m=self.layout.height,
+            segments=self.layout.segments,
+            furniture=self.layout.furniture,
+            humans_pos=self.bodies[:h, :2],
+            humans_vel=self.bodies[:h, 2:],
+            humans_radius=self.humans_radius,
+            humans_attentive=self.humans_attentive,
+            robots_pose=np.stack([state.x[live], state.y[live], state.yaw[live]], axis=1),
+            robot_radius=self.limits.radius,
+            goals=self.goals[live],
+        )
+
+    def close(self) -> None:
+        """Nothing to release (no window)."""
+
+
+def parallel_env(
+    num_robots: int = 4, config: dict[str, Any] | None = None, render_mode: str | None = None
+) -> MultiCrowdNavEnv:
+    """The PettingZoo ``ParallelEnv`` (see :class:`MultiCrowdNavEnv`)."""
+    return MultiCrowdNavEnv(num_robots, config, render_mode)
+
+
+def env(
+    num_robots: int = 4, config: dict[str, Any] | None = None, render_mode: str | None = None
+) -> Any:
+    """The AEC form, through PettingZoo's ``parallel_to_aec`` converter."""
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    return parallel_to_aec(parallel_env(num_robots, config, render_mode))
