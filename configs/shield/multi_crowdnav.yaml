@@ -1,7 +1,7 @@
 # Shield settings for multi_crowdnav_v0 (evoplan_gym.wrappers.multi_shield), read strictly by
 # PriorityShield.from_config / IndependentShields.from_config(env, path, profile=...): one
 # ShieldWrapper decision per robot, with configs/shield/crowdnav.yaml's settings.
-formula: ../formulas/multi_crowdnav.stl   # paper_scand plus the same floors towards other robots
+formula: ../formulas/multi_crowdnav.stl   # crowdnav_pedestrian plus the same floors towards other robots
 horizon: 5          # K, predicted steps per candidate (0.25 s each: 1.25 s ahead)
 alpha: 0.0
 beam_width: null    # null: single-step MPC

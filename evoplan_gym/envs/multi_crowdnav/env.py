@@ -328,6 +328,8 @@ class MultiCrowdNavEnv(ParallelEnv[str, np.ndarray, np.int64]):
         self._touching_walls[i] += 1
 
     def _on_wall_end(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
+        if space is not self.space:  # a previous episode's space, separating as it is freed
+            return
         i = next(self._robot_of[s] for s in arbiter.shapes if s in self._robot_of)
         self._touching_walls[i] = max(0, self._touching_walls[i] - 1)
 

@@ -1,0 +1,242 @@
+"""Multi-robot crowds: unshielded vs independent vs priority shields, and the step cost.
+
+Four robots, each driven by ``crowdnav-ppo`` (shared weights, a memory per robot), among 20
+humans on val_unseen episodes drawn evenly over all 60 layouts; the same episodes and seeds for
+each condition (paired). Conditions run chunk by chunk (10 episodes of each in turn), so every
+run file holds the same episodes whenever the run stops; rerunning the command resumes, and the
+table is rewritten after each chunk from the episodes all three runs hold:
+
+- ``results/runs/multi_crowdnav_ppo_{off,independent,priority}.jsonl``: per-episode records;
+- ``results/multi_crowdnav.json`` and ``.md``: rates, and each paired difference with its 95% CI
+  (McNemar on per-episode outcomes, paired bootstrap over episodes for per-robot rates);
+- ``results/multi_crowdnav_step_cost.json`` (``--step-cost``): ms per ``step`` of the 4-robot
+  env against CrowdNav-v0's, both with 20 humans, the same seeded random actions, no policy.
+
+Usage::
+
+    nice -n 10 python benchmarks/multi_crowdnav.py --step-cost
+    nice -n 10 python benchmarks/multi_crowdnav.py --episodes 200
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evoplan_gym.atomic_io import atomic_write
+from evoplan_gym.eval.multi import (
+    MULTI_OUTCOMES,
+    MULTI_RATES,
+    MultiCondition,
+    episode_refs,
+    multi_deltas,
+    multi_summary,
+    run_multi_eval,
+)
+from evoplan_gym.eval.records import read_records
+from evoplan_gym.eval.stats import pair_records
+
+SHIELD = "configs/shield/multi_crowdnav.yaml"
+LABELS = ("off", "independent", "priority")
+ENV_CONFIG = {"num_humans": 20}
+
+
+def conditions(num_robots: int, policy: str) -> dict[str, MultiCondition]:
+    return {
+        "off": MultiCondition(num_robots, ENV_CONFIG, policy),
+        "independent": MultiCondition(num_robots, ENV_CONFIG, policy, SHIELD, "independent"),
+        "priority": MultiCondition(num_robots, ENV_CONFIG, policy, SHIELD, "priority"),
+    }
+
+
+def table(runs: Path, command: str) -> dict[str, Any]:
+    """Summaries and paired deltas on the episodes all three runs hold."""
+    records = {label: read_records(runs / f"multi_crowdnav_ppo_{label}.jsonl") for label in LABELS}
+    shared = set.intersection(*({r["episode_id"] for r in rs} for rs in records.values()))
+    common = {k: [r for r in v if r["episode_id"] in shared] for k, v in records.items()}
+    off = common["off"]
+    out: dict[str, Any] = {
+        "command": command,
+        "episodes": len(shared),
+        "layouts": len({r["stratum"] for r in off}),
+        "summary": {label: multi_summary(rs) for label, rs in common.items()},
+        "deltas": {
+            "independent_vs_off": multi_deltas(common["independent"], off),
+            "priority_vs_off": multi_deltas(common["priority"], off),
+            "priority_vs_independent": multi_deltas(common["priority"], common["independent"]),
+        },
+    }
+    t, c = pair_records(common["priority"], off)
+    out["paired_ids_match"] = [r["episode_id"] for r in t] == [r["episode_id"] for r in c]
+    return out
+
+
+def markdown(result: dict[str, Any]) -> str:
+    lines = [
+        f"Made by `{result['command']}` ({result['episodes']} paired episodes over "
+        f"{result['layouts']} layouts; 4 robots x crowdnav-ppo, 20 humans, val_unseen).",
+        "",
+        "| run | collision ep% | robot-robot ep% | robot-human ep% | SR robot% | CT robot% "
+        "| robot-robot robot% | robot-human robot% | veto% |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for label, s in result["summary"].items():
+        cells = [s[f"{o}_episode_pct"] for o in MULTI_OUTCOMES] + [
+            s[f"{r}_pct"] for r in MULTI_RATES
+        ]
+        lines.append(
+            f"| {label} | " + " | ".join(f"{v:.1f}" for v in [*cells, s["veto_rate_pct"]]) + " |"
+        )
+    lines += [
+        "",
+        "Paired differences, percentage points [95% CI] ('ns': the CI contains 0). Per-episode "
+        "outcomes: McNemar; per-robot rates: paired bootstrap over episodes.",
+        "",
+        "| comparison | "
+        + " | ".join(f"d {o} ep" for o in MULTI_OUTCOMES)
+        + " | "
+        + " | ".join(f"d {r}" for r in MULTI_RATES)
+        + " |",
+        "|---|" + "---|" * (len(MULTI_OUTCOMES) + len(MULTI_RATES)),
+    ]
+    for name, d in result["deltas"].items():
+        cells = []
+        for o in MULTI_OUTCOMES:
+            x = d[f"d_{o}_episode"]
+            ns = "" if x["significant"] else " ns"
+            cells.append(
+                f"{x['delta_pp']:+.1f} [{x['ci_low_pp']:+.1f}, {x['ci_high_pp']:+.1f}]{ns}"
+            )
+        for r in MULTI_RATES:
+            x = d[f"d_{r}"]
+            ns = "" if x["significant"] else " ns"
+            cells.append(f"{x['delta']:+.1f} [{x['ci_low']:+.1f}, {x['ci_high']:+.1f}]{ns}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def evaluate(args: argparse.Namespace, command: str) -> None:
+    import torch
+
+    torch.set_num_threads(1)  # one process on a shared machine
+    runs = Path(args.runs)
+    runs.mkdir(parents=True, exist_ok=True)
+    conds = conditions(args.num_robots, args.policy)
+    from evoplan_gym.eval.episodes import stratified
+
+    refs = stratified(episode_refs(conds["off"].make_env()), args.episodes, seed=0)
+    ids = [ref.episode_id for ref in refs]
+    for start in range(0, len(ids), args.chunk):
+        chunk = ids[start : start + args.chunk]
+        for label, condition in conds.items():
+            began = time.perf_counter()
+            run_multi_eval(
+                condition,
+                runs / f"multi_crowdnav_ppo_{label}.jsonl",
+                episode_ids=chunk,
+                progress=False,
+            )
+            print(
+                f"episodes {start + len(chunk)}/{len(ids)} {label}: "
+                f"{time.perf_counter() - began:.1f} s",
+                flush=True,
+            )
+        result = table(runs, command)
+        atomic_write(Path(args.out) / "multi_crowdnav.json", json.dumps(result, indent=2) + "\n")
+        atomic_write(Path(args.out) / "multi_crowdnav.md", markdown(result))
+    print(markdown(table(runs, command)))
+
+
+def step_cost(args: argparse.Namespace, command: str) -> None:
+    """ms per step of the N-robot env and of CrowdNav-v0, same episodes, random actions."""
+    import gymnasium as gym
+
+    import evoplan_gym  # noqa: F401  (registers the env ids)
+    from evoplan_gym.envs import multi_crowdnav_v0
+
+    config = {"split": "val_unseen", **ENV_CONFIG}
+    single = gym.make("evoplan/CrowdNav-v0", config=config).unwrapped
+    multi = multi_crowdnav_v0.parallel_env(args.num_robots, config)
+    episodes = multi.episode_ids[:: max(1, len(multi.episode_ids) // args.cost_episodes)]
+    rng = np.random.default_rng(0)
+    timings: dict[str, list[float]] = {"single": [], "multi": []}
+
+    def run_single(episode_id: str) -> None:
+        single.reset(seed=0, options={"episode_id": episode_id})
+        for _ in range(args.cost_steps):
+            began = time.perf_counter()
+            _, _, terminated, truncated, _ = single.step(int(rng.integers(4)))
+            timings["single"].append(time.perf_counter() - began)
+            if terminated or truncated:
+                single.reset(seed=0, options={"episode_id": episode_id})
+
+    def run_multi(episode_id: str) -> None:
+        multi.reset(seed=0, options={"episode_id": episode_id})
+        for _ in range(args.cost_steps):
+            actions = {a: int(rng.integers(4)) for a in multi.agents}
+            began = time.perf_counter()
+            multi.step(actions)
+            timings["multi"].append(time.perf_counter() - began)
+            if not multi.agents:
+                multi.reset(seed=0, options={"episode_id": episode_id})
+
+    run_single(episodes[0])  # compile and warm the caches
+    run_multi(episodes[0])
+    timings = {"single": [], "multi": []}
+    for episode_id in episodes[: args.cost_episodes]:  # interleaved: the same machine load
+        run_single(episode_id)
+        run_multi(episode_id)
+    single_ms = 1e3 * float(np.median(timings["single"]))
+    multi_ms = 1e3 * float(np.median(timings["multi"]))
+    result = {
+        "command": command,
+        "machine": platform.processor() or platform.machine(),
+        "num_robots": args.num_robots,
+        "num_humans": ENV_CONFIG["num_humans"],
+        "episodes": len(episodes[: args.cost_episodes]),
+        "steps_each": len(timings["single"]),
+        "single_ms_median": single_ms,
+        "multi_ms_median": multi_ms,
+        "single_ms_mean": 1e3 * float(np.mean(timings["single"])),
+        "multi_ms_mean": 1e3 * float(np.mean(timings["multi"])),
+        "ratio_median": multi_ms / single_ms,
+        "bar": "multi <= 2x single",
+    }
+    atomic_write(
+        Path(args.out) / "multi_crowdnav_step_cost.json", json.dumps(result, indent=2) + "\n"
+    )
+    print(
+        f"CrowdNav-v0: {single_ms:.3f} ms/step; {args.num_robots} robots: {multi_ms:.3f} ms/step "
+        f"(x{multi_ms / single_ms:.2f})"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--episodes", type=int, default=200, help="paired episodes (default 200)")
+    parser.add_argument("--chunk", type=int, default=10, help="episodes per condition in turn")
+    parser.add_argument("--num-robots", type=int, default=4)
+    parser.add_argument("--policy", default="crowdnav-ppo")
+    parser.add_argument("--runs", default="results/runs", help="folder of the run files")
+    parser.add_argument("--out", default="results", help="folder of the tables")
+    parser.add_argument("--step-cost", action="store_true", help="measure the step cost only")
+    parser.add_argument("--cost-episodes", type=int, default=20)
+    parser.add_argument("--cost-steps", type=int, default=100)
+    args = parser.parse_args()
+    import sys
+
+    command = " ".join(["python benchmarks/multi_crowdnav.py", *sys.argv[1:]])
+    if args.step_cost:
+        step_cost(args, command)
+    else:
+        evaluate(args, command)
+
+
+if __name__ == "__main__":
+    main()
