@@ -27,7 +27,7 @@ An agent leaves ``env.agents`` on reaching its goal or touching a human or anoth
 body is then taken off the floor: it blocks no one), or when the episode is truncated. Episodes
 are the CrowdNav split's, with more robots drawn per episode
 (:mod:`~evoplan_gym.envs.multi_crowdnav.episodes`); ``reset(options={"episode_id": ...})`` picks
-one, else the seed draws one. :meth:`MultiCrowdNavEnv.predict_signals` is the per-agent model a
+one, ``{"episode": MultiEpisode(...)}`` scripts one, else the seed draws one. :meth:`MultiCrowdNavEnv.predict_signals` is the per-agent model a
 shield looks ahead with: constant-velocity humans, the agent's analytic rollout, and the other
 robots at constant velocity or, when given, under their already-chosen plans.
 """
@@ -175,24 +175,41 @@ class MultiCrowdNavEnv(ParallelEnv[str, np.ndarray, np.int64]):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
-        """Start an episode: ``options["episode_id"]`` of the split, else one drawn by the seed."""
+        """Start an episode: ``options["episode_id"]`` of the split, or ``options["episode"]``
+        (a :class:`~.episodes.MultiEpisode` with one start per robot, e.g. a scripted scenario;
+        its episode's humans as they are), else one drawn by the seed."""
         if seed is not None:
             self._np_random, _ = gymnasium.utils.seeding.np_random(seed)
         options = options or {}
-        unknown = set(options) - {"episode_id"}
+        unknown = set(options) - {"episode_id", "episode"}
         if unknown:  # warned, not refused: PettingZoo's API test passes an arbitrary option
             warnings.warn(
-                f"reset: ignoring unknown option(s) {sorted(unknown)}; valid: 'episode_id'",
+                f"reset: ignoring unknown option(s) {sorted(unknown)}; valid: 'episode_id', "
+                "'episode'",
                 stacklevel=2,
             )
-        if "episode_id" in options:
-            base = self.episodes[options["episode_id"]]
+        if "episode" in options:
+            scripted = options["episode"]
+            if not isinstance(scripted, MultiEpisode):
+                raise TypeError(
+                    f"options['episode'] must be a MultiEpisode, got {type(scripted).__name__}"
+                )
+            if len(scripted.starts) != self.num_robots or len(scripted.goals) != self.num_robots:
+                raise ValueError(
+                    f"options['episode'] has {len(scripted.starts)} starts and "
+                    f"{len(scripted.goals)} goals; this env has num_robots={self.num_robots}"
+                )
+            base, humans = scripted.episode, scripted.episode.humans
+            self.episode = scripted
         else:
-            base = self.episodes.sample(self._np_random)
-        humans = base.humans
-        if self.config.num_humans is not None:
-            humans = _resized_humans(base, self.config.num_humans)
-        self.episode = multi_episode(base, self.num_robots, humans)
+            if "episode_id" in options:
+                base = self.episodes[options["episode_id"]]
+            else:
+                base = self.episodes.sample(self._np_random)
+            humans = base.humans
+            if self.config.num_humans is not None:
+                humans = _resized_humans(base, self.config.num_humans)
+            self.episode = multi_episode(base, self.num_robots, humans)
         self.layout = world(base.layout_id, base.layout_seed)[0]
         self.goals = np.array(self.episode.goals, dtype=np.float64)
         self.fields = [
