@@ -27,9 +27,10 @@ An agent leaves ``env.agents`` on reaching its goal or touching a human or anoth
 body is then taken off the floor: it blocks no one), or when the episode is truncated. Episodes
 are the CrowdNav split's, with more robots drawn per episode
 (:mod:`~evoplan_gym.envs.multi_crowdnav.episodes`); ``reset(options={"episode_id": ...})`` picks
-one, ``{"episode": MultiEpisode(...)}`` scripts one, else the seed draws one. :meth:`MultiCrowdNavEnv.predict_signals` is the per-agent model a
-shield looks ahead with: constant-velocity humans, the agent's analytic rollout, and the other
-robots at constant velocity or, when given, under their already-chosen plans.
+one, ``{"episode": MultiEpisode(...)}`` scripts one, else the seed draws one.
+:meth:`MultiCrowdNavEnv.predict_signals` is the per-agent model a shield looks ahead with:
+constant-velocity humans, the agent's analytic rollout, and the other robots at constant
+velocity or, when given, under their already-chosen plans.
 """
 
 from __future__ import annotations
