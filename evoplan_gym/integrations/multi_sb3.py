@@ -2,10 +2,13 @@
 
 SuperSuit turns the PettingZoo parallel env into a vector env whose slots are the agents
 (``pettingzoo_env_to_vec_env_v1``), so one SB3 policy learns from every robot's experience and
-drives each of them. A robot that finished keeps its slot with zero observations and rewards
-until the episode ends (``black_death_v3``): SB3 needs a fixed number of slots. SuperSuit's own
-SB3 wrapper calls ``seed()`` on a vector env that no longer has one (SB3 >= 2 seeds on the next
-``reset``); :func:`sb3_vec_env` wraps it so that ``PPO(..., seed=0)`` works and is reproducible.
+drives each of them. SB3 needs a fixed number of slots, so a robot that finished keeps its
+slot with zero observations and rewards until the last robot is done, when the episode ends for
+every slot (SuperSuit's ``black_death_v3`` would do this, but 3.11.0 ends the episode only when
+every agent is terminated *and* truncated at once, so with robots finishing at different steps
+it never resets; :class:`_FixedSlots` is the few lines it needs). SuperSuit's SB3 wrapper also
+calls ``seed()`` on a vector env that no longer has one (SB3 >= 2 seeds on the next ``reset``);
+:func:`sb3_vec_env` fixes that so that ``PPO(..., seed=0)`` runs and reproduces.
 
 Example::
 
@@ -22,9 +25,42 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from evoplan_gym.extras import require
 
 __all__ = ["sb3_vec_env"]
+
+
+def _fixed_slots(env: Any) -> Any:
+    """``env`` with every possible agent in every step until the last one is done."""
+    wrappers = require("pettingzoo.utils", "multiagent", "SB3 training on multi_crowdnav_v0")
+
+    class _FixedSlots(wrappers.BaseParallelWrapper):  # type: ignore[misc, name-defined]
+        def __init__(self, env: Any) -> None:
+            super().__init__(env)
+            self.agents: list[str] = []
+
+        def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+            observations, infos = self.env.reset(seed=seed, options=options)
+            self.agents = list(self.env.possible_agents)
+            return observations, infos
+
+        def step(self, actions: dict[str, Any]) -> Any:
+            running = {agent: actions[agent] for agent in self.env.agents}
+            observations, rewards, terminations, truncations, infos = self.env.step(running)
+            over = not self.env.agents
+            for agent in self.agents:
+                if agent not in observations:
+                    observations[agent] = np.zeros_like(self.observation_space(agent).low)
+                    rewards[agent], infos[agent] = 0.0, {}
+                terminations[agent] = over and terminations.get(agent, True)
+                truncations[agent] = over and truncations.get(agent, False)
+            if over:
+                self.agents = []
+            return observations, rewards, terminations, truncations, infos
+
+    return _FixedSlots(env)
 
 
 def sb3_vec_env(env: Any, num_vec_envs: int = 1) -> Any:
@@ -53,6 +89,6 @@ def sb3_vec_env(env: Any, num_vec_envs: int = 1) -> Any:
             self._next_seed = None
             return observations
 
-    markov = ss.pettingzoo_env_to_vec_env_v1(ss.black_death_v3(env))
+    markov = ss.pettingzoo_env_to_vec_env_v1(_fixed_slots(env))
     concat = ss.concat_vec_envs_v1(markov, num_vec_envs, num_cpus=0, base_class="gymnasium")
     return SeededSB3VecEnv(concat)

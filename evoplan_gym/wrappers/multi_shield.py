@@ -72,7 +72,7 @@ class _AgentView(gym.Env[np.ndarray, np.int64]):
 
 
 def _multi_env(env: Any) -> MultiCrowdNavEnv:
-    base = env.unwrapped
+    base = getattr(env, "unwrapped", env)
     if not isinstance(base, MultiCrowdNavEnv):
         raise TypeError(f"needs a multi_crowdnav_v0 parallel env, got {type(base).__name__}")
     return base

@@ -1,0 +1,105 @@
+"""The multi-robot shields: ShieldWrapper's decisions per robot; the priority shield sees the
+plans of the robots before it, the independent shields do not."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from evoplan_gym.envs import multi_crowdnav_v0
+from evoplan_gym.wrappers.multi_shield import IndependentShields, PriorityShield
+from evoplan_gym.wrappers.shield import ShieldDecision, ShieldWrapper
+from tests.helpers.multi_scenarios import crossing, head_on
+
+ROBOTS = "G(robot_clearance >= 0.4)"
+CONFIG = "configs/shield/multi_crowdnav.yaml"
+
+
+def _env(num_robots: int = 2, **config: object) -> object:
+    return multi_crowdnav_v0.parallel_env(num_robots, {"human_motion": "static", **config})
+
+
+def test_priority_shield_vetoes_a_move_into_the_path_of_a_robot_before_it():
+    """crossing(): each robot is clear of the other standing still, so the independent shields
+    let robot 1 go; with robot 0's plan known, robot 1 would cut in and is stopped."""
+    actions = {"robot_0": 1, "robot_1": 1}
+    independent = IndependentShields(_env(), ROBOTS)
+    independent.reset(options={"episode": crossing()})
+    loose = independent.decide(actions)
+    priority = PriorityShield(_env(), ROBOTS)
+    priority.reset(options={"episode": crossing()})
+    joint = priority.decide(actions)
+    assert not loose["robot_0"].vetoed and not loose["robot_1"].vetoed
+    assert joint["robot_0"] == loose["robot_0"]  # the first robot's view is the same
+    assert joint["robot_1"].vetoed and joint["robot_1"].executed != 1
+    assert joint["robot_1"].rho_proposed < 0 <= loose["robot_1"].rho_proposed
+
+
+def test_decisions_are_shieldwrappers_on_the_agents_view():
+    """Each robot's decision is ShieldWrapper.decide on its view, and infos carry it."""
+    env = PriorityShield(_env(), ROBOTS, horizon=4)
+    env.reset(options={"episode": crossing()})
+    actions = {"robot_0": 1, "robot_1": 1}
+    decisions = env.decide(actions)
+    view = env._views["robot_1"]
+    view.plans = {"robot_0": decisions["robot_0"].plan}
+    reference = ShieldWrapper(view, ROBOTS, horizon=4).decide(1)
+    assert decisions["robot_1"] == reference
+    _, _, _, _, infos = env.step(actions)
+    for rank, agent in enumerate(("robot_0", "robot_1")):
+        report = infos[agent]["shield"]
+        assert report == {**decisions[agent].as_info(), "rank": rank}
+        assert set(ShieldDecision.__dataclass_fields__) <= set(report)
+
+
+def test_rotating_order_moves_the_first_place_on():
+    env = PriorityShield(_env(3), ROBOTS, order="rotating")
+    env.reset(seed=0)
+    seen = []
+    for _ in range(3):
+        seen.append(env.priority())
+        env.step({agent: 0 for agent in env.agents})
+    assert seen == [
+        ["robot_0", "robot_1", "robot_2"],
+        ["robot_1", "robot_2", "robot_0"],
+        ["robot_2", "robot_0", "robot_1"],
+    ]
+    fixed = PriorityShield(_env(3), ROBOTS)
+    fixed.reset(seed=0)
+    fixed.step({agent: 0 for agent in fixed.agents})
+    assert fixed.priority() == ["robot_0", "robot_1", "robot_2"]
+
+
+@pytest.mark.parametrize("kind", [IndependentShields, PriorityShield])
+def test_shields_keep_head_on_robots_apart(kind: type) -> None:
+    """Unshielded, two robots driving at each other collide; shielded (the shipped config),
+    they do not, and the episode-end report counts the vetoes."""
+    bare = _env()
+    bare.reset(options={"episode": head_on()})
+    hit = False
+    while bare.agents:
+        _, _, terminations, _, infos = bare.step({a: 1 for a in bare.agents})
+        hit |= any(infos[a].get("collision_with") == "robot" for a in terminations)
+    assert hit
+    env = kind.from_config(_env(max_episode_steps=60), CONFIG)
+    env.reset(options={"episode": head_on()})
+    reports = {}
+    while env.agents:
+        _, _, terminations, truncations, infos = env.step({a: 1 for a in env.agents})
+        for agent in terminations:
+            assert infos[agent].get("collision_with") is None
+            if terminations[agent] or truncations[agent]:
+                reports[agent] = infos[agent]["shield"]
+    assert set(reports) == {"robot_0", "robot_1"}
+    assert all(r["vetoes"] > 0 and 0 < r["veto_rate"] <= 1 for r in reports.values())
+
+
+def test_bad_settings_name_the_fix():
+    with pytest.raises(ValueError, match="order must be 'fixed' or 'rotating'"):
+        PriorityShield(_env(), ROBOTS, order="random")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="needs a multi_crowdnav_v0 parallel env"):
+        PriorityShield(object(), ROBOTS)
+    env = PriorityShield(_env(), ROBOTS)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="no action for live agent 'robot_1'"):
+        env.step({"robot_0": np.int64(0)})
