@@ -34,7 +34,7 @@ from evoplan_gym.eval.multi import (
     MULTI_OUTCOMES,
     MULTI_RATES,
     MultiCondition,
-    episode_refs,
+    catalogue,
     multi_deltas,
     multi_summary,
     run_multi_eval,
@@ -130,7 +130,7 @@ def evaluate(args: argparse.Namespace, command: str) -> None:
     conds = conditions(args.num_robots, args.policy)
     from evoplan_gym.eval.episodes import stratified
 
-    refs = stratified(episode_refs(conds["off"].make_env()), args.episodes, seed=0)
+    refs = stratified(catalogue(conds["off"].make_env()).episodes, args.episodes, seed=0)
     ids = [ref.episode_id for ref in refs]
     for start in range(0, len(ids), args.chunk):
         chunk = ids[start : start + args.chunk]

@@ -34,6 +34,14 @@ _KEYS = (
 def _eval(args: argparse.Namespace) -> int:
     import json
 
+    if args.env == "multi_crowdnav":  # the PettingZoo env has its own runner
+        from evoplan_gym.eval.multi import eval_command
+
+        return eval_command(args)
+    multi_only = [f for f in ("num_robots", "shield_mode", "order") if getattr(args, f)]
+    if multi_only:
+        raise ValueError(f"--{multi_only[0].replace('_', '-')} is for --env multi_crowdnav only")
+
     from evoplan_gym.config import load_config
     from evoplan_gym.eval.runner import (
         EvalConfig,
@@ -152,7 +160,9 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         ),
     )
     ev.add_argument("--config", type=Path, metavar="YAML", help="a configs/eval/*.yaml run")
-    ev.add_argument("--env", help="crowdnav, driving, or a registered Gymnasium ID")
+    ev.add_argument(
+        "--env", help="crowdnav, driving, multi_crowdnav (PettingZoo), or a registered Gymnasium ID"
+    )
     ev.add_argument(
         "--policy",
         help="a registered policy (evoplan_gym.policies.POLICY_NAMES: crowdnav-ppo, crowdnav-bc, "
@@ -183,6 +193,18 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     ev.add_argument("--alpha", type=float, help="policy-prior weight of the MPC substitute")
     ev.add_argument("--seed", type=int, help="base seed (episode seed = base + split index)")
     ev.add_argument("--workers", type=int, metavar="K", help="processes (default 1)")
+    multi = ev.add_argument_group(
+        "multi_crowdnav (--env multi_crowdnav; see evoplan_gym.eval.multi)"
+    )
+    multi.add_argument("--num-robots", type=int, metavar="N", help="robots (default 4)")
+    multi.add_argument(
+        "--shield-mode",
+        choices=["independent", "priority"],
+        help="per-robot shields, or the priority joint shield (default)",
+    )
+    multi.add_argument(
+        "--order", choices=["fixed", "rotating"], help="the priority order (default fixed)"
+    )
     ev.set_defaults(run=_eval)
 
     cmp = groups.add_parser(

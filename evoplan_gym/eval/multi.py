@@ -35,7 +35,7 @@ from typing import Any, Literal, cast
 import numpy as np
 
 import evoplan_gym
-from evoplan_gym.eval.episodes import EpisodeRef, stratified
+from evoplan_gym.eval.episodes import Catalogue, EpisodeRef, select
 from evoplan_gym.eval.records import (
     SCHEMA,
     RecordWriter,
@@ -50,6 +50,8 @@ __all__ = [
     "MULTI_RATES",
     "MultiCondition",
     "MultiRunResult",
+    "catalogue",
+    "eval_command",
     "multi_deltas",
     "multi_summary",
     "run_multi_eval",
@@ -231,13 +233,14 @@ def _run_episode(env: Any, policy: MultiPolicy, ref: EpisodeRef, seed: int) -> d
     return {"metrics": metrics, "shield": shield, "wall_s": round(time.perf_counter() - start, 4)}
 
 
-def episode_refs(env: Any) -> list[EpisodeRef]:
+def catalogue(env: Any) -> Catalogue:
     """The split's episodes, each with its layout as stratum (as CrowdNav's catalogue)."""
     episodes = env.unwrapped.episodes
-    return [
+    refs = [
         EpisodeRef(eid, episodes[eid].layout_id, i, {"episode_id": eid})
         for i, eid in enumerate(episodes.ids)
     ]
+    return Catalogue(episodes.split, refs)
 
 
 @dataclass
@@ -256,11 +259,13 @@ def run_multi_eval(
     out: str | Path,
     *,
     episodes: int | None = None,
+    subset: str | None = None,
     episode_ids: Sequence[str] | None = None,
     progress: bool = True,
 ) -> MultiRunResult:
-    """Evaluate ``condition`` on ``episodes`` drawn evenly over the layouts (all without it)
-    into the run file ``out``, resuming it (an interrupted run loses at most one episode).
+    """Evaluate ``condition`` on ``episodes`` drawn evenly over the layouts, or a shipped
+    ``subset`` (all without either: :func:`~evoplan_gym.eval.episodes.select`) into the run
+    file ``out``, resuming it (an interrupted run loses at most one episode).
 
     :param episode_ids: run these episodes of the split instead (a benchmark interleaving
         conditions chunk by chunk, so every condition holds the same episodes at any time).
@@ -272,12 +277,11 @@ def run_multi_eval(
     from evoplan_gym.eval.runner import _check_condition
 
     env = condition.make_env()
-    refs = episode_refs(env)
-    if episodes is not None:
-        refs = stratified(refs, episodes, seed=0)
+    episode_list = catalogue(env)
     if episode_ids is not None:
-        by_id = {ref.episode_id: ref for ref in refs}
-        refs = [by_id[episode_id] for episode_id in episode_ids]
+        refs = [episode_list[episode_id] for episode_id in episode_ids]
+    else:
+        refs = select(episode_list, episodes=episodes, subset=subset)
     policy = MultiPolicy(condition.policy, env)
     described = condition.described()
     sha = canonical_sha256(described)
@@ -353,3 +357,44 @@ def multi_deltas(
         )
         out[f"d_{rate}"] = boot.as_dict()
     return out
+
+
+def eval_command(args: Any) -> int:
+    """``evoplan eval --env multi_crowdnav``: one condition into a run file (see ``--help``)."""
+    import json
+
+    if args.config is not None:
+        raise ValueError("--env multi_crowdnav takes its settings as flags, not --config")
+    missing = [f"--{key}" for key in ("policy", "out") if getattr(args, key) is None]
+    if missing:
+        raise ValueError(f"{', '.join(missing)} required")
+    if (args.shield_mode is not None or args.order is not None) and args.shield is None:
+        raise ValueError("--shield-mode and --order set the shield: pass --shield F with them")
+    if args.shield_baseline is not None or args.formula is not None or args.alpha is not None:
+        raise ValueError(
+            "--env multi_crowdnav: --shield-baseline, --formula and --alpha are single-robot "
+            "options; write the formula in the --shield file"
+        )
+    env_config = {} if args.env_config is None else json.loads(args.env_config)
+    if args.split is not None:
+        env_config["split"] = args.split
+    condition = MultiCondition(
+        num_robots=args.num_robots or 4,
+        env_config=env_config,
+        policy=args.policy,
+        shield=None if args.shield is None else str(args.shield),
+        mode=args.shield_mode or "priority",
+        order=args.order or "fixed",
+        profile=args.profile or "default",
+        seed=args.seed or 0,
+    )
+    result = run_multi_eval(condition, args.out, episodes=args.episodes, subset=args.subset)
+    summary = multi_summary(result.records)
+    print(
+        f"{result.path}: {len(result.records)} of {result.selected} episodes recorded "
+        f"({result.ran} run now, {result.resumed} already there); SR per robot "
+        f"{summary['success_rate_pct']:.1f}%, collisions per robot "
+        f"{summary['collision_rate_pct']:.1f}% (robot-robot "
+        f"{summary['robot_collision_rate_pct']:.1f}%)"
+    )
+    return 0

@@ -1,0 +1,71 @@
+"""`evoplan eval --env multi_crowdnav`: records, resume, and the paired statistics."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from evoplan_gym.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from evoplan_gym.eval.multi import MULTI_OUTCOMES, multi_deltas, multi_summary
+from evoplan_gym.eval.records import read_records
+from evoplan_gym.eval.stats import mcnemar_delta
+
+ROOT = Path(__file__).parents[2]
+SMALL = json.dumps({"num_humans": 4, "max_episode_steps": 12})
+
+
+def _eval(out: Path, *extra: str) -> int:
+    argv = ["eval", "--env", "multi_crowdnav", "--num-robots", "2", "--policy", "random"]
+    return main([*argv, "--env-config", SMALL, "--episodes", "3", "--out", str(out), *extra])
+
+
+def test_runs_pair_resume_and_summarise(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    off, shielded = tmp_path / "off.jsonl", tmp_path / "priority.jsonl"
+    shield = ["--shield", str(ROOT / "configs/shield/multi_crowdnav.yaml")]
+    assert _eval(off) == EXIT_OK
+    assert _eval(shielded, *shield, "--shield-mode", "priority") == EXIT_OK
+    assert _eval(off) == EXIT_OK  # resumed: nothing to run
+    assert "(0 run now, 3 already there)" in capsys.readouterr().out
+    a, b = read_records(off), read_records(shielded)
+    assert [r["episode_id"] for r in a] == [r["episode_id"] for r in b]
+    assert len({r["stratum"] for r in a}) == 3  # spread over layouts
+    assert a[0]["condition"]["shield"] is None
+    assert b[0]["condition"]["shield"]["mode"] == "priority" and b[0]["shield"]["steps"] > 0
+    for record in a:
+        rows = list(record["metrics"]["agents"].values())
+        assert len(rows) == 2
+        assert record["metrics"]["collision"] == any(r["collision"] for r in rows)
+        assert record["metrics"]["success_rate"] == np.mean([r["success"] for r in rows])
+    summary = multi_summary(a)
+    assert summary["robot_collision_rate_pct"] == pytest.approx(
+        100 * np.mean([r["robot_collision"] for x in a for r in x["metrics"]["agents"].values()])
+    )
+    deltas = multi_deltas(b, a)
+    for outcome in MULTI_OUTCOMES:
+        expected = mcnemar_delta(
+            [r["metrics"][outcome] for r in b], [r["metrics"][outcome] for r in a]
+        )
+        assert deltas[f"d_{outcome}_episode"] == expected.as_dict()
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--shield-mode", "priority"], "pass --shield F with them"),
+        (["--alpha", "0.1"], "single-robot options"),
+    ],
+)
+def test_bad_flags_name_the_fix(
+    extra: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+):
+    assert _eval(tmp_path / "x.jsonl", *extra) == EXIT_BAD_INPUT
+    assert message in capsys.readouterr().err
+
+
+def test_multi_flags_are_refused_for_other_envs(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    argv = ["eval", "--env", "crowdnav", "--policy", "random", "--out", str(tmp_path / "x")]
+    assert main([*argv, "--num-robots", "3"]) == EXIT_BAD_INPUT
+    assert "--num-robots is for --env multi_crowdnav only" in capsys.readouterr().err
