@@ -35,6 +35,7 @@ velocity or, when given, under their already-chosen plans.
 
 from __future__ import annotations
 
+import functools
 import math
 import operator
 import warnings
@@ -42,6 +43,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium
+import numba as nb
 import numpy as np
 import pymunk
 import pymunk.batch
@@ -74,6 +76,38 @@ ROBOT_SIGNALS = ("robot_clearance", "robot_ttc")
 SIGNAL_NAMES_MULTI = (*SIGNAL_NAMES, *ROBOT_SIGNALS)
 _WALL, _ROBOT, _HUMAN = 1, 2, 3
 _OFF_FLOOR = pymunk.ShapeFilter(categories=0, mask=0)  # a finished robot collides with nothing
+_FIELDS = pymunk.batch.BodyFields
+_MOTION_FIELDS = _FIELDS.ANGLE | _FIELDS.VELOCITY | _FIELDS.ANGULAR_VELOCITY
+_COMMAND_FIELDS = _FIELDS.VELOCITY | _FIELDS.ANGULAR_VELOCITY
+
+
+_F2 = nb.types.Array(nb.float64, 2, "A", readonly=True)
+_F3 = nb.types.Array(nb.float64, 3, "A", readonly=True)
+
+
+@nb.njit((_F2, _F2, _F3, _F3, nb.float64, nb.float64, nb.float64), cache=True)
+def _robot_signals(pos, vel, others_pos, others_vel, radius, cap, ttc_cap):  # type: ignore[no-untyped-def]
+    """Rows (robot_clearance, robot_ttc) (2, M); see `robot_signals`."""
+    m_count, r_count = others_pos.shape[0], others_pos.shape[1]
+    out = np.empty((2, m_count))
+    reach = 2.0 * radius
+    for m in range(m_count):
+        clearance, ttc = cap, ttc_cap
+        for r in range(r_count):
+            dx, dy = others_pos[m, r, 0] - pos[m, 0], others_pos[m, r, 1] - pos[m, 1]
+            centre = math.sqrt(dx * dx + dy * dy)
+            clearance = min(clearance, min(centre - reach, cap))
+            rx, ry = others_vel[m, r, 0] - vel[m, 0], others_vel[m, r, 1] - vel[m, 1]
+            closing = -(dx * rx + dy * ry)
+            gap2 = centre * centre - reach * reach
+            rel2 = rx * rx + ry * ry
+            disc = closing * closing - rel2 * gap2
+            if gap2 <= 0.0:
+                ttc = 0.0
+            elif closing > 0.0 and disc >= 0.0 and rel2 > 0.0:
+                ttc = min(ttc, (closing - math.sqrt(disc)) / rel2)
+        out[0, m], out[1, m] = clearance, ttc
+    return out
 
 
 def robot_signals(
@@ -87,21 +121,23 @@ def robot_signals(
 ) -> dict[str, np.ndarray]:
     """``robot_clearance`` and ``robot_ttc`` of M poses ``pos``/``vel`` (M, 2) among the other
     robots ``others_pos``/``others_vel`` (M, R, 2), each (M,); the ttc is ``ped_ttc``'s rule
-    (first touch of two discs at constant velocities)."""
-    d = others_pos - pos[:, None, :]
-    centre = np.sqrt((d**2).sum(axis=-1))
-    reach = 2.0 * radius
-    clearance = np.minimum(centre - reach, cap).min(axis=1, initial=cap)
-    rel = others_vel - vel[:, None, :]
-    closing = -(d * rel).sum(axis=-1)
-    gap2 = centre**2 - reach**2
-    rel2 = (rel**2).sum(axis=-1)
-    disc = closing**2 - rel2 * gap2
-    with np.errstate(invalid="ignore", divide="ignore"):
-        hit = (closing - np.sqrt(np.maximum(disc, 0.0))) / rel2
-    ttc = np.where((closing > 0) & (disc >= 0) & (rel2 > 0), hit, ttc_cap)
-    ttc = np.where(gap2 <= 0, 0.0, np.minimum(ttc, ttc_cap))
-    return {"robot_clearance": clearance, "robot_ttc": ttc.min(axis=1, initial=ttc_cap)}
+    (first touch of two discs at constant velocities, 0 when touching), capped at ``ttc_cap``."""
+    rows = _robot_signals(
+        np.asarray(pos, np.float64),
+        np.asarray(vel, np.float64),
+        np.asarray(others_pos, np.float64).reshape(len(pos), -1, 2),
+        np.asarray(others_vel, np.float64).reshape(len(pos), -1, 2),
+        float(radius),
+        float(cap),
+        float(ttc_cap),
+    )
+    return dict(zip(ROBOT_SIGNALS, rows, strict=True))
+
+
+@functools.lru_cache(maxsize=64)
+def _other_columns(m: int) -> np.ndarray:
+    """``(m, m - 1)``: row k lists every index of ``range(m)`` but k, in order."""
+    return np.array([[j for j in range(m) if j != k] for k in range(m)], np.int64).reshape(m, -1)
 
 
 class MultiCrowdNavEnv(ParallelEnv[str, np.ndarray, np.int64]):
@@ -419,19 +455,30 @@ class MultiCrowdNavEnv(ParallelEnv[str, np.ndarray, np.int64]):
         )
         touched = self._touching_walls[live] > 0
         self._new_wall_contacts[:] = 0
-        starts = [self.robots[i].position for i in live.tolist()]
-        headings = [self.robots[i].angle for i in live.tolist()]
+        indices = live.tolist()
+        starts = [self.robots[i].position for i in indices]
+        headings = [0.0] * len(indices)
+        speeds = [profile[0].tolist() for profile in profiles]
+        turns = [profile[1].tolist() for profile in profiles]
+        contact = self._contact
         dt = limits.dt
         for sub in range(limits.substeps):
-            for k, i in enumerate(live.tolist()):
-                robot = self.robots[i]
-                if self._contact[i] is not None:
-                    robot.velocity, robot.angular_velocity = (0.0, 0.0), 0.0
+            # Each robot's wheel command along its heading at the sub-step's start, written in
+            # one bulk call with what pymunk holds for every other body (contacts change it).
+            self._buffer.clear()
+            pymunk.batch.get_space_bodies(self.space, _MOTION_FIELDS, self._buffer)
+            motion = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 4)
+            command = motion[:, 1:].copy()
+            for k, i in enumerate(indices):
+                row = h + i
+                if contact[i] is not None:
+                    command[row] = 0.0
                     continue
-                headings[k] = heading = robot.angle
-                speed = float(profiles[k][0][sub])
-                robot.velocity = (speed * math.cos(heading), speed * math.sin(heading))
-                robot.angular_velocity = float(profiles[k][1][sub])
+                headings[k] = heading = float(motion[row, 0])
+                speed = speeds[k][sub]
+                command[row] = (speed * math.cos(heading), speed * math.sin(heading), turns[k][sub])
+            self._write_buffer.set_float_buf(command)
+            pymunk.batch.set_space_bodies(self.space, _COMMAND_FIELDS, self._write_buffer)
             self.space.step(dt)
             touched |= self._touching_walls[live] > 0
         self._read_bodies()
@@ -567,37 +614,35 @@ class MultiCrowdNavEnv(ParallelEnv[str, np.ndarray, np.int64]):
             self.limits, speed, state.yaw_rate[robots], accel, jerk, cmd_yaw_rate
         )
         vel = speed[:, None] * np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
-        rows = self.bodies[h:]
-        out = []
-        for k, i in enumerate(robots.tolist()):
-            others = self._others(i)
-            pair = robot_signals(
-                pos[k : k + 1],
-                vel[k : k + 1],
-                rows[None, others, :2],
-                rows[None, others, 2:],
-                self.limits.radius,
-                self.config.sensing.sensor_range,
-                self.config.sensing.ttc_cap,
-            )
-            merged = {**own, **world}
-            values = {name: float(merged[name][k]) for name in SIGNAL_NAMES}
-            values.update({name: float(pair[name][0]) for name in ROBOT_SIGNALS})
-            out.append(values)
-        return out
+        rows = self.bodies[h + robots]
+        others = _other_columns(m)
+        pair = robot_signals(
+            pos,
+            vel,
+            rows[others, :2],
+            rows[others, 2:],
+            self.limits.radius,
+            self.config.sensing.sensor_range,
+            self.config.sensing.ttc_cap,
+        )
+        merged = {**own, **world, **pair}
+        table = np.stack([merged[name] for name in SIGNAL_NAMES_MULTI], axis=1).tolist()
+        return [dict(zip(SIGNAL_NAMES_MULTI, row, strict=True)) for row in table]
 
     def _observations(self, robots: np.ndarray) -> dict[str, np.ndarray]:
         state, cfg, h = self.state, self.config, self._h
+        discs = np.concatenate([self.bodies[:h, :2], self.bodies[h + robots, :2]])
+        radii = np.concatenate([self.humans_radius, np.full(len(robots), self.limits.radius)])
+        keep = np.ones(len(discs), dtype=bool)
         out = {}
-        for i in robots.tolist():
-            others = self._others(i)
-            discs = np.concatenate([self.bodies[:h, :2], self.bodies[h + others, :2]])
-            radii = np.concatenate([self.humans_radius, np.full(len(others), self.limits.radius)])
+        for k, i in enumerate(robots.tolist()):
+            keep[h + k] = False  # every disc but the robot's own
             pos = np.array([state.x[i], state.y[i]])
             yaw = float(state.yaw[i])
             to_goal = self.goals[i] - pos
             bearing = math.atan2(to_goal[1], to_goal[0]) - yaw
-            walls, peds = self.scene.rays(pos, yaw, discs, radii)
+            walls, peds = self.scene.rays(pos, yaw, discs[keep], radii[keep])
+            keep[h + k] = True
             rays = len(walls)
             vector = np.empty(5 + 2 * rays, dtype=np.float32)
             vector[0] = min(float(np.hypot(*to_goal)) / cfg.goal_distance_scale, 1.0)
