@@ -36,7 +36,7 @@ def _fixed_slots(env: Any) -> Any:
     """``env`` with every possible agent in every step until the last one is done."""
     wrappers = require("pettingzoo.utils", "multiagent", "SB3 training on multi_crowdnav_v0")
 
-    class _FixedSlots(wrappers.BaseParallelWrapper):  # type: ignore[misc, name-defined]
+    class _FixedSlots(wrappers.BaseParallelWrapper):  # type: ignore[name-defined]
         def __init__(self, env: Any) -> None:
             super().__init__(env)
             self.agents: list[str] = []
@@ -71,7 +71,7 @@ def sb3_vec_env(env: Any, num_vec_envs: int = 1) -> Any:
         "supersuit.vector.sb3_vector_wrapper", "multiagent", "SB3 training on multi_crowdnav_v0"
     )
 
-    class SeededSB3VecEnv(wrappers.SB3VecEnvWrapper):  # type: ignore[misc, name-defined]
+    class SeededSB3VecEnv(wrappers.SB3VecEnvWrapper):  # type: ignore[name-defined]
         """SuperSuit's SB3 wrapper, seeding on the next reset as SB3 >= 2 vector envs do."""
 
         def __init__(self, venv: Any) -> None:

@@ -78,7 +78,7 @@ def _multi_env(env: Any) -> MultiCrowdNavEnv:
     return base
 
 
-class MultiShield(BaseParallelWrapper):  # type: ignore[misc]
+class MultiShield(BaseParallelWrapper):
     """One :class:`ShieldWrapper` decision per robot each step; subclasses choose what each
     robot's prediction knows of the others (see the module docstring).
 

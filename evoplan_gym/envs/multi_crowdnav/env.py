@@ -40,6 +40,7 @@ import math
 import operator
 import warnings
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium
@@ -86,7 +87,7 @@ _F3 = nb.types.Array(nb.float64, 3, "A", readonly=True)
 
 
 @nb.njit((_F2, _F2, _F3, _F3, nb.float64, nb.float64, nb.float64), cache=True)
-def _robot_signals(pos, vel, others_pos, others_vel, radius, cap, ttc_cap):  # type: ignore[no-untyped-def]
+def _robot_signals(pos, vel, others_pos, others_vel, radius, cap, ttc_cap):
     """Rows (robot_clearance, robot_ttc) (2, M); see `robot_signals`."""
     m_count, r_count = others_pos.shape[0], others_pos.shape[1]
     out = np.empty((2, m_count))
@@ -134,6 +135,19 @@ def robot_signals(
     return dict(zip(ROBOT_SIGNALS, rows, strict=True))
 
 
+@dataclass
+class _Tally:
+    """One robot's running episode metrics."""
+
+    wall_contacts: int = 0
+    path_length: float = 0.0
+    min_clearance: float = math.inf
+    min_robot_clearance: float = math.inf
+    zones: list[int] = field(default_factory=lambda: [0, 0, 0])  # ticks in Hall's zones
+    p_int: float = 0.0
+    ticks: int = 0
+
+
 @functools.lru_cache(maxsize=64)
 def _other_columns(m: int) -> np.ndarray:
     """``(m, m - 1)``: row k lists every index of ``range(m)`` but k, in order."""
@@ -172,10 +186,8 @@ class MultiCrowdNavEnv(ParallelEnv[str, np.ndarray, np.int64]):
                 "multi_crowdnav_v0 supports observation: 'vector' only (each agent's CrowdNav-v0 "
                 f"vector), got {self.config.observation!r}"
             )
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
+        if render_mode is not None and render_mode != "rgb_array":
+            raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
         self.render_mode = render_mode
         self.num_robots = num_robots
         self.limits = self.config.robot
@@ -269,18 +281,7 @@ class MultiCrowdNavEnv(ParallelEnv[str, np.ndarray, np.int64]):
         self._contact: list[tuple[str, float] | None] = [None] * n
         self._touching_walls = np.zeros(n, dtype=np.int64)
         self._new_wall_contacts = np.zeros(n, dtype=np.int64)
-        self._metrics = [
-            {
-                "wall_contacts": 0,
-                "path_length": 0.0,
-                "min_clearance": math.inf,
-                "min_robot_clearance": math.inf,
-                "zones": [0, 0, 0],
-                "p_int": 0.0,
-                "ticks": 0,
-            }
-            for _ in range(n)
-        ]
+        self._metrics = [_Tally() for _ in range(n)]
         positions = self._positions()
         self._geodesic = np.array(
             [float(self.fields[i].distance_at(positions[i])) for i in range(n)]
@@ -377,7 +378,7 @@ class MultiCrowdNavEnv(ParallelEnv[str, np.ndarray, np.int64]):
     def _on_wall_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
         i = next(self._robot_of[s] for s in arbiter.shapes if s in self._robot_of)
         if self._touching_walls[i] == 0:
-            self._metrics[i]["wall_contacts"] += 1
+            self._metrics[i].wall_contacts += 1
             self._new_wall_contacts[i] += 1
         self._touching_walls[i] += 1
 
@@ -499,7 +500,7 @@ class MultiCrowdNavEnv(ParallelEnv[str, np.ndarray, np.int64]):
             state.x[i], state.y[i] = robot.position.x, robot.position.y
             state.yaw[i], state.speed[i] = robot.angle, end_speed
             state.yaw_rate[i], state.accel[i] = float(profiles[k][1][-1]), accel[k]
-            self._metrics[i]["path_length"] += float(abs(robot.position - starts[k]))
+            self._metrics[i].path_length += float(abs(robot.position - starts[k]))
         self.steps += 1
         _, cmd_yaw_rate = limits.commands(chosen)
         signals = self._signals(live, accel, jerk, cmd_yaw_rate)
@@ -554,37 +555,35 @@ class MultiCrowdNavEnv(ParallelEnv[str, np.ndarray, np.int64]):
         self.space.reindex_shapes_for_body(robot)
 
     def _account_tick(self, i: int, signals: Mapping[str, float]) -> None:
-        metrics = self._metrics[i]
+        tally = self._metrics[i]
         clearance = signals["ped_clearance"]
-        metrics["min_clearance"] = min(metrics["min_clearance"], clearance)
-        metrics["min_robot_clearance"] = min(
-            metrics["min_robot_clearance"], signals["robot_clearance"]
-        )
+        tally.min_clearance = min(tally.min_clearance, clearance)
+        tally.min_robot_clearance = min(tally.min_robot_clearance, signals["robot_clearance"])
         for z, zone in enumerate(_HALL_ZONES):
-            metrics["zones"][z] += clearance < zone
-        metrics["p_int"] += max(0.0, 1.2 - clearance)
-        metrics["ticks"] += 1
+            tally.zones[z] += clearance < zone
+        tally.p_int += max(0.0, 1.2 - clearance)
+        tally.ticks += 1
 
     def _episode_metrics(self, i: int, success: bool) -> dict[str, Any]:
         """CrowdNav-v0's per-episode metrics, with what the robot collided with."""
-        metrics = self._metrics[i]
+        tally = self._metrics[i]
         contact = self._contact[i]
-        intimate, personal, social = (count / metrics["ticks"] for count in metrics["zones"])
+        intimate, personal, social = (count / tally.ticks for count in tally.zones)
         return {
             "success": bool(success),
             "collision": contact is not None,
             "collision_with": None if contact is None else contact[0],
             "human_collision": contact is not None and contact[0] == "human",
             "robot_collision": contact is not None and contact[0] == "robot",
-            "wall_contacts": int(metrics["wall_contacts"]),
-            "path_length": float(metrics["path_length"]),
+            "wall_contacts": tally.wall_contacts,
+            "path_length": tally.path_length,
             "time": self.steps * self.limits.step_s,
-            "min_clearance": float(metrics["min_clearance"]),
-            "min_robot_clearance": float(metrics["min_robot_clearance"]),
+            "min_clearance": tally.min_clearance,
+            "min_robot_clearance": tally.min_robot_clearance,
             "intimate_frac": intimate,
             "personal_frac": personal,
             "social_frac": social,
-            "p_int": float(metrics["p_int"]),
+            "p_int": tally.p_int,
         }
 
     # ------------------------------------------------------------------ signals and observations

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,7 +45,7 @@ class MultiEpisode:
         return self.episode.episode_id
 
 
-def _far(points: np.ndarray, others: list[tuple[float, ...]], spacing: float) -> np.ndarray:
+def _far(points: np.ndarray, others: Sequence[Sequence[float]], spacing: float) -> np.ndarray:
     if not others:
         return np.ones(len(points), dtype=bool)
     gap = np.linalg.norm(points[:, None, :] - np.asarray(others)[None, :, :2], axis=-1)
