@@ -6,7 +6,8 @@ each condition (paired). Conditions run chunk by chunk (10 episodes of each in t
 run file holds the same episodes whenever the run stops; rerunning the command resumes, and the
 table is rewritten after each chunk from the episodes all three runs hold:
 
-- ``results/runs/multi_crowdnav_ppo_{off,independent,priority}.jsonl``: per-episode records;
+- ``results/multi_crowdnav_runs/multi_crowdnav_ppo_{off,independent,priority}.jsonl``: the
+  per-episode records (apart from ``results/runs/``, whose single-robot leaderboard reads all);
 - ``results/multi_crowdnav.json`` and ``.md``: rates, and each paired difference with its 95% CI
   (McNemar on per-episode outcomes, paired bootstrap over episodes for per-robot rates);
 - ``results/multi_crowdnav_step_cost.json`` (``--step-cost``): ms per ``step`` of the 4-robot
@@ -223,7 +224,7 @@ def main() -> None:
     parser.add_argument("--chunk", type=int, default=10, help="episodes per condition in turn")
     parser.add_argument("--num-robots", type=int, default=4)
     parser.add_argument("--policy", default="crowdnav-ppo")
-    parser.add_argument("--runs", default="results/runs", help="folder of the run files")
+    parser.add_argument("--runs", default="results/multi_crowdnav_runs", help="run files folder")
     parser.add_argument("--out", default="results", help="folder of the tables")
     parser.add_argument("--step-cost", action="store_true", help="measure the step cost only")
     parser.add_argument("--cost-episodes", type=int, default=20)

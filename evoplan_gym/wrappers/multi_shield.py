@@ -46,8 +46,10 @@ from evoplan_gym.extras import require
 from evoplan_gym.stl import Formula
 from evoplan_gym.wrappers.shield import ShieldDecision, ShieldWrapper
 
-require("pettingzoo", "multiagent", "the multi-robot shields")
-from pettingzoo.utils import BaseParallelWrapper  # noqa: E402
+# At the top, as extras.py has it for glue useless without its extra: a clear error naming it.
+BaseParallelWrapper = require(
+    "pettingzoo.utils", "multiagent", "the multi-robot shields"
+).BaseParallelWrapper
 
 __all__ = ["IndependentShields", "MultiShield", "PriorityShield"]
 
@@ -78,7 +80,7 @@ def _multi_env(env: Any) -> MultiCrowdNavEnv:
     return base
 
 
-class MultiShield(BaseParallelWrapper):
+class MultiShield(BaseParallelWrapper):  # type: ignore[valid-type, misc]
     """One :class:`ShieldWrapper` decision per robot each step; subclasses choose what each
     robot's prediction knows of the others (see the module docstring).
 

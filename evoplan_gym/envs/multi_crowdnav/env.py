@@ -66,8 +66,8 @@ from evoplan_gym.envs.crowdnav.sensing import SIGNAL_NAMES, StaticScene, kinemat
 from evoplan_gym.envs.multi_crowdnav.episodes import MultiEpisode, multi_episode
 from evoplan_gym.extras import require
 
+# At the top, as extras.py has it for glue useless without its extra: a clear error naming it.
 _pettingzoo = require("pettingzoo", "multiagent", "the multi-robot env multi_crowdnav_v0")
-from pettingzoo import ParallelEnv  # noqa: E402
 
 __all__ = ["ROBOT_SIGNALS", "SIGNAL_NAMES_MULTI", "MultiCrowdNavEnv"]
 
@@ -154,7 +154,7 @@ def _other_columns(m: int) -> np.ndarray:
     return np.array([[j for j in range(m) if j != k] for k in range(m)], np.int64).reshape(m, -1)
 
 
-class MultiCrowdNavEnv(ParallelEnv[str, np.ndarray, np.int64]):
+class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
     """N robots in one CrowdNav world; see the module docstring.
 
     :param num_robots: how many robots (agents ``robot_0`` ... ``robot_{N-1}``).
