@@ -25,6 +25,7 @@ import argparse
 import json
 import platform
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -44,21 +45,29 @@ from evoplan_gym.eval.records import read_records
 from evoplan_gym.eval.stats import pair_records
 
 SHIELD = "configs/shield/multi_crowdnav.yaml"
-LABELS = ("off", "independent", "priority")
+LABELS = ("off", "independent", "priority", "priority_cautious")
 ENV_CONFIG = {"num_humans": 20}
 
 
-def conditions(num_robots: int, policy: str) -> dict[str, MultiCondition]:
-    return {
+def conditions(num_robots: int, policy: str, labels: Sequence[str]) -> dict[str, MultiCondition]:
+    known = {
         "off": MultiCondition(num_robots, ENV_CONFIG, policy),
         "independent": MultiCondition(num_robots, ENV_CONFIG, policy, SHIELD, "independent"),
         "priority": MultiCondition(num_robots, ENV_CONFIG, policy, SHIELD, "priority"),
+        "priority_cautious": MultiCondition(
+            num_robots, ENV_CONFIG, policy, SHIELD, "priority", cautious=True
+        ),
     }
+    return {label: known[label] for label in labels}
 
 
 def table(runs: Path, command: str) -> dict[str, Any]:
     """Summaries and paired deltas on the episodes all three runs hold."""
-    records = {label: read_records(runs / f"multi_crowdnav_ppo_{label}.jsonl") for label in LABELS}
+    records = {
+        label: read_records(path)
+        for label in LABELS
+        if (path := runs / f"multi_crowdnav_ppo_{label}.jsonl").is_file()
+    }
     shared = set.intersection(*({r["episode_id"] for r in rs} for rs in records.values()))
     common = {k: [r for r in v if r["episode_id"] in shared] for k, v in records.items()}
     off = common["off"]
@@ -73,6 +82,12 @@ def table(runs: Path, command: str) -> dict[str, Any]:
             "priority_vs_independent": multi_deltas(common["priority"], common["independent"]),
         },
     }
+    if "priority_cautious" in common:
+        cautious = common["priority_cautious"]
+        out["deltas"]["priority_cautious_vs_off"] = multi_deltas(cautious, off)
+        out["deltas"]["priority_cautious_vs_independent"] = multi_deltas(
+            cautious, common["independent"]
+        )
     t, c = pair_records(common["priority"], off)
     out["paired_ids_match"] = [r["episode_id"] for r in t] == [r["episode_id"] for r in c]
     return out
@@ -81,7 +96,8 @@ def table(runs: Path, command: str) -> dict[str, Any]:
 def markdown(result: dict[str, Any]) -> str:
     lines = [
         f"Made by `{result['command']}` ({result['episodes']} paired episodes over "
-        f"{result['layouts']} layouts; 4 robots x crowdnav-ppo, 20 humans, val_unseen).",
+        f"{result['layouts']} layouts; 4 robots x crowdnav-ppo, 20 humans, val_unseen; "
+        "priority: fixed order).",
         "",
         "| run | collision ep% | robot-robot ep% | robot-human ep% | SR robot% | CT robot% "
         "| robot-robot robot% | robot-human robot% | veto% |",
@@ -128,10 +144,11 @@ def evaluate(args: argparse.Namespace, command: str) -> None:
     torch.set_num_threads(1)  # one process on a shared machine
     runs = Path(args.runs)
     runs.mkdir(parents=True, exist_ok=True)
-    conds = conditions(args.num_robots, args.policy)
+    conds = conditions(args.num_robots, args.policy, args.conditions)
     from evoplan_gym.eval.episodes import stratified
 
-    refs = stratified(catalogue(conds["off"].make_env()).episodes, args.episodes, seed=0)
+    first = next(iter(conds.values()))
+    refs = stratified(catalogue(first.make_env()).episodes, args.episodes, seed=0)
     ids = [ref.episode_id for ref in refs]
     for start in range(0, len(ids), args.chunk):
         chunk = ids[start : start + args.chunk]
@@ -226,6 +243,14 @@ def main() -> None:
     parser.add_argument("--policy", default="crowdnav-ppo")
     parser.add_argument("--runs", default="results/multi_crowdnav_runs", help="run files folder")
     parser.add_argument("--out", default="results", help="folder of the tables")
+    parser.add_argument(
+        "--conditions",
+        nargs="+",
+        default=list(LABELS[:3]),
+        choices=LABELS,
+        help="conditions to run (default: off independent priority); the table holds every "
+        "run file present",
+    )
     parser.add_argument("--step-cost", action="store_true", help="measure the step cost only")
     parser.add_argument("--cost-episodes", type=int, default=20)
     parser.add_argument("--cost-steps", type=int, default=100)

@@ -78,6 +78,7 @@ class MultiCondition:
     :param order: the priority shield's ``fixed`` or ``rotating`` order.
     :param profile: the shield file's gate profile.
     :param seed: base seed; an episode's seed is this plus its index in the split.
+    :param cautious: the priority shield's ``cautious`` setting.
     """
 
     num_robots: int = 4
@@ -88,6 +89,7 @@ class MultiCondition:
     order: Literal["fixed", "rotating"] = "fixed"
     profile: str = "default"
     seed: int = 0
+    cautious: bool = False
 
     def config(self) -> dict[str, Any]:
         return {"split": "val_unseen", **dict(self.env_config)}
@@ -104,7 +106,9 @@ class MultiCondition:
         if self.mode not in ("independent", "priority"):
             raise ValueError(f"mode must be 'independent' or 'priority', got {self.mode!r}")
         kind = PriorityShield if self.mode == "priority" else IndependentShields
-        return kind.from_config(env, self.shield, profile=self.profile, order=self.order)
+        return kind.from_config(
+            env, self.shield, profile=self.profile, order=self.order, cautious=self.cautious
+        )
 
     def described(self) -> dict[str, Any]:
         """The condition as records carry it (with the shield file's hash)."""
@@ -117,6 +121,8 @@ class MultiCondition:
                 "order": self.order,
                 "profile": self.profile,
             }
+            if self.cautious:  # only then: records of the default keep their hash
+                shield["cautious"] = True
         return {
             "env_id": "multi_crowdnav_v0",
             "num_robots": self.num_robots,

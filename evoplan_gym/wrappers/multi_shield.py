@@ -41,7 +41,7 @@ from typing import Any, ClassVar, Literal
 import gymnasium as gym
 import numpy as np
 
-from evoplan_gym.envs.multi_crowdnav.env import MultiCrowdNavEnv
+from evoplan_gym.envs.multi_crowdnav.env import ROBOT_SIGNALS, MultiCrowdNavEnv
 from evoplan_gym.extras import require
 from evoplan_gym.stl import Formula
 from evoplan_gym.wrappers.shield import ShieldDecision, ShieldWrapper
@@ -68,9 +68,15 @@ class _AgentView(gym.Env[np.ndarray, np.int64]):
         self.signal_names = env.signal_names
         self.safe_action = env.safe_action
         self.plans: dict[str, Sequence[int]] = {}
+        self.cautious = False
 
     def predict_signals(self, actions: np.ndarray) -> dict[str, np.ndarray]:
-        return self.multi.predict_signals(self.agent, actions, self.plans)
+        out = self.multi.predict_signals(self.agent, actions, self.plans)
+        if self.plans and self.cautious:  # the worse of the plans and constant velocity
+            blind = self.multi.predict_signals(self.agent, actions)
+            for name in ROBOT_SIGNALS:
+                out[name] = np.minimum(out[name], blind[name])
+        return out
 
 
 def _multi_env(env: Any) -> MultiCrowdNavEnv:
@@ -87,6 +93,10 @@ class MultiShield(BaseParallelWrapper):  # type: ignore[valid-type, misc]
     :param env: a ``multi_crowdnav_v0`` parallel env (possibly wrapped).
     :param formula: a Formula, its text or an ``.stl`` path (``configs/formulas/
         multi_crowdnav.stl`` adds the robot-robot floors to paper_scand).
+    :param order: ``"fixed"`` or ``"rotating"`` priority order (the priority shield's).
+    :param cautious: the priority shield predicts each higher-priority robot both under its
+        plan and at constant velocity and takes the worse robot-robot signals (its plan is only
+        this step's commitment: it decides again next step).
     :param shield_kwargs: :class:`ShieldWrapper`'s keyword arguments (``horizon``,
         ``imminence``, ``beam_width``, ``decision``, ``scales``, ``margin``, ``on_fault``, ...).
     """
@@ -100,21 +110,24 @@ class MultiShield(BaseParallelWrapper):  # type: ignore[valid-type, misc]
         formula: Formula | str | os.PathLike[str],
         *,
         order: Order = "fixed",
+        cautious: bool = False,
         **shield_kwargs: Any,
     ) -> None:
-        self._setup(env, order)
+        self._setup(env, order, cautious)
         self.shields = {
             agent: ShieldWrapper(view, formula, **shield_kwargs)
             for agent, view in self._views.items()
         }
 
-    def _setup(self, env: Any, order: Order) -> None:
+    def _setup(self, env: Any, order: Order, cautious: bool) -> None:
         BaseParallelWrapper.__init__(self, env)
         if order not in ("fixed", "rotating"):
             raise ValueError(f"order must be 'fixed' or 'rotating', got {order!r}")
         self.order: Order = order
         self.base = _multi_env(env)
         self._views = {agent: _AgentView(self.base, agent) for agent in self.base.possible_agents}
+        for view in self._views.values():
+            view.cautious = cautious
         self._counts: dict[str, list[int]] = {}
         self._steps = 0
 
@@ -126,12 +139,13 @@ class MultiShield(BaseParallelWrapper):  # type: ignore[valid-type, misc]
         *,
         profile: str = "default",
         order: Order = "fixed",
+        cautious: bool = False,
         **overrides: Any,
     ) -> MultiShield:
         """The shields a ``configs/shield/*.yaml`` file describes (as
         :meth:`ShieldWrapper.from_config` reads it), with gate ``profile``."""
         shield = cls.__new__(cls)
-        shield._setup(env, order)
+        shield._setup(env, order, cautious)
         shield.shields = {
             agent: ShieldWrapper.from_config(view, path, profile=profile, **overrides)
             for agent, view in shield._views.items()

@@ -103,3 +103,17 @@ def test_bad_settings_name_the_fix():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="no action for live agent 'robot_1'"):
         env.step({"robot_0": np.int64(0)})
+
+
+def test_cautious_priority_takes_the_worse_of_plan_and_constant_velocity():
+    actions = {"robot_0": 1, "robot_1": 1}
+    rho = {}
+    for name, kind, cautious in (
+        ("independent", IndependentShields, False),
+        ("priority", PriorityShield, False),
+        ("cautious", PriorityShield, True),
+    ):
+        env = kind(_env(), ROBOTS, cautious=cautious)
+        env.reset(options={"episode": crossing()})
+        rho[name] = env.decide(actions)["robot_1"].rho_proposed
+    assert rho["cautious"] == min(rho["priority"], rho["independent"])
