@@ -112,7 +112,7 @@ class MultiCondition:
 
     def described(self) -> dict[str, Any]:
         """The condition as records carry it (with the shield file's hash)."""
-        shield = None
+        shield: dict[str, Any] | None = None
         if self.shield is not None:
             shield = {
                 "path": str(self.shield),
