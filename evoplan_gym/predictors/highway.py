@@ -1,6 +1,6 @@
 """``highway_signals``: the signal extractor for stock highway-env envs.
 
-highway-env (``highway-v0``, ``highway-fast-v0``, ``merge-v0``, ``intersection-v0``, ...) reports
+highway-env (``highway-v0``, ``highway-fast-v0``, ``merge-v0``, ``intersection-v2``, ...) reports
 no signals; this reads them from the simulator's vehicles, so
 ``SnapshotPredictor(gym.make("highway-fast-v0"), signals=highway_signals)`` can be shielded with
 formulas such as ``G(ttc >= 1.5) & G(lead_gap >= 5)``. highway-env is imported by the caller
@@ -38,7 +38,7 @@ class HighwaySignals:
 
     After a crash ``lead_gap``, ``ttc`` and ``min_clearance`` read 0, so every formula bounding
     them from below is violated. ``safe_action`` is the action type's SLOWER (index 4 on
-    highway-v0, 0 on intersection-v0).
+    highway-v0, 0 on intersection-v2).
     """
 
     names: tuple[str, ...] = ("speed", "lead_gap", "ttc", "lateral_offset", "min_clearance")

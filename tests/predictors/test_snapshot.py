@@ -103,9 +103,9 @@ def test_highway_passes_the_contract_check() -> None:
 
 
 def test_highway_signals_on_intersection_use_its_slower_action() -> None:
-    env = SnapshotPredictor(gym.make("intersection-v0"), signals=highway_signals)
+    env = SnapshotPredictor(gym.make("intersection-v2"), signals=highway_signals)
     _, info = env.reset(seed=0)
-    assert env.safe_action == 0  # intersection-v0's longitudinal actions start with SLOWER
+    assert env.safe_action == 0  # intersection-v2's longitudinal actions start with SLOWER
     assert set(info["signals"]) == set(highway_signals.names)
     assert all(np.isfinite(v) for v in info["signals"].values())
 
