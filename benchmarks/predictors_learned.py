@@ -1,82 +1,261 @@
-"""LearnedPredictor on CrowdNav-v0 against the env's analytic predictor (issue 14, partial).
+"""LearnedPredictor on CrowdNav-v0: its error, its conformal margin and the CT it saves (issue 14).
 
-Fits ``fit_signal_model`` on random-plan rollouts of the *train* split (episodes seeded
-0 .. N-1), then measures both predictors with ``measure_prediction_error`` on the same
-``val_unseen`` episodes (seeds 10,000 .. 10,000 + M - 1, random plans, K = 5).
+1. **fit**: ``evoplan fit-predictor --config configs/predictors/crowdnav.yaml`` (train-split
+   rollouts spread over its layouts; the model goes to ``results/predictors_learned_crowdnav.pt``,
+   kept if it exists);
+2. **error**: ``measure_prediction_error`` of the learned and the analytic predictor on the same
+   60 val_unseen episodes (``val_unseen_60``: one per layout, random plans, K = 5);
+3. **calibrate**: ``calibrate_shield`` of the learned predictor under the forward-greedy policy,
+   the formula and settings of ``configs/shield/crowdnav.yaml``, on train episodes the fit did not
+   use (delta 0.1), into ``results/predictors_learned_calibration.json``;
+4. **eval**: ``run_eval`` of crowdnav-greedy on ``val_unseen_300`` (5 episodes of each of the 60
+   layouts): unshielded, shielded by the learned predictor with the margin, without it, and by
+   the analytic predictor, into ``results/runs/predictors_learned_*.jsonl`` (resumable), and the
+   paired table (``evoplan compare``'s) into ``results/predictors_learned_ct.{md,json}``.
 
-    nice -n 10 python benchmarks/predictors_learned.py --train-episodes 200 --eval-episodes 40
+    nice -n 10 python benchmarks/predictors_learned.py
 
-Writes ``results/predictors_learned.json``. It does not run the issue's shielded
-forward-greedy CT evaluation.
+Writes the summary ``results/predictors_learned.json``. The learned conditions' shield files
+(``results/predictors_learned_shield*.yaml``) are the crowdnav shield's settings plus a comment
+naming the model's hash, so their records cannot be mistaken for the analytic shield's.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import hashlib
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
+import numpy as np
+import torch
 
 import evoplan_gym  # noqa: F401 (registers the envs)
 from evoplan_gym.atomic_io import atomic_write
-from evoplan_gym.predictors import LearnedPredictor, fit_signal_model, measure_prediction_error
+from evoplan_gym.config import load_config
+from evoplan_gym.eval.episodes import catalogue, stratified
+from evoplan_gym.eval.report import compare_runs, format_markdown, load_runs, write_json
+from evoplan_gym.eval.runner import Condition, run_eval
+from evoplan_gym.eval.shield import shield_spec, wrap_shield
+from evoplan_gym.policies import load_policy
+from evoplan_gym.predictors import LearnedPredictor, SignalModel, measure_prediction_error
+from evoplan_gym.predictors.cli import FitPredictorConfig, fit_from_config
+from evoplan_gym.wrappers import ShieldConfig
+from evoplan_gym.wrappers.calibration import calibrate_shield
+from evoplan_gym.wrappers.shield import resolve_config_path
 
+FIT_CONFIG = Path("configs/predictors/crowdnav.yaml")
+SHIELD = Path("configs/shield/crowdnav.yaml")
+RESULTS = Path("results")
+CALIBRATION = RESULTS / "predictors_learned_calibration.json"
 HORIZON = 5
-SIGNALS = ("ped_clearance", "min_clearance", "speed")
+SIGNALS = ("ped_clearance", "front_ped_clearance", "min_clearance", "speed")
+POLICY = "crowdnav-greedy"
+
+
+@dataclasses.dataclass(frozen=True)
+class LearnedCondition(Condition):
+    """A condition whose env answers ``predict_signals`` with a learned model."""
+
+    model: str = ""
+
+    def make_env(self) -> gym.Env[Any, Any]:
+        env = LearnedPredictor(
+            gym.make(self.env_id, config=dict(self.env_config)), SignalModel.load(self.model)
+        )
+        return env if self.shield is None else wrap_shield(env, self.shield)
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def fit() -> tuple[SignalModel, dict[str, Any], list[str]]:
+    """Fit the model the config describes (or reuse the saved one, if its config matches)."""
+    config = load_config(FIT_CONFIG, FitPredictorConfig)
+    record = RESULTS / "predictors_learned_fit.json"
+    if config.out.exists() and record.exists():
+        saved = json.loads(record.read_text())
+        if saved["config_sha256"] == _sha(FIT_CONFIG) and saved["model_sha256"] == _sha(config.out):
+            return SignalModel.load(config.out), saved, saved["fitted_episodes"]
+    start = time.perf_counter()
+    model, report, fitted = fit_from_config(config)
+    summary = {
+        "command": f"evoplan fit-predictor --config {FIT_CONFIG}",
+        "config_sha256": _sha(FIT_CONFIG),
+        "model_sha256": _sha(config.out),
+        "fit_seconds": time.perf_counter() - start,
+        "report": dataclasses.asdict(report),
+        "fitted_episodes": fitted,
+    }
+    atomic_write(record, json.dumps(summary, indent=2) + "\n")
+    return model, summary, fitted
+
+
+def errors(model: SignalModel, episodes: int) -> dict[str, Any]:
+    """Learned against analytic prediction error on the same val_unseen episodes."""
+
+    def val() -> gym.Env[Any, Any]:
+        return gym.make("evoplan/CrowdNav-v0", config={"split": "val_unseen"})
+
+    refs = stratified(catalogue(val()).episodes, episodes, seed=0)
+    runs = [{"seed": ref.index, "options": ref.options} for ref in refs]
+    learned = measure_prediction_error(LearnedPredictor(val(), model), episodes=runs)
+    analytic = measure_prediction_error(val(), episodes=runs)
+    return {
+        "episodes": f"{episodes} val_unseen episodes stratified over the layouts (seed 0)",
+        "samples_per_step": learned.samples,
+        "median": {
+            n: {"learned": learned.quantiles[n][0], "analytic": analytic.quantiles[n][0]}
+            for n in SIGNALS
+        },
+        "p90": {
+            n: {"learned": learned.quantiles[n][1], "analytic": analytic.quantiles[n][1]}
+            for n in SIGNALS
+        },
+    }
+
+
+def _shield_settings() -> dict[str, Any]:
+    settings = load_config(SHIELD, ShieldConfig)
+    return {
+        "horizon": settings.horizon,
+        "alpha": settings.alpha,
+        "epsilon": settings.epsilon,
+        "beam_width": settings.beam_width,
+        "decision": settings.decision,
+        "scales": settings.scales,
+        "on_fault": settings.on_fault,
+        "imminence": settings.gate("default"),
+    }
+
+
+def calibrate(model_path: Path, fitted: list[str], episodes: int, delta: float) -> dict[str, Any]:
+    """The conformal margin of the learned shield on train episodes the fit did not see."""
+    env = LearnedPredictor(
+        gym.make("evoplan/CrowdNav-v0", config={"split": "train"}), SignalModel.load(model_path)
+    )
+    seen = set(fitted)
+    pool = [ref for ref in catalogue(env).episodes if ref.episode_id not in seen]
+    refs = stratified(pool, episodes, seed=1)
+    greedy = load_policy(POLICY, env)
+
+    def policy(obs: Any, info: dict[str, Any]) -> int:
+        return int(np.asarray(greedy.predict(obs, deterministic=True)[0]).reshape(()))
+
+    formula = resolve_config_path(SHIELD, load_config(SHIELD, ShieldConfig).formula)
+    start = time.perf_counter()
+    calibration = calibrate_shield(
+        env,
+        policy,
+        Path(formula),
+        episodes=[{"seed": ref.index, "options": ref.options} for ref in refs],
+        delta=delta,
+        out=CALIBRATION,
+        **_shield_settings(),
+    )
+    return {
+        **dataclasses.asdict(calibration),
+        "episodes": f"{episodes} train episodes not fitted on, stratified over the layouts",
+        "seconds": time.perf_counter() - start,
+    }
+
+
+def _learned_shield_file(name: str, model_sha: str, margin: bool) -> Path:
+    """The crowdnav shield's settings for the learned predictor (with or without the margin)."""
+    path = RESULTS / name
+    text = SHIELD.read_text().replace("formula: ../formulas/", "formula: ../configs/formulas/")
+    header = (
+        f"# The shield of {SHIELD} for LearnedPredictor(CrowdNav-v0, SignalModel.load("
+        f"'results/predictors_learned_crowdnav.pt')), model sha256 {model_sha}"
+        + (f", with the conformal margin of {CALIBRATION.name}" if margin else ", no margin")
+        + ". Written by benchmarks/predictors_learned.py.\n"
+    )
+    body = text + (f"margin: {CALIBRATION.name}\n" if margin else "")
+    atomic_write(path, header + body)
+    return path
+
+
+def evaluate(model_path: Path, conditions: list[str]) -> dict[str, Any]:
+    """crowdnav-greedy on val_unseen_300 under each condition; the paired table."""
+    model_sha = _sha(model_path)
+    base = {"env_id": "evoplan/CrowdNav-v0", "env_config": {"split": "val_unseen"}}
+    made: dict[str, Condition] = {
+        "off": Condition(**base, policy=POLICY),
+        "analytic": Condition(**base, policy=POLICY, shield=shield_spec(SHIELD)),
+        "learned": LearnedCondition(
+            **base,
+            policy=POLICY,
+            shield=shield_spec(
+                _learned_shield_file("predictors_learned_shield.yaml", model_sha, False)
+            ),
+            model=str(model_path),
+        ),
+        "learned_margin": LearnedCondition(
+            **base,
+            policy=POLICY,
+            shield=shield_spec(
+                _learned_shield_file("predictors_learned_shield_margin.yaml", model_sha, True)
+            ),
+            model=str(model_path),
+        ),
+    }
+    paths = []
+    for label in conditions:
+        path = RESULTS / "runs" / f"predictors_learned_{label}.jsonl"
+        start = time.perf_counter()
+        result = run_eval(made[label], path, subset="val_unseen_300")
+        print(f"{label}: {len(result.records)} episodes ({time.perf_counter() - start:.0f} s)")
+        if result.interrupted:
+            raise SystemExit("interrupted; rerun to resume")
+        paths.append(path)
+    runs = load_runs(paths, conditions)
+    table = compare_runs(runs)
+    files = " ".join(str(p) for p in paths)
+    table["command"] = f"evoplan compare {files} --labels {' '.join(conditions)}"
+    atomic_write(RESULTS / "predictors_learned_ct.md", format_markdown(table))
+    write_json(table, RESULTS / "predictors_learned_ct.json")
+    return {row["label"]: row for row in table["runs"]}
 
 
 def main() -> None:
-    """Fit on train, compare held-out errors on val_unseen, write the summary."""
+    """Run the stages; each one's output is reused by a rerun where it can be."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--train-episodes", type=int, default=200)
-    parser.add_argument("--eval-episodes", type=int, default=40)
-    parser.add_argument("--epochs", type=int, default=500)
-    parser.add_argument("--out", type=Path, default=Path("results/predictors_learned.json"))
-    args = parser.parse_args()
-    train = gym.make("evoplan/CrowdNav-v0", config={"split": "train"})
-    names = tuple(train.unwrapped.signal_names)  # type: ignore[attr-defined]
-    start = time.perf_counter()
-    model, held_out = fit_signal_model(
-        train,
-        signal_names=names,
-        safe_action=int(train.unwrapped.safe_action),  # type: ignore[attr-defined]
-        episodes=args.train_episodes,
-        horizon=HORIZON,
-        epochs=args.epochs,
+    parser.add_argument("--error-episodes", type=int, default=60)
+    parser.add_argument("--calibration-episodes", type=int, default=100)
+    parser.add_argument("--delta", type=float, default=0.1)
+    parser.add_argument(
+        "--conditions",
+        nargs="+",
+        default=["off", "learned_margin", "learned", "analytic"],
+        help="eval conditions, in order (off first: it is the control)",
     )
-    fit_s = time.perf_counter() - start
-
-    def val() -> gym.Env:  # type: ignore[type-arg]
-        return gym.make("evoplan/CrowdNav-v0", config={"split": "val_unseen"})
-
-    common = {"episodes": args.eval_episodes, "horizon": HORIZON, "seed": 10_000}
-    learned = measure_prediction_error(LearnedPredictor(val(), model), **common)
-    analytic = measure_prediction_error(val(), **common)
-    result = {
-        "train_episodes": args.train_episodes,
-        "epochs": args.epochs,
-        "fit_seconds": fit_s,
-        "eval": f"val_unseen, seeds 10000..{10_000 + args.eval_episodes - 1}, random plans",
-        "median_abs_error_by_step": {
-            name: {
-                "learned": learned.quantiles[name][0],
-                "analytic": analytic.quantiles[name][0],
-            }
-            for name in SIGNALS
-        },
-        "p90_abs_error_by_step": {
-            name: {
-                "learned": learned.quantiles[name][1],
-                "analytic": analytic.quantiles[name][1],
-            }
-            for name in SIGNALS
-        },
-        "fit_held_out_median_train_split": {name: held_out[name] for name in SIGNALS},
-    }
-    atomic_write(args.out, json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
+    parser.add_argument("--skip-error", action="store_true", help="reuse the summary's errors")
+    args = parser.parse_args()
+    torch.set_num_threads(1)  # tiny batches: threads cost more than they give on a shared box
+    out = RESULTS / "predictors_learned.json"
+    summary: dict[str, Any] = json.loads(out.read_text()) if out.exists() else {}
+    model, fit_summary, fitted = fit()
+    model_path = load_config(FIT_CONFIG, FitPredictorConfig).out
+    summary["fit"] = {k: v for k, v in fit_summary.items() if k != "fitted_episodes"}
+    if not args.skip_error or "error" not in summary:
+        summary["error"] = errors(model, args.error_episodes)
+        atomic_write(out, json.dumps(summary, indent=2) + "\n")
+    stale = summary.get("calibration", {}).get("model") != _sha(model_path)
+    if "learned_margin" in args.conditions and (stale or not CALIBRATION.exists()):
+        summary["calibration"] = {
+            **calibrate(model_path, fitted, args.calibration_episodes, args.delta),
+            "model": _sha(model_path),
+        }
+        atomic_write(out, json.dumps(summary, indent=2) + "\n")
+    summary["ct"] = evaluate(model_path, args.conditions)
+    summary["command"] = "nice -n 10 python benchmarks/predictors_learned.py"
+    atomic_write(out, json.dumps(summary, indent=2) + "\n")
+    print(json.dumps({k: summary[k] for k in ("error", "calibration") if k in summary}, indent=1))
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ from evoplan_gym.eval.cli import add_commands as add_eval_commands
 from evoplan_gym.mining.cli import add_commands as add_mining_commands
 from evoplan_gym.planner.cli import add_commands as add_planner_commands
 from evoplan_gym.policies.cli import add_commands as add_policy_commands
+from evoplan_gym.predictors.cli import add_commands as add_predictor_commands
 
 __all__ = ["main"]
 
@@ -143,6 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_policy_commands(groups)
     add_mining_commands(groups)
     add_eval_commands(groups)
+    add_predictor_commands(groups)
     return parser
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -81,7 +81,7 @@ class PredictionErrorReport:
 def measure_prediction_error(
     env: gym.Env[Any, Any],
     policy: Callable[[Any], int] | Any | None = None,
-    episodes: int = 20,
+    episodes: int | Sequence[Mapping[str, Any]] = 20,
     *,
     horizon: int = 5,
     seed: int = 0,
@@ -98,10 +98,12 @@ def measure_prediction_error(
     :param env: an env implementing :class:`~evoplan_gym.predictor.SignalPredictor` on some
         layer (e.g. wrapped in a ``SnapshotPredictor``).
     :param policy: ``obs -> action``, or an object with SB3's ``predict(obs, deterministic)``.
-    :param episodes: episode ``e`` starts with ``reset(seed=seed + e)``.
+    :param episodes: a count (episode ``e`` starts with ``reset(seed=seed + e)``) or the
+        ``reset`` keyword arguments of each episode, e.g. spread over an env's layouts.
     :param horizon: K, the plan length.
     """
-    if episodes < 1 or horizon < 1:
+    runs = [{"seed": seed + e} for e in range(episodes)] if isinstance(episodes, int) else episodes
+    if not runs or horizon < 1:
         raise ValueError(
             f"measure_prediction_error: episodes and horizon must be >= 1, got "
             f"episodes={episodes}, horizon={horizon}"
@@ -119,8 +121,8 @@ def measure_prediction_error(
             return int(np.asarray(policy.predict(obs, deterministic=True)[0]).item())
         return int(policy(obs))
 
-    for episode in tqdm(range(episodes), desc="prediction error", disable=not progress):
-        obs, _ = env.reset(seed=seed + episode)
+    for kwargs in tqdm(list(runs), desc="prediction error", disable=not progress):
+        obs, _ = env.reset(**kwargs)
         done = False
         while not done:
             plan = [act(obs) for _ in range(horizon)] if policy is None else [act(obs)] * horizon
@@ -138,4 +140,4 @@ def measure_prediction_error(
         for name, per_k in errors.items()
     }
     samples = [len(errors[names[0]][k]) for k in range(horizon)]
-    return PredictionErrorReport(horizon, episodes, quantiles, samples)
+    return PredictionErrorReport(horizon, len(runs), quantiles, samples)

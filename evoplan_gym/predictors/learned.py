@@ -1,16 +1,21 @@
 """LearnedPredictor: shield an env that cannot be copied, with a model learned from rollouts.
 
-A small torch MLP maps (the signals now, the observation, a K-step action plan) to the signals
-after each of the K steps. :func:`fit_signal_model` collects seeded rollouts of random plans,
-trains it and reports its error on held-out episodes; :class:`LearnedPredictor` wraps the env
-and answers ``predict_signals`` with it. It is approximate: pair it with the shield's conformal
-margin, and measure it with :func:`~evoplan_gym.predictors.measure_prediction_error`.
+A small torch MLP maps (the last ``window`` signal samples, the observation, a K-step action
+plan) to the signals after each of the K steps, as changes from the signals now. The window
+carries what one sample cannot (how fast a pedestrian closes in). :func:`fit_signal_model` fits
+it to rollouts, collected from the env or logged (:mod:`~evoplan_gym.predictors.rollouts`), and
+reports its error on held-out episodes; :class:`LearnedPredictor` wraps the env and answers
+``predict_signals`` with it. It is approximate: pair it with the shield's conformal margin
+(:func:`~evoplan_gym.wrappers.calibrate_shield`), and measure it with
+:func:`~evoplan_gym.predictors.measure_prediction_error`.
 """
 
 from __future__ import annotations
 
-import copy
-from dataclasses import dataclass
+import math
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, SupportsFloat
 
@@ -20,68 +25,83 @@ import numpy.typing as npt
 from tqdm import tqdm
 
 from evoplan_gym.atomic_io import atomic_open
+from evoplan_gym.predictors.rollouts import Rollout, collect_rollouts
 
-__all__ = ["LearnedPredictor", "SignalModel", "fit_signal_model"]
+__all__ = ["FitReport", "LearnedPredictor", "SignalModel", "fit_signal_model"]
 
 _Float = npt.NDArray[np.float64]
+_Int = npt.NDArray[np.int64]
 
 
 @dataclass
 class SignalModel:
-    """The trained MLP and everything needed to use it (normalisation, names, sizes)."""
+    """The trained MLP and everything needed to use it (normalisation, names, sizes).
+
+    :param window: signal samples the model reads, the latest last (``1``: the signals now).
+    :param obs_dim: length of the flattened observation it reads (0: none).
+    """
 
     names: tuple[str, ...]
     safe_action: int
     horizon: int
     n_actions: int
     obs_dim: int
-    state: dict[str, Any]  # the torch state dict plus the normalisation arrays
+    window: int
     hidden: int
+    state: dict[str, Any]  # the torch state dict plus the normalisation arrays ("norm_*")
 
-    def _network(self) -> Any:
-        import torch
+    @property
+    def inputs(self) -> int:
+        """Features per plan: the window, the observation and the one-hot plan."""
+        return self.window * len(self.names) + self.obs_dim + self.horizon * self.n_actions
 
-        net = _mlp(
-            self.obs_dim + len(self.names) + self.horizon * self.n_actions,
-            self.hidden,
-            self.horizon * len(self.names),
-        )
-        net.load_state_dict({k: v for k, v in self.state.items() if not k.startswith("norm_")})
-        net.eval()
-        return net.to(torch.float64)
-
-    def features(self, signals: _Float, obs: _Float, plans: npt.NDArray[np.int64]) -> _Float:
-        """Inputs ``(N, F)`` for the plans ``(N, K)`` from one state (signals and obs)."""
+    def features(self, history: _Float, obs: _Float, plans: _Int) -> _Float:
+        """Inputs ``(M, F)`` for ``M`` samples: ``history`` ``(M, W, S)``, ``obs`` ``(M, D)``
+        and ``plans`` ``(M, K)`` (0-based action indices)."""
         onehot = np.eye(self.n_actions)[plans].reshape(len(plans), -1)
-        state = np.concatenate([signals, obs.ravel()])
-        return np.concatenate([np.broadcast_to(state, (len(plans), state.size)), onehot], axis=1)
+        return np.concatenate([history.reshape(len(history), -1), obs, onehot], axis=1)
 
-    def predict(self, signals: _Float, obs: _Float, plans: npt.NDArray[np.int64]) -> _Float:
-        """Predicted signals ``(N, K, S)`` for the plans ``(N, K)``."""
+    def predict(self, history: _Float, obs: _Float, plans: _Int) -> _Float:
+        """Predicted signals ``(N, K, S)`` for the plans ``(N, K)`` from one state: the last
+        ``window`` signal samples ``(W, S)`` and the observation ``(D,)``."""
+        if history.shape != (self.window, len(self.names)) or obs.size != self.obs_dim:
+            raise ValueError(
+                f"SignalModel.predict: history {history.shape} and obs of {obs.size} values; "
+                f"the model reads ({self.window}, {len(self.names)}) and {self.obs_dim}"
+            )
+        n = len(plans)
+        x = self.features(
+            np.broadcast_to(history, (n, *history.shape)),
+            np.broadcast_to(obs, (n, obs.size)),
+            plans,
+        )
+        change = self._apply(x).reshape(n, self.horizon, len(self.names))
+        return history[-1] + change
+
+    def _apply(self, x: _Float) -> _Float:
+        """The network on raw features: the signals' changes, de-normalised."""
         import torch
 
-        x = (self.features(signals, obs, plans) - self.state["norm_x_mean"]) / self.state[
-            "norm_x_std"
-        ]
+        s = self.state
         with torch.no_grad():
-            y = self._net(torch.from_numpy(x)).numpy()
-        y = y * self.state["norm_y_std"] + self.state["norm_y_mean"]
-        return y.reshape(len(plans), self.horizon, len(self.names))
+            y = self._net(torch.from_numpy((x - s["norm_x_mean"]) / s["norm_x_std"])).numpy()
+        return np.asarray(y * s["norm_y_std"] + s["norm_y_mean"], np.float64)
 
     @property
     def _net(self) -> Any:
         if not hasattr(self, "_cached_net"):
-            self._cached_net = self._network()
+            import torch
+
+            net = _mlp(self.inputs, self.hidden, self.horizon * len(self.names))
+            net.load_state_dict({k: v for k, v in self.state.items() if not k.startswith("norm_")})
+            self._cached_net = net.eval().to(torch.float64)
         return self._cached_net
 
     def save(self, path: str | Path) -> Path:
         """Write the model to ``path`` (torch format), atomically."""
         import torch
 
-        meta = {
-            k: getattr(self, k)
-            for k in ("names", "safe_action", "horizon", "n_actions", "obs_dim", "hidden")
-        }
+        meta = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "state"}
         with atomic_open(path, "wb") as handle:
             torch.save({"meta": meta, "state": self.state}, handle)
         return Path(path)
@@ -92,7 +112,15 @@ class SignalModel:
         import torch
 
         data = torch.load(Path(path), weights_only=False)
-        return cls(state=data["state"], **data["meta"])
+        wanted = {f.name for f in fields(cls)} - {"state"}
+        meta = data.get("meta", {}) if isinstance(data, dict) else {}
+        if set(meta) != wanted:
+            raise ValueError(
+                f"{path}: not a SignalModel file of this version (meta keys {sorted(meta)}, "
+                f"expected {sorted(wanted)}); refit it with fit_signal_model or evoplan "
+                "fit-predictor"
+            )
+        return cls(state=data["state"], **meta)
 
 
 def _mlp(inputs: int, hidden: int, outputs: int) -> Any:
@@ -107,72 +135,157 @@ def _mlp(inputs: int, hidden: int, outputs: int) -> Any:
     )
 
 
-def _signals(info: dict[str, Any], names: tuple[str, ...]) -> _Float:
-    return np.array([float(info["signals"][name]) for name in names])
+def _windows(signals: _Float, window: int) -> _Float:
+    """``(T, W, S)``: for each sample, the ``window`` samples up to it, the first repeated
+    before the episode's start (as :class:`LearnedPredictor` does after a reset)."""
+    padded = np.concatenate([np.repeat(signals[:1], window - 1, axis=0), signals])
+    return np.stack([padded[i : i + len(signals)] for i in range(window)], axis=1)
+
+
+def _samples(
+    rollout: Rollout, window: int, horizon: int, use_obs: bool
+) -> tuple[_Float, _Float, _Int, _Float]:
+    """Every K-step block of a rollout: history, obs, plan and the K steps' signal changes."""
+    steps = len(rollout.actions)
+    count = steps - horizon + 1
+    starts = np.arange(max(count, 0))
+    ahead = starts[:, None] + np.arange(1, horizon + 1)
+    history = _windows(rollout.signals, window)[starts]
+    obs = rollout.obs[starts] if use_obs else np.zeros((len(starts), 0))
+    plans = rollout.actions[starts[:, None] + np.arange(horizon)]
+    change = rollout.signals[ahead] - rollout.signals[starts][:, None, :]
+    return history, obs, plans, change
+
+
+@dataclass(frozen=True)
+class FitReport:
+    """What :func:`fit_signal_model` measured on the held-out episodes: ``median[name][k]``
+    and ``p90[name][k]`` of ``|predicted - logged|`` at horizon step ``k + 1``, and the same
+    median for the baseline that holds every signal at its current value (``hold_median``)."""
+
+    train_episodes: int
+    held_out_episodes: int
+    samples: int
+    median: dict[str, list[float]]
+    p90: dict[str, list[float]]
+    hold_median: dict[str, list[float]]
+
+    def table(self) -> str:
+        """A markdown table: per signal, the median error per horizon step (model / hold)."""
+        steps = range(len(next(iter(self.median.values()), [])))
+        head = "| signal | " + " | ".join(f"k={k + 1} (model/hold)" for k in steps) + " |"
+        rows = [head, "|" + " --- |" * (len(steps) + 1)]
+        for name, median in self.median.items():
+            hold = self.hold_median[name]
+            rows.append(
+                f"| {name} | " + " | ".join(f"{median[k]:.3g}/{hold[k]:.3g}" for k in steps) + " |"
+            )
+        return "\n".join(rows)
 
 
 def fit_signal_model(
-    env: gym.Env[Any, Any],
+    source: gym.Env[Any, Any] | Sequence[Rollout],
     *,
-    signal_names: tuple[str, ...],
-    safe_action: int,
-    episodes: int = 50,
+    signal_names: Sequence[str] | None = None,
+    safe_action: int | None = None,
+    n_actions: int | None = None,
     horizon: int = 5,
+    window: int = 4,
+    use_obs: bool = True,
+    episodes: int = 50,
     seed: int = 0,
     hidden: int = 128,
-    epochs: int = 200,
+    epochs: int = 30,
+    batch_size: int = 256,
+    learning_rate: float = 1e-3,
     held_out: float = 0.2,
     progress: bool = True,
-) -> tuple[SignalModel, dict[str, list[float]]]:
-    """Collect ``episodes`` seeded rollouts of random K-step plans, train, report held-out error.
+) -> tuple[SignalModel, FitReport]:
+    """Fit a :class:`SignalModel` and report its error on held-out episodes.
 
-    Episode ``e`` starts with ``reset(seed=seed + e)``; the last ``held_out`` share of the
-    episodes is not trained on. Returns the model and, per signal, the held-out median absolute
-    error at each horizon step.
+    :param source: rollouts (:func:`~evoplan_gym.predictors.load_rollouts`, ...) or an env to
+        collect ``episodes`` random-action rollouts from (episode ``e``: ``reset(seed=seed +
+        e)``); an env also supplies ``signal_names``, ``safe_action`` and ``n_actions`` when it
+        declares them.
+    :param window: signal samples the model reads (the latest ``window``).
+    :param use_obs: read the observation too (``False``: the signal window alone).
+    :param held_out: the share of episodes (the last ones) not trained on, only reported on.
+    :param epochs: passes over the training samples (minibatches of ``batch_size``, Adam).
     """
     import torch
 
-    space = env.action_space
-    if not isinstance(space, gym.spaces.Discrete):
-        raise TypeError(f"fit_signal_model: env.action_space must be Discrete, got {space!r}")
-    sampler = copy.deepcopy(space)
-    sampler.seed(seed)
-    rows: list[tuple[int, _Float, _Float, list[int], _Float]] = []
-    for episode in tqdm(range(episodes), desc="rollouts", disable=not progress):
-        obs, info = env.reset(seed=seed + episode)
-        done = False
-        while not done:
-            now, start_obs = _signals(info, signal_names), np.asarray(obs, np.float64).ravel()
-            plan = [int(sampler.sample()) - int(space.start) for _ in range(horizon)]
-            after = []
-            for action in plan:
-                obs, _, terminated, truncated, info = env.step(action + int(space.start))
-                after.append(_signals(info, signal_names))
-                done = terminated or truncated
-                if done:
-                    break
-            if len(after) == horizon:
-                rows.append((episode, now, start_obs, plan, np.stack(after)))
-    if not rows:
-        raise ValueError("fit_signal_model: no full K-step block was collected; raise episodes")
-    model = SignalModel(
-        signal_names, safe_action, horizon, int(space.n), rows[0][2].size, {}, hidden
-    )
-    x = np.stack([model.features(r[1], r[2], np.array([r[3]]))[0] for r in rows])
-    y = np.stack([r[4].ravel() for r in rows])
-    test = np.array([r[0] >= episodes * (1 - held_out) for r in rows])
-    x_mean, x_std = x[~test].mean(0), x[~test].std(0) + 1e-8
-    y_mean, y_std = y[~test].mean(0), y[~test].std(0) + 1e-8
+    if isinstance(source, gym.Env):
+        base = source.unwrapped
+        signal_names = signal_names or getattr(base, "signal_names", None)
+        safe_action = getattr(base, "safe_action", None) if safe_action is None else safe_action
+        space = source.action_space
+        if not isinstance(space, gym.spaces.Discrete):
+            raise TypeError(f"fit_signal_model: action_space must be Discrete, got {space!r}")
+        n_actions = int(space.n)
+        if signal_names is None:
+            raise ValueError("fit_signal_model: pass signal_names= (the env declares none)")
+        rollouts: Sequence[Rollout] = collect_rollouts(
+            source, tuple(signal_names), episodes, seed=seed, observations=use_obs,
+            progress=progress,
+        )  # fmt: skip
+    else:
+        rollouts = source
+    if signal_names is None or safe_action is None or n_actions is None:
+        raise ValueError(
+            "fit_signal_model: signal_names, safe_action and n_actions are needed with rollouts"
+        )
+    names = tuple(signal_names)
+    for key, value in (("horizon", horizon), ("window", window), ("epochs", epochs)):
+        if value < 1:
+            raise ValueError(f"fit_signal_model: {key} must be >= 1, got {value}")
+    if not 0 <= held_out < 1:
+        raise ValueError(f"fit_signal_model: held_out must be in [0, 1), got {held_out}")
+    if not rollouts:
+        raise ValueError("fit_signal_model: no rollouts to fit")
+    for rollout in rollouts:
+        if rollout.signals.shape[1] != len(names):
+            raise ValueError(
+                f"rollout {rollout.episode_id!r} has {rollout.signals.shape[1]} signals, "
+                f"expected {len(names)} ({', '.join(names)})"
+            )
+        bad = (rollout.actions < 0) | (rollout.actions >= n_actions)
+        if bad.any():
+            raise ValueError(
+                f"rollout {rollout.episode_id!r}: action index {rollout.actions[bad][0]} is "
+                f"outside 0..{n_actions - 1}"
+            )
+    obs_dim = rollouts[0].obs.shape[1] if use_obs else 0
+    if use_obs and any(r.obs.shape[1] != obs_dim for r in rollouts):
+        raise ValueError("fit_signal_model: rollouts have observations of different lengths")
+    model = SignalModel(names, int(safe_action), horizon, n_actions, obs_dim, window, hidden, {})
+    split = len(rollouts) - math.floor(len(rollouts) * held_out)
+    parts = [_samples(r, window, horizon, use_obs) for r in rollouts]
+    train, test = parts[:split], parts[split:]
+    if not sum(len(p[2]) for p in train):
+        raise ValueError(
+            f"fit_signal_model: no training episode has {horizon} steps; collect more or "
+            "longer episodes, or lower horizon"
+        )
+
+    def stack(chunk: list[tuple[_Float, _Float, _Int, _Float]]) -> tuple[_Float, _Float]:
+        x = np.concatenate([model.features(h, o, p) for h, o, p, _ in chunk])
+        y = np.concatenate([c.reshape(len(c), -1) for *_, c in chunk])
+        return x, y
+
+    x, y = stack(train)
+    x_mean, x_std = x.mean(0), x.std(0) + 1e-6
+    y_mean, y_std = y.mean(0), y.std(0) + 1e-6
     torch.manual_seed(seed)
     net = _mlp(x.shape[1], hidden, y.shape[1]).to(torch.float64)
-    optimiser = torch.optim.Adam(net.parameters(), lr=1e-3)
-    xt = torch.from_numpy((x[~test] - x_mean) / x_std)
-    yt = torch.from_numpy((y[~test] - y_mean) / y_std)
+    optimiser = torch.optim.Adam(net.parameters(), lr=learning_rate)
+    xt = torch.from_numpy((x - x_mean) / x_std)
+    yt = torch.from_numpy((y - y_mean) / y_std)
+    order = torch.Generator().manual_seed(seed)
     for _ in tqdm(range(epochs), desc="epochs", disable=not progress):
-        optimiser.zero_grad()
-        loss = torch.nn.functional.mse_loss(net(xt), yt)
-        loss.backward()
-        optimiser.step()
+        for batch in torch.randperm(len(xt), generator=order).split(batch_size):
+            optimiser.zero_grad()
+            torch.nn.functional.mse_loss(net(xt[batch]), yt[batch]).backward()
+            optimiser.step()
     model.state = {
         **net.state_dict(),
         "norm_x_mean": x_mean,
@@ -180,14 +293,20 @@ def fit_signal_model(
         "norm_y_mean": y_mean,
         "norm_y_std": y_std,
     }
-    errors: dict[str, list[float]] = {}
-    if test.any():
-        kept = [row for row, held in zip(rows, test, strict=True) if held]
-        predicted = np.stack([model.predict(r[1], r[2], np.array([r[3]]))[0] for r in kept])
-        truth = np.stack([r[4] for r in kept])
-        median = np.median(np.abs(predicted - truth), axis=0)  # (K, S)
-        errors = {name: median[:, i].tolist() for i, name in enumerate(signal_names)}
-    return model, errors
+    median: dict[str, list[float]] = {}
+    p90: dict[str, list[float]] = {}
+    hold: dict[str, list[float]] = {}
+    samples = sum(len(p[2]) for p in test)
+    if samples:
+        xs, ys = stack(test)
+        error = np.abs(model._apply(xs) - ys).reshape(samples, horizon, len(names))
+        still = np.abs(ys).reshape(samples, horizon, len(names))  # holding: the change is 0
+        for i, name in enumerate(names):
+            median[name] = np.median(error[:, :, i], axis=0).tolist()
+            p90[name] = np.quantile(error[:, :, i], 0.9, axis=0).tolist()
+            hold[name] = np.median(still[:, :, i], axis=0).tolist()
+    report = FitReport(split, len(rollouts) - split, samples, median, p90, hold)
+    return model, report
 
 
 class LearnedPredictor(gym.Wrapper[Any, Any, Any, Any]):
@@ -200,30 +319,39 @@ class LearnedPredictor(gym.Wrapper[Any, Any, Any, Any]):
         self.model = model
         self.signal_names: tuple[str, ...] = model.names
         self.safe_action: int = model.safe_action
-        self._now: _Float | None = None
+        self._history: deque[_Float] = deque(maxlen=model.window)
         self._obs: _Float | None = None
 
-    def _remember(self, obs: Any, info: dict[str, Any]) -> None:
-        self._now = _signals(info, self.signal_names)
-        self._obs = np.asarray(obs, np.float64).ravel()
+    def _remember(self, obs: Any, info: dict[str, Any], *, first: bool) -> None:
+        now = np.array([float(info["signals"][name]) for name in self.signal_names])
+        if first:
+            self._history.extend([now] * self.model.window)
+        self._history.append(now)
+        flat = np.asarray(obs, np.float64).ravel()
+        self._obs = flat if self.model.obs_dim else np.zeros(0)
+        if self.model.obs_dim and flat.size != self.model.obs_dim:
+            raise ValueError(
+                f"LearnedPredictor: the observation has {flat.size} values, the model was "
+                f"fitted on {self.model.obs_dim}; refit it on this env"
+            )
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        """Reset and remember the signals and observation the model starts from."""
+        """Reset and start the signal window the model reads."""
         obs, info = self.env.reset(seed=seed, options=options)
-        self._remember(obs, info)
+        self._remember(obs, info, first=True)
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
-        """Step and remember the signals and observation the model starts from."""
+        """Step and extend the signal window the model reads."""
         obs, reward, terminated, truncated, info = self.env.step(action)
-        self._remember(obs, info)
+        self._remember(obs, info, first=False)
         return obs, reward, terminated, truncated, info
 
     def predict_signals(self, actions: npt.NDArray[np.integer[Any]]) -> dict[str, _Float]:
         """The model's signals ``(N, K)`` for the plans ``(N, K)``, K <= its horizon."""
-        if self._now is None or self._obs is None:
+        if self._obs is None:
             raise RuntimeError("LearnedPredictor: call reset() before predict_signals")
         plans = np.asarray(actions, np.int64) - int(self.env.action_space.start)  # type: ignore[attr-defined]
         k = plans.shape[1]
@@ -235,5 +363,5 @@ class LearnedPredictor(gym.Wrapper[Any, Any, Any, Any]):
         padded = np.concatenate(
             [plans, np.repeat(plans[:, -1:], self.model.horizon - k, axis=1)], axis=1
         )
-        y = self.model.predict(self._now, self._obs, padded)[:, :k]
+        y = self.model.predict(np.stack(self._history), self._obs, padded)[:, :k]
         return {name: np.ascontiguousarray(y[:, :, i]) for i, name in enumerate(self.signal_names)}

@@ -1,5 +1,5 @@
-"""LearnedPredictor on CartPole: the contract, a held-out error well below the signal's spread,
-and save/load."""
+"""LearnedPredictor: the contract, a held-out error well below holding the signal, save/load,
+the same window online as in training, rollout files, and ``evoplan fit-predictor``."""
 
 from __future__ import annotations
 
@@ -7,38 +7,52 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
+from evoplan_gym.cli import main
 from evoplan_gym.predictor import check_signal_predictor
 from evoplan_gym.predictors import (
     LearnedPredictor,
     SignalModel,
     SnapshotPredictor,
+    collect_rollouts,
     fit_signal_model,
+    load_rollouts,
+    save_rollouts,
 )
+from evoplan_gym.predictors.learned import _windows
+from evoplan_gym.traces import TraceFileError
 from tests.predictors.test_snapshot import cartpole_signals
+
+NAMES = ("x", "theta")
 
 
 def cartpole_with_signals() -> SnapshotPredictor:
     # SnapshotPredictor only adds info["signals"] here; the LearnedPredictor above it predicts.
     return SnapshotPredictor(
-        gym.make("CartPole-v1"), cartpole_signals, signal_names=("x", "theta"), safe_action=0
+        gym.make("CartPole-v1"), cartpole_signals, signal_names=NAMES, safe_action=0
     )
 
 
-def test_learned_cartpole_predictor(tmp_path: Path) -> None:
-    env = cartpole_with_signals()
-    model, held_out = fit_signal_model(
-        env,
-        signal_names=("x", "theta"),
+@pytest.fixture(scope="module")
+def fitted() -> tuple[SignalModel, object]:
+    return fit_signal_model(
+        cartpole_with_signals(),
+        signal_names=NAMES,
         safe_action=0,
         episodes=30,
         horizon=3,
+        window=2,
         hidden=32,
-        epochs=200,
+        epochs=40,
         progress=False,
     )
-    # theta spans about +-0.2 rad in these episodes; the model is far better than a constant.
-    assert held_out["theta"][0] < 0.01, held_out
+
+
+def test_learned_cartpole_predictor_beats_holding_and_round_trips(fitted, tmp_path: Path) -> None:
+    model, report = fitted
+    # theta changes by ~0.02 rad over 3 steps; the model is far closer than holding it constant.
+    assert report.median["theta"][2] < 0.2 * report.hold_median["theta"][2], report.table()
     learned = LearnedPredictor(cartpole_with_signals(), model)
     check_signal_predictor(learned, horizon=3, num_steps=10)
     loaded = LearnedPredictor(
@@ -47,5 +61,92 @@ def test_learned_cartpole_predictor(tmp_path: Path) -> None:
     plans = np.random.default_rng(0).integers(0, 2, size=(8, 2))
     for wrapped in (learned, loaded):
         wrapped.reset(seed=9)
+        wrapped.step(1)
     a, b = learned.predict_signals(plans), loaded.predict_signals(plans)
-    assert all(np.array_equal(a[name], b[name]) for name in ("x", "theta"))
+    assert all(np.array_equal(a[name], b[name]) for name in NAMES)
+
+
+def test_online_window_is_the_one_trained_on(fitted) -> None:
+    """What LearnedPredictor feeds the model at step t equals the training sample of step t."""
+    model, _ = fitted
+    env = LearnedPredictor(cartpole_with_signals(), model)
+    obs, info = env.reset(seed=3)
+    signals, seen, online = [cartpole_signals(env, obs, info)], [obs], []
+    plan = np.array([[1, 0, 1]])
+    for action in (0, 1, 1, 0, 1):
+        online.append(env.predict_signals(plan)["theta"][0])
+        obs, _, _, _, info = env.step(action)
+        signals.append(info["signals"])
+        seen.append(obs)
+    history = _windows(np.array([[s[n] for n in NAMES] for s in signals]), model.window)
+    for t, predicted in enumerate(online):
+        offline = model.predict(history[t], np.asarray(seen[t], np.float64), plan)[0, :, 1]
+        np.testing.assert_array_equal(predicted, offline)
+
+
+def test_fit_from_a_rollout_file_equals_the_fit_from_memory(tmp_path: Path) -> None:
+    env = cartpole_with_signals()
+    rollouts = collect_rollouts(env, NAMES, 6, seed=1, progress=False)
+    settings = {"signal_names": NAMES, "safe_action": 0, "n_actions": 2, "horizon": 2}
+    settings |= {"hidden": 8, "epochs": 2, "progress": False}
+    for suffix in (".npz", ".csv"):
+        path = save_rollouts(tmp_path / f"r{suffix}", rollouts, NAMES)
+        loaded = load_rollouts(path, NAMES)
+        assert [r.episode_id for r in loaded] == [r.episode_id for r in rollouts]
+        for a, b in zip(loaded, rollouts, strict=True):
+            np.testing.assert_array_equal(a.signals, b.signals)
+            np.testing.assert_array_equal(a.obs, b.obs)
+            np.testing.assert_array_equal(a.actions, b.actions)
+    (m1, r1), (m2, r2) = (fit_signal_model(x, **settings) for x in (rollouts, loaded))
+    assert m1.window == 4  # the default
+    state = np.zeros((m1.window, 2)), np.zeros(4)
+    np.testing.assert_array_equal(m1.predict(*state, np.ones((1, 2), np.int64)),
+                                  m2.predict(*state, np.ones((1, 2), np.int64)))  # fmt: skip
+    assert r1 == r2
+
+
+def test_a_rollout_file_without_actions_is_refused_naming_the_column(tmp_path: Path) -> None:
+    path = tmp_path / "no_action.csv"
+    path.write_text("trace_id,x,theta\na,0,0\na,1,1\n")
+    with pytest.raises(TraceFileError, match="'action'"):
+        load_rollouts(path, NAMES)
+    path.write_text("trace_id,x,theta,action\na,0,0,0.5\na,1,1,-1\n")
+    with pytest.raises(TraceFileError, match="action indices"):
+        load_rollouts(path, NAMES)
+
+
+def test_plans_longer_than_the_model_are_refused(fitted) -> None:
+    env = LearnedPredictor(cartpole_with_signals(), fitted[0])
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="horizon"):
+        env.predict_signals(np.zeros((1, 4), np.int64))
+
+
+def test_fit_predictor_cli_fits_crowdnav_from_a_config(tmp_path: Path, capsys) -> None:
+    config = tmp_path / "fit.yaml"
+    config.write_text(
+        f"env: crowdnav\nout: {tmp_path / 'm.pt'}\nepisodes: 6\npolicy: crowdnav-greedy\n"
+        "explore: 0.5\nhidden: 16\nepochs: 1\nwindow: 2\n"
+    )
+    data = tmp_path / "rollouts.npz"
+    assert main(["fit-predictor", "--config", str(config), "--save-data", str(data)]) == 0
+    out = capsys.readouterr().out
+    assert "| ped_clearance |" in out and "held out 1" in out
+    model = SignalModel.load(tmp_path / "m.pt")
+    assert model.window == 2 and model.obs_dim == 69 and "ped_clearance" in model.names
+    # the saved rollouts refit to the same model
+    args = ["fit-predictor", "--config", str(config), "--data", str(data)]
+    assert main([*args, "--out", str(tmp_path / "again.pt")]) == 0
+    again = SignalModel.load(tmp_path / "again.pt")
+    assert all(np.array_equal(np.asarray(again.state[k]), np.asarray(v))
+               for k, v in model.state.items())  # fmt: skip
+
+
+def test_fit_predictor_cli_bad_config_names_the_key(tmp_path: Path, capsys) -> None:
+    config = tmp_path / "fit.yaml"
+    config.write_text(f"env: crowdnav\nout: {tmp_path / 'm.pt'}\nwindows: 3\n")
+    assert main(["fit-predictor", "--config", str(config)]) == 2
+    assert "windows" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["fit-predictor", "--help"])
+    assert "--window" in capsys.readouterr().out
