@@ -210,7 +210,9 @@ def fit_signal_model(
     :param window: signal samples the model reads (the latest ``window``).
     :param use_obs: read the observation too (``False``: the signal window alone).
     :param held_out: the share of episodes (the last ones) not trained on, only reported on.
-    :param epochs: passes over the training samples (minibatches of ``batch_size``, Adam).
+    :param epochs: passes over the training samples (minibatches of ``batch_size``, Adam, a
+        Huber loss: clearances capped at the sensor range jump, and squared errors would let
+        those jumps dominate).
     """
     import torch
 
@@ -284,7 +286,7 @@ def fit_signal_model(
     for _ in tqdm(range(epochs), desc="epochs", disable=not progress):
         for batch in torch.randperm(len(xt), generator=order).split(batch_size):
             optimiser.zero_grad()
-            torch.nn.functional.mse_loss(net(xt[batch]), yt[batch]).backward()
+            torch.nn.functional.smooth_l1_loss(net(xt[batch]), yt[batch]).backward()
             optimiser.step()
     model.state = {
         **net.state_dict(),
