@@ -10,8 +10,10 @@
    use (delta 0.1), into ``results/predictors_learned_calibration.json``;
 4. **eval**: ``run_eval`` of crowdnav-greedy on ``val_unseen_300`` (5 episodes of each of the 60
    layouts): unshielded, shielded by the learned predictor with the margin, without it, and by
-   the analytic predictor, into ``results/runs/predictors_learned_*.jsonl`` (resumable), and the
-   paired table (``evoplan compare``'s) into ``results/predictors_learned_ct.{md,json}``.
+   the analytic predictor; then the learned shield with the margin but no imminence gate (the
+   shield file's ``strict`` profile) and with STOP substituted (``--shield-baseline stop``),
+   into ``results/runs/predictors_learned_*.jsonl`` (resumable), and the paired table
+   (``evoplan compare``'s) into ``results/predictors_learned_ct.{md,json}``.
 
     nice -n 10 python benchmarks/predictors_learned.py
 
@@ -102,7 +104,9 @@ def errors(model: SignalModel, episodes: int) -> dict[str, Any]:
     def val() -> gym.Env[Any, Any]:
         return gym.make("evoplan/CrowdNav-v0", config={"split": "val_unseen"})
 
-    refs = stratified(catalogue(val()).episodes, episodes, seed=0)
+    split = catalogue(val())
+    assert split is not None
+    refs = stratified(split.episodes, episodes, seed=0)
     runs = [{"seed": ref.index, "options": ref.options} for ref in refs]
     learned = measure_prediction_error(LearnedPredictor(val(), model), episodes=runs)
     analytic = measure_prediction_error(val(), episodes=runs)
@@ -140,7 +144,9 @@ def calibrate(model_path: Path, fitted: list[str], episodes: int, delta: float) 
         gym.make("evoplan/CrowdNav-v0", config={"split": "train"}), SignalModel.load(model_path)
     )
     seen = set(fitted)
-    pool = [ref for ref in catalogue(env).episodes if ref.episode_id not in seen]
+    split = catalogue(env)
+    assert split is not None
+    pool = [ref for ref in split.episodes if ref.episode_id not in seen]
     refs = stratified(pool, episodes, seed=1)
     greedy = load_policy(POLICY, env)
 
@@ -183,26 +189,25 @@ def _learned_shield_file(name: str, model_sha: str, margin: bool) -> Path:
 def evaluate(model_path: Path, conditions: list[str]) -> dict[str, Any]:
     """crowdnav-greedy on val_unseen_300 under each condition; the paired table."""
     model_sha = _sha(model_path)
-    base = {"env_id": "evoplan/CrowdNav-v0", "env_config": {"split": "val_unseen"}}
+    base: dict[str, Any] = {"env_id": "evoplan/CrowdNav-v0", "env_config": {"split": "val_unseen"}}
+    files = {
+        False: _learned_shield_file("predictors_learned_shield.yaml", model_sha, False),
+        True: _learned_shield_file("predictors_learned_shield_margin.yaml", model_sha, True),
+    }
+
+    def learned(margin: bool, **spec: Any) -> LearnedCondition:
+        shield = shield_spec(files[margin], **spec)
+        return LearnedCondition(**base, policy=POLICY, shield=shield, model=str(model_path))
+
     made: dict[str, Condition] = {
         "off": Condition(**base, policy=POLICY),
         "analytic": Condition(**base, policy=POLICY, shield=shield_spec(SHIELD)),
-        "learned": LearnedCondition(
-            **base,
-            policy=POLICY,
-            shield=shield_spec(
-                _learned_shield_file("predictors_learned_shield.yaml", model_sha, False)
-            ),
-            model=str(model_path),
-        ),
-        "learned_margin": LearnedCondition(
-            **base,
-            policy=POLICY,
-            shield=shield_spec(
-                _learned_shield_file("predictors_learned_shield_margin.yaml", model_sha, True)
-            ),
-            model=str(model_path),
-        ),
+        "learned": learned(False),
+        "learned_margin": learned(True),
+        # the same veto without the imminence gate (the shield file's "strict" profile)
+        "learned_margin_strict": learned(True, profile="strict"),
+        # the same veto, STOP substituted (the shield file with --shield-baseline stop)
+        "learned_margin_stop": learned(True, kind="stop"),
     }
     paths = []
     for label in conditions:
@@ -215,8 +220,8 @@ def evaluate(model_path: Path, conditions: list[str]) -> dict[str, Any]:
         paths.append(path)
     runs = load_runs(paths, conditions)
     table = compare_runs(runs)
-    files = " ".join(str(p) for p in paths)
-    table["command"] = f"evoplan compare {files} --labels {' '.join(conditions)}"
+    listed = " ".join(str(p) for p in paths)
+    table["command"] = f"evoplan compare {listed} --labels {' '.join(conditions)}"
     atomic_write(RESULTS / "predictors_learned_ct.md", format_markdown(table))
     write_json(table, RESULTS / "predictors_learned_ct.json")
     return {row["label"]: row for row in table["runs"]}
@@ -231,7 +236,14 @@ def main() -> None:
     parser.add_argument(
         "--conditions",
         nargs="+",
-        default=["off", "learned_margin", "learned", "analytic"],
+        default=[
+            "off",
+            "learned_margin",
+            "learned",
+            "analytic",
+            "learned_margin_strict",
+            "learned_margin_stop",
+        ],
         help="eval conditions, in order (off first: it is the control)",
     )
     parser.add_argument("--skip-error", action="store_true", help="reuse the summary's errors")
@@ -246,7 +258,8 @@ def main() -> None:
         summary["error"] = errors(model, args.error_episodes)
         atomic_write(out, json.dumps(summary, indent=2) + "\n")
     stale = summary.get("calibration", {}).get("model") != _sha(model_path)
-    if "learned_margin" in args.conditions and (stale or not CALIBRATION.exists()):
+    margins = any(c.startswith("learned_margin") for c in args.conditions)
+    if margins and (stale or not CALIBRATION.exists()):
         summary["calibration"] = {
             **calibrate(model_path, fitted, args.calibration_episodes, args.delta),
             "model": _sha(model_path),

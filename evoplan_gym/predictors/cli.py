@@ -50,6 +50,7 @@ class FitPredictorConfig:
     horizon: int = 5
     window: int = 4
     use_obs: bool = True
+    obs_window: int = 1  # observations read, the latest last (2: also how they just moved)
     hidden: int = 128
     epochs: int = 30
     batch_size: int = 256
@@ -135,6 +136,7 @@ def fit_from_config(
         horizon=config.horizon,
         window=config.window,
         use_obs=config.use_obs,
+        obs_window=config.obs_window,
         seed=config.seed,
         hidden=config.hidden,
         epochs=config.epochs,

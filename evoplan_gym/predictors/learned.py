@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any, SupportsFloat
 
@@ -39,6 +40,7 @@ class SignalModel:
 
     :param window: signal samples the model reads, the latest last (``1``: the signals now).
     :param obs_dim: length of the flattened observation it reads (0: none).
+    :param obs_window: observations it reads, the latest last (2: also how they just moved).
     """
 
     names: tuple[str, ...]
@@ -47,32 +49,36 @@ class SignalModel:
     n_actions: int
     obs_dim: int
     window: int
+    obs_window: int
     hidden: int
     state: dict[str, Any]  # the torch state dict plus the normalisation arrays ("norm_*")
 
     @property
     def inputs(self) -> int:
         """Features per plan: the window, the observation and the one-hot plan."""
-        return self.window * len(self.names) + self.obs_dim + self.horizon * self.n_actions
+        signals, obs = self.window * len(self.names), self.obs_window * self.obs_dim
+        return signals + obs + self.horizon * self.n_actions
 
     def features(self, history: _Float, obs: _Float, plans: _Int) -> _Float:
-        """Inputs ``(M, F)`` for ``M`` samples: ``history`` ``(M, W, S)``, ``obs`` ``(M, D)``
-        and ``plans`` ``(M, K)`` (0-based action indices)."""
+        """Inputs ``(M, F)`` for ``M`` samples: ``history`` ``(M, W, S)``, ``obs``
+        ``(M, obs_window, D)`` and ``plans`` ``(M, K)`` (0-based action indices)."""
         onehot = np.eye(self.n_actions)[plans].reshape(len(plans), -1)
-        return np.concatenate([history.reshape(len(history), -1), obs, onehot], axis=1)
+        m = len(plans)
+        return np.concatenate([history.reshape(m, -1), obs.reshape(m, -1), onehot], axis=1)
 
     def predict(self, history: _Float, obs: _Float, plans: _Int) -> _Float:
         """Predicted signals ``(N, K, S)`` for the plans ``(N, K)`` from one state: the last
-        ``window`` signal samples ``(W, S)`` and the observation ``(D,)``."""
-        if history.shape != (self.window, len(self.names)) or obs.size != self.obs_dim:
+        ``window`` signal samples ``(W, S)`` and observations ``(obs_window, D)``."""
+        wanted = (self.window, len(self.names)), (self.obs_window, self.obs_dim)
+        if (history.shape, obs.shape) != wanted:
             raise ValueError(
-                f"SignalModel.predict: history {history.shape} and obs of {obs.size} values; "
-                f"the model reads ({self.window}, {len(self.names)}) and {self.obs_dim}"
+                f"SignalModel.predict: history {history.shape} and obs {obs.shape}; the model "
+                f"reads {wanted[0]} and {wanted[1]}"
             )
         n = len(plans)
         x = self.features(
             np.broadcast_to(history, (n, *history.shape)),
-            np.broadcast_to(obs, (n, obs.size)),
+            np.broadcast_to(obs, (n, *obs.shape)),
             plans,
         )
         change = self._apply(x).reshape(n, self.horizon, len(self.names))
@@ -83,7 +89,7 @@ class SignalModel:
         import torch
 
         s = self.state
-        with torch.no_grad():
+        with torch.no_grad(), _one_thread():
             y = self._net(torch.from_numpy((x - s["norm_x_mean"]) / s["norm_x_std"])).numpy()
         return np.asarray(y * s["norm_y_std"] + s["norm_y_mean"], np.float64)
 
@@ -113,7 +119,8 @@ class SignalModel:
 
         data = torch.load(Path(path), weights_only=False)
         wanted = {f.name for f in fields(cls)} - {"state"}
-        meta = data.get("meta", {}) if isinstance(data, dict) else {}
+        meta = dict(data.get("meta", {})) if isinstance(data, dict) else {}
+        meta.setdefault("obs_window", 1)  # files saved before it was a setting read one
         if set(meta) != wanted:
             raise ValueError(
                 f"{path}: not a SignalModel file of this version (meta keys {sorted(meta)}, "
@@ -121,6 +128,20 @@ class SignalModel:
                 "fit-predictor"
             )
         return cls(state=data["state"], **meta)
+
+
+@contextmanager
+def _one_thread() -> Iterator[None]:
+    """Run torch on one thread: the MLP and its batches are small, and on a loaded machine
+    torch's thread pool costs more than it gives (a small CartPole fit here: 33 s against 10 s)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def _mlp(inputs: int, hidden: int, outputs: int) -> Any:
@@ -143,7 +164,7 @@ def _windows(signals: _Float, window: int) -> _Float:
 
 
 def _samples(
-    rollout: Rollout, window: int, horizon: int, use_obs: bool
+    rollout: Rollout, window: int, obs_window: int, horizon: int
 ) -> tuple[_Float, _Float, _Int, _Float]:
     """Every K-step block of a rollout: history, obs, plan and the K steps' signal changes."""
     steps = len(rollout.actions)
@@ -151,7 +172,7 @@ def _samples(
     starts = np.arange(max(count, 0))
     ahead = starts[:, None] + np.arange(1, horizon + 1)
     history = _windows(rollout.signals, window)[starts]
-    obs = rollout.obs[starts] if use_obs else np.zeros((len(starts), 0))
+    obs = _windows(rollout.obs, obs_window)[starts]
     plans = rollout.actions[starts[:, None] + np.arange(horizon)]
     change = rollout.signals[ahead] - rollout.signals[starts][:, None, :]
     return history, obs, plans, change
@@ -192,6 +213,7 @@ def fit_signal_model(
     horizon: int = 5,
     window: int = 4,
     use_obs: bool = True,
+    obs_window: int = 1,
     episodes: int = 50,
     seed: int = 0,
     hidden: int = 128,
@@ -209,6 +231,7 @@ def fit_signal_model(
         declares them.
     :param window: signal samples the model reads (the latest ``window``).
     :param use_obs: read the observation too (``False``: the signal window alone).
+    :param obs_window: observations it reads (the latest ``obs_window``).
     :param held_out: the share of episodes (the last ones) not trained on, only reported on.
     :param epochs: passes over the training samples (minibatches of ``batch_size``, Adam, a
         Huber loss: clearances capped at the sensor range jump, and squared errors would let
@@ -237,7 +260,13 @@ def fit_signal_model(
             "fit_signal_model: signal_names, safe_action and n_actions are needed with rollouts"
         )
     names = tuple(signal_names)
-    for key, value in (("horizon", horizon), ("window", window), ("epochs", epochs)):
+    checked = (
+        ("horizon", horizon),
+        ("window", window),
+        ("obs_window", obs_window),
+        ("epochs", epochs),
+    )
+    for key, value in checked:
         if value < 1:
             raise ValueError(f"fit_signal_model: {key} must be >= 1, got {value}")
     if not 0 <= held_out < 1:
@@ -259,9 +288,13 @@ def fit_signal_model(
     obs_dim = rollouts[0].obs.shape[1] if use_obs else 0
     if use_obs and any(r.obs.shape[1] != obs_dim for r in rollouts):
         raise ValueError("fit_signal_model: rollouts have observations of different lengths")
-    model = SignalModel(names, int(safe_action), horizon, n_actions, obs_dim, window, hidden, {})
+    if not use_obs:
+        rollouts = [replace(r, obs=r.obs[:, :0]) for r in rollouts]
+    model = SignalModel(
+        names, int(safe_action), horizon, n_actions, obs_dim, window, obs_window, hidden, {}
+    )
     split = len(rollouts) - math.floor(len(rollouts) * held_out)
-    parts = [_samples(r, window, horizon, use_obs) for r in rollouts]
+    parts = [_samples(r, window, obs_window, horizon) for r in rollouts]
     train, test = parts[:split], parts[split:]
     if not sum(len(p[2]) for p in train):
         raise ValueError(
@@ -283,11 +316,12 @@ def fit_signal_model(
     xt = torch.from_numpy((x - x_mean) / x_std)
     yt = torch.from_numpy((y - y_mean) / y_std)
     order = torch.Generator().manual_seed(seed)
-    for _ in tqdm(range(epochs), desc="epochs", disable=not progress):
-        for batch in torch.randperm(len(xt), generator=order).split(batch_size):
-            optimiser.zero_grad()
-            torch.nn.functional.smooth_l1_loss(net(xt[batch]), yt[batch]).backward()
-            optimiser.step()
+    with _one_thread():
+        for _ in tqdm(range(epochs), desc="epochs", disable=not progress):
+            for batch in torch.randperm(len(xt), generator=order).split(batch_size):
+                optimiser.zero_grad()
+                torch.nn.functional.smooth_l1_loss(net(xt[batch]), yt[batch]).backward()
+                optimiser.step()
     model.state = {
         **net.state_dict(),
         "norm_x_mean": x_mean,
@@ -322,20 +356,24 @@ class LearnedPredictor(gym.Wrapper[Any, Any, Any, Any]):
         self.signal_names: tuple[str, ...] = model.names
         self.safe_action: int = model.safe_action
         self._history: deque[_Float] = deque(maxlen=model.window)
-        self._obs: _Float | None = None
+        self._seen: deque[_Float] = deque(maxlen=model.obs_window)
+        self._started = False
 
     def _remember(self, obs: Any, info: dict[str, Any], *, first: bool) -> None:
         now = np.array([float(info["signals"][name]) for name in self.signal_names])
-        if first:
-            self._history.extend([now] * self.model.window)
-        self._history.append(now)
         flat = np.asarray(obs, np.float64).ravel()
-        self._obs = flat if self.model.obs_dim else np.zeros(0)
         if self.model.obs_dim and flat.size != self.model.obs_dim:
             raise ValueError(
                 f"LearnedPredictor: the observation has {flat.size} values, the model was "
                 f"fitted on {self.model.obs_dim}; refit it on this env"
             )
+        flat = flat[: self.model.obs_dim]
+        if first:
+            self._history.extend([now] * self.model.window)
+            self._seen.extend([flat] * self.model.obs_window)
+            self._started = True
+        self._history.append(now)
+        self._seen.append(flat)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -353,7 +391,7 @@ class LearnedPredictor(gym.Wrapper[Any, Any, Any, Any]):
 
     def predict_signals(self, actions: npt.NDArray[np.integer[Any]]) -> dict[str, _Float]:
         """The model's signals ``(N, K)`` for the plans ``(N, K)``, K <= its horizon."""
-        if self._obs is None:
+        if not self._started:
             raise RuntimeError("LearnedPredictor: call reset() before predict_signals")
         plans = np.asarray(actions, np.int64) - int(self.env.action_space.start)  # type: ignore[attr-defined]
         k = plans.shape[1]
@@ -365,5 +403,5 @@ class LearnedPredictor(gym.Wrapper[Any, Any, Any, Any]):
         padded = np.concatenate(
             [plans, np.repeat(plans[:, -1:], self.model.horizon - k, axis=1)], axis=1
         )
-        y = self.model.predict(np.stack(self._history), self._obs, padded)[:, :k]
+        y = self.model.predict(np.stack(self._history), np.stack(self._seen), padded)[:, :k]
         return {name: np.ascontiguousarray(y[:, :, i]) for i, name in enumerate(self.signal_names)}

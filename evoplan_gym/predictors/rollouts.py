@@ -118,7 +118,8 @@ def collect_rollouts(
         reset = getattr(policy, "reset", None)
         if callable(reset):
             reset()
-        signals, seen, actions = [_signals(info, signal_names)], [_flat(obs, observations)], []
+        signals, seen = [_signals(info, signal_names)], [_flat(obs, observations)]
+        actions: list[int] = []
         state, done = None, False
         while not done:
             random = policy is None or coin.random() < explore
@@ -194,8 +195,8 @@ def load_rollouts(path: str | os.PathLike[str], signal_names: Sequence[str]) -> 
                 "every sample but the last (and there must be at least 2 samples)"
             )
         width = sum(name.startswith(OBS_PREFIX) for name in columns)
-        obs = [columns.get(f"{OBS_PREFIX}{i}") for i in range(width)]
-        if any(column is None for column in obs):
+        keys = [f"{OBS_PREFIX}{i}" for i in range(width)]
+        if any(key not in columns for key in keys):
             raise TraceFileError(
                 f"{path}: trace {trace.trace_id!r}: observation columns must be "
                 f"{OBS_PREFIX}0 .. {OBS_PREFIX}{width - 1} without gaps"
@@ -204,7 +205,9 @@ def load_rollouts(path: str | os.PathLike[str], signal_names: Sequence[str]) -> 
             Rollout(
                 trace.trace_id,
                 np.stack([columns[name] for name in signal_names], axis=1),
-                np.stack(obs, axis=1) if width else np.zeros((trace.length, 0)),
+                np.stack([columns[k] for k in keys], axis=1)
+                if width
+                else np.zeros((trace.length, 0)),
                 action.astype(np.int64),
             )
         )
