@@ -9,21 +9,7 @@
 - :func:`measure_prediction_error`: how far any env's predictor is from what stepping reports.
 """
 
-from evoplan_gym.predictors.error import PredictionErrorReport, measure_prediction_error
-from evoplan_gym.predictors.highway import highway_signals
-from evoplan_gym.predictors.learned import (
-    FitReport,
-    LearnedPredictor,
-    SignalModel,
-    fit_signal_model,
-)
-from evoplan_gym.predictors.rollouts import (
-    Rollout,
-    collect_rollouts,
-    load_rollouts,
-    save_rollouts,
-)
-from evoplan_gym.predictors.snapshot import SignalExtractor, SnapshotPredictor
+from evoplan_gym._lazy import lazy_exports
 
 __all__ = [
     "FitReport",
@@ -40,3 +26,24 @@ __all__ = [
     "measure_prediction_error",
     "save_rollouts",
 ]
+
+# Lazy (PEP 562), so that ``evoplan --help`` (which imports this package's cli) loads no
+# gymnasium or torch.
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        "PredictionErrorReport": "evoplan_gym.predictors.error",
+        "measure_prediction_error": "evoplan_gym.predictors.error",
+        "highway_signals": "evoplan_gym.predictors.highway",
+        "FitReport": "evoplan_gym.predictors.learned",
+        "LearnedPredictor": "evoplan_gym.predictors.learned",
+        "SignalModel": "evoplan_gym.predictors.learned",
+        "fit_signal_model": "evoplan_gym.predictors.learned",
+        "Rollout": "evoplan_gym.predictors.rollouts",
+        "collect_rollouts": "evoplan_gym.predictors.rollouts",
+        "load_rollouts": "evoplan_gym.predictors.rollouts",
+        "save_rollouts": "evoplan_gym.predictors.rollouts",
+        "SignalExtractor": "evoplan_gym.predictors.snapshot",
+        "SnapshotPredictor": "evoplan_gym.predictors.snapshot",
+    },
+)
