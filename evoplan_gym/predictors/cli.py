@@ -153,7 +153,7 @@ def fit_from_config(
 
 
 _KEYS = ("env", "out", "split", "data", "save_data", "episodes", "policy", "explore", "horizon",
-         "window", "hidden", "epochs", "seed", "report")  # fmt: skip
+         "window", "obs_window", "hidden", "epochs", "seed", "report")  # fmt: skip
 
 
 def _fit(args: argparse.Namespace) -> int:
@@ -203,8 +203,10 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         epilog=(
             "Rollout files (--data, --save-data): .npz or .csv traces, one per episode, with a "
             "column per signal, 'action' (the index taken at that sample, -1 on the last) and "
-            "optional obs_0, obs_1, ... (see evoplan_gym.predictors.rollouts). Example: evoplan "
-            "fit-predictor --config configs/predictors/crowdnav.yaml"
+            "optional obs_0, obs_1, ... (see evoplan_gym.predictors.rollouts). An env that "
+            "declares no signal_names / safe_action needs 'signals:' and 'safe_action:' in the "
+            "--config file. Example: evoplan fit-predictor --config "
+            "configs/predictors/crowdnav.yaml"
         ),
     )
     fit.add_argument("--config", type=Path, help="a FitPredictorConfig YAML file")
@@ -218,6 +220,7 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     fit.add_argument("--explore", type=float, help="random-action probability with --policy (0.5)")
     fit.add_argument("--horizon", type=int, help="K, steps predicted (default 5)")
     fit.add_argument("--window", type=int, help="signal samples the model reads (default 4)")
+    fit.add_argument("--obs-window", type=int, help="observations the model reads (default 1)")
     fit.add_argument("--no-obs", action="store_true", help="read the signal window only")
     fit.add_argument("--hidden", type=int, help="hidden units per layer (default 128)")
     fit.add_argument("--epochs", type=int, help="passes over the training data (default 30)")
