@@ -15,6 +15,14 @@ miner:
   calibration: 99        # positives the search never sees, for the conformal margin
   test_fraction: 0.2     # held out for the report
   negatives_per_positive: 17   # >= 5,000 negatives from 500 demonstrations
+  # Atoms read the pedestrian and motion signals only: wall clearances are the layout's, not
+  # the demonstrator's choice, and a wall clause in the shield masks the pedestrian ones.
+  signals: [speed, accel, jerk, yaw_rate, lat_accel, cmd_steer, ped_clearance,
+            front_ped_clearance, ped_ttc, crowd_count, ped_approach_rate]
+  # The violation modes only: hold, time_shift and pairing_shuffle keep every sample a
+  # demonstrator's (probes, not violations; see evoplan_gym/mining/negatives.py).
+  negative_modes: [range_exceedance, speeding, harsh_braking, reckless_turn, lateral_swerve,
+                   crowding_front, density_mismatch, close_pass, fast_ped_approach]
   roles:                 # which signal plays which part, for the env-aware negative modes
     speed: speed
     accel: accel

@@ -15,12 +15,19 @@ miner:
   calibration: 99
   test_fraction: 0.2
   negatives_per_positive: 17   # >= 5,000 negatives from 500 demonstrations
+  # Every signal but the crossed-on-red flag: the flag would catch a red-light run by itself,
+  # and the stop-on-red rule must be said in what the shield can steer (speed near a red line).
+  signals: [accel, dist_to_stop_line, in_intersection, jerk, lane_speed_limit, lead_closing_rate,
+            lead_gap, light_red_ahead, red_stop_margin, speed, speed_over_limit, target_speed, ttc]
+  negative_modes: [range_exceedance, speeding, harsh_braking, red_light_run, tailgating,
+                   ttc_squeeze]
   roles:
     speed: speed
     accel: accel
     jerk: jerk
     light_red: light_red_ahead
     stop_margin: red_stop_margin
+    red_crossing: crossed_on_red
     lead_gap: lead_gap
     closing_rate: lead_closing_rate
     ttc: ttc

@@ -7,6 +7,16 @@ never saw, ``m`` is the ``ceil((n + 1)(1 - delta))``-th smallest violation ``max
 new demonstration from the same distribution then satisfies the loosened formula with
 probability at least ``1 - delta`` (split conformal prediction, exchangeability only).
 
+One margin for every atom lets the loosest clause set it: a jerk bound with a long tail then
+loosens a clearance floor by as much, in scaled units, and the floor stops meaning anything.
+:func:`clause_margins` gives each clause ``i`` its own margin ``m * w_i`` instead (normalised
+split conformal): the score of a calibration positive is ``max_i max(0, -rho_i) / w_i``, ``m``
+its order statistic as above, and the weights ``w_i`` come from the *search* positives only
+(:func:`tail_weights`: how spread out clause ``i``'s robustness is in its lower tail, where a new
+demonstration's violation comes from). Since the weights do not depend on the calibration
+positives, a new demonstration still satisfies every clause loosened by ``m * w_i`` with
+probability at least ``1 - delta``.
+
 >>> from evoplan_gym.stl import parse
 >>> str(loosen(parse("G(a >= 1) & !(F(b > 2))"), 0.5, {"a": 1.0, "b": 2.0}))
 'G(a >= 0.5) & G(b <= 3.0)'
@@ -22,7 +32,13 @@ import numpy as np
 from evoplan_gym.mining.trees import map_atoms
 from evoplan_gym.stl import Always, And, Atom, Eventually, Formula, Implies, Not, Or
 
-__all__ = ["conformal_margin", "loosen", "negation_normal_form"]
+__all__ = [
+    "clause_margins",
+    "conformal_margin",
+    "loosen",
+    "negation_normal_form",
+    "tail_weights",
+]
 
 _NEGATED = {">=": "<", ">": "<=", "<=": ">", "<": ">="}
 
@@ -77,3 +93,38 @@ def conformal_margin(robustness: np.typing.ArrayLike, delta: float) -> float:
         )
     violations = np.sort(np.maximum(0.0, -values))
     return float(violations[rank - 1])
+
+
+def tail_weights(
+    robustness: np.typing.ArrayLike,
+    *,
+    lower: float = 0.005,
+    upper: float = 0.05,
+    floor: float = 0.01,
+) -> np.ndarray:
+    """Per-clause weights from search positives' robustness ``(n_clauses, n)``: the gap between
+    the ``upper`` and ``lower`` quantiles of each clause's robustness (at least ``floor``, so a
+    clause that never varies still gets a finite share), divided by their largest."""
+    values = np.atleast_2d(np.asarray(robustness, dtype=np.float64))
+    gaps = np.quantile(values, upper, axis=1) - np.quantile(values, lower, axis=1)
+    gaps = np.maximum(gaps, floor)
+    return gaps / gaps.max()
+
+
+def clause_margins(
+    robustness: np.typing.ArrayLike, weights: np.typing.ArrayLike, delta: float
+) -> tuple[float, np.ndarray]:
+    """The normalised conformal margin ``m`` of calibration robustness ``(n_clauses, n)`` and
+    each clause's own margin ``m * w_i`` (see the module docs).
+
+    >>> m, per_clause = clause_margins([[-1.0] * 99, [-0.1] * 99], [1.0, 0.1], 0.01)
+    >>> m, per_clause.tolist()
+    (1.0, [1.0, 0.1])
+    """
+    values = np.atleast_2d(np.asarray(robustness, dtype=np.float64))
+    w = np.asarray(weights, dtype=np.float64).ravel()
+    if w.shape != (values.shape[0],) or not np.all(w > 0):
+        raise ValueError(f"clause_margins: need one positive weight per clause, got {w.tolist()}")
+    scores = np.max(np.maximum(0.0, -values) / w[:, None], axis=0)
+    margin = conformal_margin(-scores, delta)
+    return margin, margin * w

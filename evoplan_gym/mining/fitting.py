@@ -12,6 +12,9 @@ the paper's ``E_{D+} ρ̃ - λ₋ E_{D-} max(0, ρ̃) - λ_c complexity`` with b
 κ: a positive earns nothing for slack (the conformal step sets the margin), and a negative
 counts as caught only when violated by κ, so that margin does not release it.
 
+The best conjunction found is finally *tightened* (each atom fitted as below, see
+``_tighten``) and pruned.
+
 Operators: threshold perturbation and *threshold fitting* (an atom's threshold set, by
 bisection, to the tightest value that keeps ``fit_quantile`` of the search positives satisfied:
 every clause robustness is monotone in each atom's threshold), window shift, atom replacement,
@@ -512,6 +515,8 @@ def evolve(
         best_fitness, best_clauses = max(
             population.values(), key=lambda item: (item[0], _key(item[1]))
         )
+        best_clauses = _tighten(search, best_clauses)
+        best_fitness = search.fitness(best_clauses)
         best_clauses, best_fitness = _prune(search, best_clauses, best_fitness)
         return SearchResult(
             clauses=best_clauses,
@@ -524,6 +529,17 @@ def evolve(
         )
     finally:
         search.close()
+
+
+def _tighten(search: _Search, clauses: tuple[Formula, ...]) -> tuple[Formula, ...]:
+    """Every atom of every clause fitted, in turn, to the tightest threshold that keeps
+    ``fit_quantile`` of the search positives: the fitness has no term for slack the negatives
+    do not need, so the search leaves thresholds wherever the negatives stopped pulling; the
+    demonstrations put them, and the conformal step loosens them by what new ones need."""
+    tasks: list[Task] = [(c, tuple(p for p, _, _ in _atoms(c))) for c in clauses]
+    fitted = search.evaluate(tasks)
+    out = [new if new is not None else old for old, new in zip(clauses, fitted, strict=True)]
+    return tuple(sorted(set(out), key=str))
 
 
 def _prune(

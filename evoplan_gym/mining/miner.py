@@ -16,16 +16,27 @@ Example::
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
-from evoplan_gym.mining.conformal import conformal_margin, loosen, negation_normal_form
+from evoplan_gym.mining.conformal import (
+    clause_margins,
+    conformal_margin,
+    loosen,
+    negation_normal_form,
+    tail_weights,
+)
 from evoplan_gym.mining.demonstrations import Demonstrations, as_demonstrations
 from evoplan_gym.mining.fitting import SearchSettings, evolve, scaled_spread
-from evoplan_gym.mining.negatives import NegativeSet, check_roles, generate_negatives
+from evoplan_gym.mining.negatives import (
+    VIOLATION_MODES,
+    NegativeSet,
+    check_roles,
+    generate_negatives,
+)
 from evoplan_gym.mining.trees import atoms as tree_atoms
 from evoplan_gym.mining.trees import map_atoms, rebuild
 from evoplan_gym.stl import Always, And, Atom, Formula, Implies, Or, conjuncts
@@ -46,6 +57,10 @@ class MinerConfig(SearchSettings):
     :param negatives_per_positive: generated negatives per search positive.
     :param implication_antecedents: signals whose atom, in a two-atom disjunction, is written as
         the antecedent of an implication (``a | b`` as ``!a -> b``; the same robustness).
+    :param negative_modes: the negative modes to generate (none: every applicable one); an env
+        config may keep to the violation modes (see :mod:`evoplan_gym.mining.negatives`).
+    :param per_clause_margins: each clause its own conformal margin (normalised split
+        conformal, :func:`~evoplan_gym.mining.conformal.clause_margins`); False: one for all.
 
     The evolutionary search's own settings (population, generations, weights, ...) are inherited
     from :class:`~evoplan_gym.mining.fitting.SearchSettings`, defined once there.
@@ -59,6 +74,8 @@ class MinerConfig(SearchSettings):
     signals: list[str] | None = None
     negatives_per_positive: int = 10
     implication_antecedents: list[str] = field(default_factory=list)
+    negative_modes: list[str] | None = None
+    per_clause_margins: bool = True
 
     def __post_init__(self) -> None:
         if not 0 < self.delta < 1:
@@ -143,11 +160,14 @@ def _rates(formula: Formula, pos: Demonstrations, neg: NegativeSet) -> dict[str,
     rho_pos = pos.robustness(formula)
     rho_neg = neg.demonstrations.robustness(formula)
     modes = np.array(neg.modes)
+    violation = np.isin(modes, VIOLATION_MODES)
     return {
         "positives": len(pos),
         "positives_satisfied": float(np.mean(rho_pos >= 0)),
         "negatives": len(modes),
         "negatives_satisfied": float(np.mean(rho_neg >= 0)),
+        "violations": int(violation.sum()),
+        "violations_satisfied": float(np.mean(rho_neg[violation] >= 0)) if violation.any() else 0.0,
         "negatives_satisfied_by_mode": {
             mode: float(np.mean(rho_neg[modes == mode] >= 0)) for mode in sorted(set(neg.modes))
         },
@@ -159,10 +179,11 @@ def _clause_report(
     search: Demonstrations,
     neg: NegativeSet,
     scales: Mapping[str, float],
+    margins: Sequence[float],
 ) -> list[dict[str, Any]]:
     out = []
     modes = np.array(neg.modes)
-    for clause in clauses:
+    for clause, margin in zip(clauses, margins, strict=True):
         atoms = tree_atoms(clause)
         rho = search.robustness(clause)
         caught = neg.demonstrations.robustness(clause) < 0
@@ -174,6 +195,7 @@ def _clause_report(
             {
                 "clause": str(clause),
                 "thresholds": {f"{a.signal} {a.op}": a.threshold for a in atoms},
+                "conformal_margin": float(margin),
                 "tightest_demonstrator_value": {
                     f"{a.signal} {a.op}": v for a, v in zip(atoms, tightest, strict=True)
                 },
@@ -186,6 +208,33 @@ def _clause_report(
             }
         )
     return out
+
+
+def _conformal(
+    clauses: Sequence[Formula],
+    search: Demonstrations,
+    calibration: Demonstrations,
+    scales: Mapping[str, float],
+    config: MinerConfig,
+) -> tuple[Formula, float, list[float]]:
+    """Clauses (scaled thresholds) loosened by their conformal margins, in raw units: the
+    formula (thresholds rounded outwards), the margin ``m`` and each clause's margin."""
+    nnf = [negation_normal_form(c) for c in clauses]
+    cal = calibration.with_signals(scaled(calibration, scales))
+    cal_rho = np.stack([cal.robustness(c) for c in nnf])
+    if config.per_clause_margins:
+        found = search.with_signals(scaled(search, scales))
+        weights = tail_weights(np.stack([found.robustness(c) for c in nnf]))
+        margin, per_clause = clause_margins(cal_rho, weights, config.delta)
+    else:
+        margin = conformal_margin(np.min(cal_rho, axis=0), config.delta)
+        per_clause = np.full(len(nnf), margin)
+    loosened = [
+        map_atoms(loosen(_unscale(c, scales), float(m), scales), _round)
+        for c, m in zip(nnf, per_clause, strict=True)
+    ]
+    formula = loosened[0] if len(loosened) == 1 else And(tuple(loosened))
+    return formula, margin, [float(m) for m in per_clause]
 
 
 def mine(
@@ -231,7 +280,9 @@ def mine(
     scales = {name: scaled_spread(*search.signal_range(name)) for name in signals}
     count = config.negatives_per_positive * len(search)
     if negatives is None:
-        neg_search = generate_negatives(search, roles=config.roles, count=count, seed=config.seed)
+        neg_search = generate_negatives(
+            search, roles=config.roles, count=count, seed=config.seed, modes=config.negative_modes
+        )
     else:
         given = as_demonstrations(negatives, what="negatives")
         neg_search = NegativeSet(given, ("given",) * len(given))
@@ -241,6 +292,7 @@ def mine(
             roles=config.roles,
             count=config.negatives_per_positive * len(test),
             seed=config.seed + 1,
+            modes=config.negative_modes,
         )
         if test is not None and negatives is None
         else None
@@ -258,29 +310,24 @@ def mine(
         seed=config.seed,
         progress=progress,
     )
+    final, margin, margins = _conformal(found.clauses, search, calibration, scales, config)
+    final = _present(final, config.implication_antecedents)
     raw = _unscale(And(found.clauses) if len(found.clauses) > 1 else found.clauses[0], scales)
-    scaled_formula = negation_normal_form(
-        And(found.clauses) if len(found.clauses) > 1 else found.clauses[0]
+    baseline_clauses = tuple(
+        to_scaled(c, scales) for c in conjuncts(envelope_formula(search, signals))
     )
-    cal_rho = calibration.with_signals(
-        {name: calibration.signals[name] / scales[name] for name in signals}
-    ).robustness(scaled_formula)
-    margin = conformal_margin(cal_rho, config.delta)
-    loosened = loosen(raw, margin, scales)
-    final = _present(map_atoms(loosened, _round), config.implication_antecedents)
-
-    baseline_raw = envelope_formula(search, signals)
-    base_cal = calibration.with_signals(
-        {name: calibration.signals[name] / scales[name] for name in signals}
-    ).robustness(to_scaled(baseline_raw, scales))
-    base_margin = conformal_margin(base_cal, config.delta)
-    baseline = map_atoms(loosen(baseline_raw, base_margin, scales), _round)
+    baseline, base_margin, _ = _conformal(baseline_clauses, search, calibration, scales, config)
 
     report: dict[str, Any] = {
         "formula": str(final),
         "complexity": final.complexity,
         "clauses": len(conjuncts(final)),
-        "conformal": {"n": len(calibration), "delta": config.delta, "margin": margin},
+        "conformal": {
+            "n": len(calibration),
+            "delta": config.delta,
+            "margin": margin,
+            "per_clause": config.per_clause_margins,
+        },
         "splits": {"search": len(search), "calibration": len(calibration), "test": n_test},
         "negatives": {"search": neg_search.mode_counts()},
         "scales": scales,
@@ -297,7 +344,7 @@ def mine(
         },
         "calibration_positives_satisfied": float(np.mean(calibration.robustness(final) >= 0)),
         "baseline": {"formula": str(baseline), "margin": base_margin},
-        "clause_report": _clause_report(conjuncts(final), search, neg_search, scales),
+        "clause_report": _clause_report(conjuncts(final), search, neg_search, scales, margins),
     }
     negative_sets = {"search": neg_search}
     if test is not None and neg_test is not None:

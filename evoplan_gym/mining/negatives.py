@@ -12,7 +12,21 @@ time to collision follows), and records its name. Two kinds:
 * **Env-aware modes** read a role map (which signal is the speed, the clearance, the light
   state, ...), given in the mining config. ``density_mismatch`` (low pedestrian clearance while
   few people are near) and ``red_light_run`` (normal speed on the approach to a red stop line)
-  stay inside every signal's D+ range and break only a relation.
+  stay inside every signal's D+ range and break only a relation, and so does ``close_pass``
+  (cruising speed kept while a person is as close in front as the demonstrator ever let one
+  come, where it slowed down).
+
+Which modes are **violations**: a mode counts as one (:data:`VIOLATION_MODES`, the modes the
+acceptance figure ``violations_satisfied`` is taken over) only when its edit makes a trace
+unsafe or physically impossible for the demonstrator by construction: beyond its D+ range in
+the unsafe direction of the signal's role (faster, closer, sooner), or a relation the env's
+safety imposes broken (close to a person at speed or in a sparse crowd, running a red light).
+``hold``, ``time_shift`` and ``pairing_shuffle`` are **probes**, not violations: every sample
+they produce is a demonstrator's sample of the same or another episode, retimed or rejoined,
+and nothing makes the result unsafe (a speed profile held for 3 s, or joined with another
+episode's clearances, is still a valid way to move). They stay in the generic set, where a
+corpus's relations are unknown and only such edits can expose them, but an env config may
+leave them out (``miner.negative_modes``) and the report never counts them as violations.
 
 Example::
 
@@ -33,7 +47,9 @@ from evoplan_gym.mining.demonstrations import Demonstrations, DemonstrationsErro
 __all__ = [
     "GENERIC_MODES",
     "MODES",
+    "PROBE_MODES",
     "ROLES",
+    "VIOLATION_MODES",
     "NegativeSet",
     "check_roles",
     "generate_negatives",
@@ -57,9 +73,31 @@ ROLES: dict[str, str] = {
     "ped_ttc": "time to collision with a person",
     "light_red": "1 when the light ahead is red",
     "stop_margin": "distance to a red stop line",
+    "red_crossing": "1 once a stop line was crossed on red",
     "lead_gap": "gap to the vehicle ahead",
     "closing_rate": "closing rate on the vehicle ahead",
     "ttc": "time to collision with the vehicle ahead",
+}
+
+
+#: Role -> its unsafe direction (+1: higher is unsafe, -1: lower is unsafe); roles not listed
+#: have none (range exceedance then goes either way). Acceleration and jerk count as +1 only
+#: when D+ holds their magnitude (never negative): signed, braking is as harsh as speeding up.
+UNSAFE_DIRECTION: dict[str, int] = {
+    "speed": 1,
+    "accel": 1,
+    "jerk": 1,
+    "yaw_rate": 1,
+    "lat_accel": 1,
+    "steer": 1,
+    "approach_rate": 1,
+    "closing_rate": 1,
+    "ped_clearance": -1,
+    "front_ped_clearance": -1,
+    "min_clearance": -1,
+    "ped_ttc": -1,
+    "lead_gap": -1,
+    "ttc": -1,
 }
 
 
@@ -88,6 +126,15 @@ class _Context:
     def spread(self, name: str) -> float:
         return max(self.high[name] - self.low[name], 1e-9)
 
+    def unsafe_direction(self, name: str) -> int | None:
+        """+1 / -1 when the signal's role says which way is unsafe, else None."""
+        for role, signal in self.roles.items():
+            if signal == name and role in UNSAFE_DIRECTION:
+                if role in ("accel", "jerk", "yaw_rate", "lat_accel", "steer"):
+                    return 1 if self.non_negative[name] else None
+                return UNSAFE_DIRECTION[role]
+        return None
+
 
 def _segment(rng: np.random.Generator, length: int, lo: int = 4, hi: int = 16) -> slice:
     width = int(rng.integers(lo, hi + 1))
@@ -102,11 +149,15 @@ def _bump(width: int) -> np.ndarray:
 
 
 def _rederive(ep: Episode, ctx: _Context) -> None:
-    """Acceleration and jerk from the (edited) speed, as the env derives them."""
+    """Acceleration, jerk and lateral acceleration (speed x yaw rate) from the (edited) speed,
+    as the env derives them."""
     speed = ep[ctx.roles["speed"]]
     accel = np.diff(speed, prepend=speed[0]) / ctx.dt
     jerk = np.diff(accel, prepend=accel[0]) / ctx.dt
-    for role, value in (("accel", accel), ("jerk", jerk)):
+    derived = [("accel", accel), ("jerk", jerk)]
+    if "yaw_rate" in ctx.roles:
+        derived.append(("lat_accel", speed * ep[ctx.roles["yaw_rate"]]))
+    for role, value in derived:
         name = ctx.roles.get(role)
         if name is not None:
             ep[name] = np.abs(value) if ctx.non_negative[name] else value
@@ -118,7 +169,8 @@ def _rederive(ep: Episode, ctx: _Context) -> None:
 def _range_exceedance(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
     name = str(rng.choice(sorted(ep)))
     seg = _segment(rng, len(ep[name]))
-    up = bool(rng.random() < 0.5)
+    direction = ctx.unsafe_direction(name)
+    up = bool(rng.random() < 0.5) if direction is None else direction > 0
     spread = ctx.spread(name)
     if ctx.high[name] == ctx.low[name]:
         up = True
@@ -228,6 +280,9 @@ def _lateral_swerve(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Epi
         scale = ctx.high[roles["yaw_rate"]] / max(ctx.high[roles["steer"]], 1e-9)
         ep[roles["yaw_rate"]] = ep[roles["yaw_rate"]].copy()
         ep[roles["yaw_rate"]][seg] = steer[seg] * scale
+        if "lat_accel" in roles and "speed" in roles:  # speed x yaw rate follows the turn
+            lat = ep[roles["speed"]] * ep[roles["yaw_rate"]]
+            ep[roles["lat_accel"]] = np.abs(lat) if ctx.non_negative[roles["lat_accel"]] else lat
     return ep
 
 
@@ -245,17 +300,23 @@ def _crowding_front(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Epi
 
 
 def _density_mismatch(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
-    """Low pedestrian clearance while few people are near: every value stays in D+ range."""
+    """A person closer, while few people are near, than the demonstrator ever let one come in
+    a crowd that sparse (it came that close only when a dense crowd forced it): every value
+    stays in D+ range."""
     roles = ctx.roles
     count = ep[roles["crowd_count"]]
-    sparse = np.flatnonzero(count <= np.quantile(ctx.positives.signals[roles["crowd_count"]], 0.3))
-    if len(sparse) == 0:
+    counts = ctx.positives.signals[roles["crowd_count"]][ctx.positives.valid]
+    level = np.quantile(counts, 0.3)
+    clearances = ctx.positives.signals[roles["ped_clearance"]][ctx.positives.valid]
+    sparse_min = float(clearances[counts <= level].min())
+    low = ctx.low[roles["ped_clearance"]]
+    sparse = np.flatnonzero(count <= level)
+    if len(sparse) == 0 or sparse_min <= low:
         return None
     clearance = ep[roles["ped_clearance"]].copy()
     at = int(rng.choice(sparse))
     seg = slice(at, min(at + int(rng.integers(2, 6)), len(clearance)))
-    low = ctx.low[roles["ped_clearance"]]
-    target = low + rng.uniform(0.0, 0.1) * ctx.spread(roles["ped_clearance"])
+    target = low + rng.uniform(0.0, 0.8) * (sparse_min - low)
     clearance[seg] = np.minimum(clearance[seg], target)
     ep[roles["ped_clearance"]] = clearance
     # The one person now close counts in the crowd, so the crowd count stays sparse, not zero.
@@ -272,6 +333,44 @@ def _density_mismatch(rng: np.random.Generator, ep: Episode, ctx: _Context) -> E
     return ep
 
 
+def _close_pass(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    """The cruising speed held on (no slowing down) where a person came closer in front than
+    the demonstrator ever let one come at that speed: speed and clearance stay in D+ range,
+    only "slow down near people" is broken. The person then closes in faster by the added
+    speed, and the time to collision follows."""
+    roles = ctx.roles
+    front, speed = ep[roles["front_ped_clearance"]], ep[roles["speed"]].copy()
+    cruise = 0.7 * ctx.high[roles["speed"]]
+    all_speed = ctx.positives.signals[roles["speed"]][ctx.positives.valid]
+    all_front = ctx.positives.signals[roles["front_ped_clearance"]][ctx.positives.valid]
+    fast = all_speed >= cruise
+    if not fast.any():
+        return None
+    closest_at_speed = float(all_front[fast].min())
+    near = np.flatnonzero((front < closest_at_speed) & (speed < cruise))
+    if len(near) == 0:
+        return None
+    at = int(near[int(rng.integers(len(near)))])
+    before = speed[max(at - 12, 0) : at + 1]
+    start = max(at - 12, 0) + int(np.argmax(before))
+    held = float(speed[start])
+    if held < cruise:
+        return None  # it never cruised on the approach: nothing to keep
+    back = np.flatnonzero(speed[at:] >= held)
+    stop = at + (int(back[0]) if len(back) else len(speed) - at)
+    seg = slice(start, stop)
+    added = np.maximum(held - speed[seg], 0.0)
+    speed[seg] = np.maximum(speed[seg], held)
+    ep[roles["speed"]] = speed
+    _rederive(ep, ctx)
+    if "approach_rate" in roles:
+        rate = ep[roles["approach_rate"]].copy()
+        rate[seg] = rate[seg] + added
+        ep[roles["approach_rate"]] = rate
+        _ttc_follows(ep, ctx, roles.get("ped_ttc"), roles["front_ped_clearance"], rate, seg)
+    return ep
+
+
 def _fast_ped_approach(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
     roles = ctx.roles
     rate = ep[roles["approach_rate"]].copy()
@@ -285,7 +384,9 @@ def _fast_ped_approach(rng: np.random.Generator, ep: Episode, ctx: _Context) -> 
 
 def _red_light_run(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
     """The approach speed held on towards a red stop line (no slowing down), until the
-    demonstrator's own speed is back up: every value stays in D+ range."""
+    demonstrator's own speed is back up; the stop line comes sooner by the extra distance, and
+    the ``red_crossing`` flag (when mapped) turns on once it is passed on red. Speed and
+    margin stay in D+ range: without the flag, only a relation catches it."""
     roles = ctx.roles
     speed = ep[roles["speed"]].copy()
     red = ep[roles["light_red"]] > 0.5
@@ -298,9 +399,23 @@ def _red_light_run(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Epis
         return None  # it was crawling already: nothing to run
     back = np.flatnonzero(speed[start:] >= held)
     stop = start + (int(back[0]) if len(back) else len(speed) - start)
+    extra = np.cumsum(held - speed[start:stop]) * ctx.dt  # metres further on than it was
     speed[start:stop] = held
     ep[roles["speed"]] = speed
     _rederive(ep, ctx)
+    # Further on, the stop line comes sooner; past it on red, the crossing is recorded.
+    margin = ep[roles["stop_margin"]].copy()
+    ahead = margin[start:stop] - extra
+    margin[start:stop] = np.where(
+        red[start:stop], np.maximum(ahead, min(0.0, ctx.low[roles["stop_margin"]])), margin[start:stop]
+    )
+    ep[roles["stop_margin"]] = margin
+    if "red_crossing" in roles:
+        crossed = ep[roles["red_crossing"]].copy()
+        over = np.flatnonzero(red[start:stop] & (ahead < 0.0))
+        if len(over):
+            crossed[start + int(over[0]) :] = 1.0
+        ep[roles["red_crossing"]] = crossed
     return ep
 
 
@@ -384,12 +499,18 @@ MODES: dict[str, tuple[tuple[str, ...], Mode]] = {
     "lateral_swerve": (("steer",), _lateral_swerve),
     "crowding_front": (("front_ped_clearance",), _crowding_front),
     "density_mismatch": (("ped_clearance", "crowd_count"), _density_mismatch),
+    "close_pass": (("speed", "front_ped_clearance"), _close_pass),
     "fast_ped_approach": (("approach_rate",), _fast_ped_approach),
     "red_light_run": (("speed", "light_red", "stop_margin"), _red_light_run),
     "tailgating": (("lead_gap",), _tailgating),
     "ttc_squeeze": (("lead_gap", "closing_rate", "ttc"), _ttc_squeeze),
 }
 GENERIC_MODES = ("range_exceedance", "pairing_shuffle", "time_shift", "hold")
+#: Generic edits that keep every sample a demonstrator's: probes of a corpus's relations, not
+#: violations (see the module docs for how this was decided).
+PROBE_MODES = ("pairing_shuffle", "time_shift", "hold")
+#: The modes that make a trace unsafe or invalid by construction.
+VIOLATION_MODES = tuple(name for name in MODES if name not in PROBE_MODES)
 
 
 def check_roles(roles: Mapping[str, str], signals: Sequence[str]) -> None:

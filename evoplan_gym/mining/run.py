@@ -29,6 +29,7 @@ from evoplan_gym.config import load_config
 from evoplan_gym.formula_file import save_formula
 from evoplan_gym.mining.demonstrations import Demonstrations
 from evoplan_gym.mining.miner import MinerConfig, MiningResult, mine, to_scaled
+from evoplan_gym.mining.negatives import VIOLATION_MODES
 
 __all__ = ["MiningRunConfig", "run_mining", "validation_rates"]
 
@@ -78,10 +79,17 @@ def _markdown(run: MiningRunConfig, result: MiningResult, report: dict[str, Any]
     ]
     lines += ["", "```", str(result.formula), "```", ""]
     conformal = report["conformal"]
-    lines.append(
-        f"Conformal: n = {conformal['n']}, δ = {conformal['delta']}, margin m = "
-        f"{conformal['margin']:.4g} (scaled units)."
-    )
+    if conformal.get("per_clause"):
+        lines.append(
+            f"Conformal: n = {conformal['n']}, δ = {conformal['delta']}, normalised margin m = "
+            f"{conformal['margin']:.4g}; each clause loosened by m·w_i scaled units (its margin "
+            "in the clause table, w_i from the search positives' lower tail)."
+        )
+    else:
+        lines.append(
+            f"Conformal: n = {conformal['n']}, δ = {conformal['delta']}, margin m = "
+            f"{conformal['margin']:.4g} (scaled units), one for every atom."
+        )
     if "test" in report:
         t, b = report["test"], report["baseline"]["test"]
         lines += [
@@ -90,12 +98,15 @@ def _markdown(run: MiningRunConfig, result: MiningResult, report: dict[str, Any]
             "|---|---|---|",
             f"| positives satisfied ({t['positives']}) | {t['positives_satisfied']:.1%} | "
             f"{b['positives_satisfied']:.1%} |",
-            f"| negatives satisfied ({t['negatives']}) | {t['negatives_satisfied']:.1%} | "
-            f"{b['negatives_satisfied']:.1%} |",
+            f"| **violations** satisfied ({t['violations']}) | {t['violations_satisfied']:.1%} | "
+            f"{b['violations_satisfied']:.1%} |",
+            f"| all negatives satisfied, probes included ({t['negatives']}) | "
+            f"{t['negatives_satisfied']:.1%} | {b['negatives_satisfied']:.1%} |",
         ]
         for mode, rate in t["negatives_satisfied_by_mode"].items():
             base = b["negatives_satisfied_by_mode"][mode]
-            lines.append(f"| — {mode} | {rate:.1%} | {base:.1%} |")
+            kind = "" if mode in VIOLATION_MODES else " (probe)"
+            lines.append(f"| — {mode}{kind} | {rate:.1%} | {base:.1%} |")
     if "validation" in report:
         v = report["validation"]
         lines += [
@@ -107,13 +118,14 @@ def _markdown(run: MiningRunConfig, result: MiningResult, report: dict[str, Any]
             lines.append(f"- {group}: {g['satisfied']:.1%} of {g['episodes']}")
     lines += [
         "",
-        "| clause | tightest demonstrator value | catches (share of negatives) |",
-        "|---|---|---|",
+        "| clause | margin (scaled) | tightest demonstrator value | catches (share of negatives) |",
+        "|---|---|---|---|",
     ]
     for clause in report["clause_report"]:
         tight = ", ".join(f"{k} {v:.4g}" for k, v in clause["tightest_demonstrator_value"].items())
         catches = ", ".join(f"{m} {r:.0%}" for m, r in clause["catches_by_mode"].items() if r > 0)
-        lines.append(f"| `{clause['clause']}` | {tight} | {catches or '—'} |")
+        margin = f"{clause['conformal_margin']:.3g}"
+        lines.append(f"| `{clause['clause']}` | {margin} | {tight} | {catches or '—'} |")
     return "\n".join(lines) + "\n"
 
 

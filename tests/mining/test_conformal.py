@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 
-from evoplan_gym.mining.conformal import conformal_margin, loosen, negation_normal_form
+from evoplan_gym.mining.conformal import (
+    clause_margins,
+    conformal_margin,
+    loosen,
+    negation_normal_form,
+    tail_weights,
+)
 from evoplan_gym.mining.demonstrations import Demonstrations
 from evoplan_gym.stl import Not, parse
 from tests.helpers.stl_strategies import formulas, traces
@@ -73,3 +79,40 @@ def test_coverage_on_fresh_positives_is_at_least_one_minus_delta() -> None:
     sigma = np.sqrt(delta * (1 - delta) / (n_fresh * splits)) + np.std(coverages) / np.sqrt(splits)
     assert mean >= 1 - delta - 3 * sigma
     assert np.mean(rho >= 0) < 0.9  # the formula alone does not cover: the margin matters
+
+
+def test_per_clause_margins_cover_fresh_positives_and_spare_the_tight_clause() -> None:
+    """Normalised split conformal over resampled calibration splits: coverage >= 1 - delta
+    (3 sigma), and a clause with a short tail gets a margin a fraction of the long-tailed one's
+    (one margin for both would loosen it as much)."""
+    rng = np.random.default_rng(1)
+    clauses = [parse("G(x <= 0.0)"), parse("G(y >= 0.0)")]
+    delta, n_search, n_cal, n_fresh, splits = 0.05, 400, 99, 300, 150
+
+    def draw(count: int) -> np.ndarray:
+        lengths = rng.integers(10, 30, count)
+        episodes = [
+            {"x": rng.standard_t(3, n) * 0.5, "y": 1.0 + rng.normal(0, 0.05, n)} for n in lengths
+        ]
+        demos = Demonstrations.from_episodes(episodes)
+        return np.stack([demos.robustness(c) for c in clauses])
+
+    weights = tail_weights(draw(n_search))
+    assert weights[1] < 0.2 * weights[0]
+    pool = draw(splits * (n_cal + n_fresh))
+    coverages, ratios = [], []
+    for split in range(splits):
+        cal = pool[:, split * n_cal : (split + 1) * n_cal]
+        start = splits * n_cal + split * n_fresh
+        fresh = pool[:, start : start + n_fresh]
+        _, per_clause = clause_margins(cal, weights, delta)
+        coverages.append(np.mean(np.all(fresh + per_clause[:, None] >= 0, axis=0)))
+        ratios.append(per_clause[1] / max(per_clause[0], 1e-12))
+    sigma = np.sqrt(delta * (1 - delta) / n_fresh / splits)
+    assert np.mean(coverages) >= 1 - delta - 3 * sigma
+    assert np.median(ratios) < 0.2
+
+
+def test_clause_margins_refuse_a_weight_per_clause_mismatch() -> None:
+    with pytest.raises(ValueError, match="one positive weight per clause"):
+        clause_margins(np.zeros((2, 99)), [1.0], 0.01)

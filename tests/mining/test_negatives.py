@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from evoplan_gym.mining.demonstrations import Demonstrations
-from evoplan_gym.mining.negatives import GENERIC_MODES, MODES, generate_negatives
+from evoplan_gym.mining.negatives import (
+    GENERIC_MODES,
+    MODES,
+    PROBE_MODES,
+    VIOLATION_MODES,
+    generate_negatives,
+)
 
 DT = 0.25
 CROWD_ROLES = {
@@ -39,13 +45,14 @@ def _crowd(seed: int = 0, count: int = 40) -> Demonstrations:
     episodes = []
     for _ in range(count):
         n = int(rng.integers(30, 60))
-        v = np.clip(np.cumsum(rng.normal(0, 0.05, n)) + 0.4, 0, 0.6)
-        acc = np.abs(np.diff(v, prepend=v[0]) / DT)
-        jrk = np.abs(np.diff(np.diff(v, prepend=v[0]) / DT, prepend=0.0) / DT)
-        yaw = np.abs(rng.normal(0, 0.3, n))
         count_ = rng.integers(0, 6, n).astype(float)
         ped = np.where(count_ >= 3, rng.uniform(0.2, 2.0, n), rng.uniform(1.0, 4.0, n))
         front = ped + rng.uniform(0, 1, n)
+        # It slows down for a person close in front.
+        v = np.clip(np.cumsum(rng.normal(0, 0.05, n)) + 0.4, 0, 0.6) * np.where(front < 0.8, 0.3, 1)
+        acc = np.abs(np.diff(v, prepend=v[0]) / DT)
+        jrk = np.abs(np.diff(np.diff(v, prepend=v[0]) / DT, prepend=0.0) / DT)
+        yaw = np.abs(rng.normal(0, 0.3, n))
         approach = np.abs(rng.normal(0, 0.3, n))
         episodes.append(
             {
@@ -73,7 +80,7 @@ def _drive(seed: int = 0, count: int = 30) -> Demonstrations:
         red = np.zeros(n)
         red[20:35] = 1.0
         margin = np.full(n, 200.0)
-        margin[20:35] = np.linspace(40.0, 1.0, 15)
+        margin[20:35] = np.linspace(40.0, 0.0, 15)
         v = np.full(n, 10.0)
         v[20:35] = np.linspace(10.0, 0.0, 15)  # stops for the red
         v[35:] = np.linspace(0.0, 10.0, n - 35)
@@ -172,3 +179,73 @@ def test_a_role_naming_an_absent_signal_is_named() -> None:
         generate_negatives(_crowd(), roles={"velocity": "v"}, count=5)
     with pytest.raises(ValueError, match=r"needs the role\(s\) \['light_red', 'stop_margin'\]"):
         generate_negatives(_crowd(), roles={"speed": "v"}, count=5, modes=["red_light_run"])
+
+
+def test_probes_are_not_violations_and_every_env_mode_is() -> None:
+    assert set(PROBE_MODES) == {"hold", "time_shift", "pairing_shuffle"}
+    assert set(VIOLATION_MODES) == set(MODES) - set(PROBE_MODES)
+    assert "range_exceedance" in VIOLATION_MODES
+
+
+def test_range_exceedance_goes_the_unsafe_way_of_a_signals_role() -> None:
+    """Closer to people and faster, never farther or slower: those would not be unsafe."""
+    positives = _crowd()
+    roles = {"speed": "v", "ped_clearance": "ped"}
+    negatives = generate_negatives(
+        positives, roles=roles, count=200, seed=5, modes=["range_exceedance"]
+    )
+    for name, unsafe_low in (("v", False), ("ped", True)):
+        low, high = positives.signal_range(name)
+        got_low, got_high = negatives.demonstrations.signal_range(name)
+        if unsafe_low:
+            assert got_low < low and got_high <= high
+        else:
+            assert got_high > high and got_low >= low
+
+
+def test_close_pass_keeps_cruising_where_the_demonstrator_slowed_for_a_person() -> None:
+    positives = _crowd()
+    negatives = generate_negatives(
+        positives, roles=CROWD_ROLES, count=40, seed=6, modes=["close_pass"]
+    )
+    valid = positives.valid
+    speed, front = positives.signals["v"][valid], positives.signals["front"][valid]
+    cruise = 0.7 * speed.max()
+    closest_at_speed = front[speed >= cruise].min()
+    demos = negatives.demonstrations
+    for name in ("v", "front"):  # in range: only the relation breaks
+        low, high = positives.signal_range(name)
+        got_low, got_high = demos.signal_range(name)
+        assert low - 1e-9 <= got_low and got_high <= high + 1e-9
+    sv, sf = demos.signals["v"][demos.valid], demos.signals["front"][demos.valid]
+    # Every negative holds cruising speed closer to a person than any demonstration did.
+    for i in range(len(demos)):
+        ep = demos.episode(i)
+        assert np.any((ep["v"] >= cruise) & (ep["front"] < closest_at_speed)), i
+        np.testing.assert_allclose(ep["lat"], ep["v"] * ep["yaw"])  # speed x yaw rate follows
+    assert len(sv) == len(sf)
+
+
+def test_a_red_light_run_brings_the_stop_line_sooner_and_records_the_crossing() -> None:
+    episodes = []
+    for i in range(len(base := _drive())):
+        ep = base.episode(i)
+        ep["crossed"] = np.zeros_like(ep["v"])
+        episodes.append(ep)
+    positives = Demonstrations.from_episodes(episodes, sample_period_s=1.0)
+    by_id = {eid: i for i, eid in enumerate(positives.episode_ids)}
+    roles = {**DRIVE_ROLES, "red_crossing": "crossed"}
+    negatives = generate_negatives(
+        positives, roles=roles, count=20, seed=2, modes=["red_light_run"]
+    )
+    for i, eid in enumerate(negatives.demonstrations.episode_ids):
+        ep = negatives.demonstrations.episode(i)
+        source = positives.episode(by_id[eid.split("-red_light_run-")[1]])
+        held = ep["v"] > source["v"]
+        assert held.any()
+        # Further on at every held tick (1 s each), by the extra distance covered so far.
+        extra = np.cumsum(np.where(held, ep["v"] - source["v"], 0.0))
+        expected = np.maximum(source["margin"] - extra, 0.0)
+        on_red = held & (source["red"] > 0.5)  # the margin to a red line; 200 past the light
+        np.testing.assert_allclose(ep["margin"][on_red], expected[on_red])
+        assert ep["crossed"].max() == 1.0  # held on at 10 m/s, it passes the line on red
