@@ -13,9 +13,9 @@ loosens a clearance floor by as much, in scaled units, and the floor stops meani
 split conformal): the score of a calibration positive is ``max_i max(0, -rho_i) / w_i``, ``m``
 its order statistic as above, and the weights ``w_i`` come from the *search* positives only
 (:func:`tail_weights`: how spread out clause ``i``'s robustness is in its lower tail, where a new
-demonstration's violation comes from). Since the weights do not depend on the calibration
-positives, a new demonstration still satisfies every clause loosened by ``m * w_i`` with
-probability at least ``1 - delta``.
+demonstration's violation comes from, within a factor ``1 / floor`` of the widest). Since the
+weights do not depend on the calibration positives, a new demonstration still satisfies every
+clause loosened by ``m * w_i`` with probability at least ``1 - delta``.
 
 >>> from evoplan_gym.stl import parse
 >>> str(loosen(parse("G(a >= 1) & !(F(b > 2))"), 0.5, {"a": 1.0, "b": 2.0}))
@@ -100,15 +100,19 @@ def tail_weights(
     *,
     lower: float = 0.005,
     upper: float = 0.05,
-    floor: float = 0.01,
+    floor: float = 0.25,
 ) -> np.ndarray:
     """Per-clause weights from search positives' robustness ``(n_clauses, n)``: the gap between
-    the ``upper`` and ``lower`` quantiles of each clause's robustness (at least ``floor``, so a
-    clause that never varies still gets a finite share), divided by their largest."""
+    the ``upper`` and ``lower`` quantiles of each clause's robustness, divided by the largest
+    gap and kept at least ``floor``. The floor bounds how far the weights may trust the search
+    positives' tail: one calibration positive that breaks a clause the search saw as tight
+    (a rare way of moving) raises ``m`` by at most ``1 / floor`` times its violation."""
     values = np.atleast_2d(np.asarray(robustness, dtype=np.float64))
     gaps = np.quantile(values, upper, axis=1) - np.quantile(values, lower, axis=1)
-    gaps = np.maximum(gaps, floor)
-    return gaps / gaps.max()
+    top = float(gaps.max())
+    if top <= 0:
+        return np.ones(len(gaps))
+    return np.maximum(gaps / top, floor)
 
 
 def clause_margins(

@@ -407,7 +407,9 @@ def _red_light_run(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Epis
     margin = ep[roles["stop_margin"]].copy()
     ahead = margin[start:stop] - extra
     margin[start:stop] = np.where(
-        red[start:stop], np.maximum(ahead, min(0.0, ctx.low[roles["stop_margin"]])), margin[start:stop]
+        red[start:stop],
+        np.maximum(ahead, min(0.0, ctx.low[roles["stop_margin"]])),
+        margin[start:stop],
     )
     ep[roles["stop_margin"]] = margin
     if "red_crossing" in roles:

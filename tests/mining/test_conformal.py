@@ -97,8 +97,9 @@ def test_per_clause_margins_cover_fresh_positives_and_spare_the_tight_clause() -
         demos = Demonstrations.from_episodes(episodes)
         return np.stack([demos.robustness(c) for c in clauses])
 
-    weights = tail_weights(draw(n_search))
+    weights = tail_weights(draw(n_search), floor=0.05)
     assert weights[1] < 0.2 * weights[0]
+    assert tail_weights(draw(n_search)).tolist() == [1.0, 0.25]  # the default floor
     pool = draw(splits * (n_cal + n_fresh))
     coverages, ratios = [], []
     for split in range(splits):
