@@ -71,8 +71,11 @@ def main() -> None:
     parser.add_argument("--out", default="results/mining_speed.json")
     args = parser.parse_args()
     shipped = load_config(args.config, MiningRunConfig).miner
-    # The synthetic corpus has no role map: generic modes only, otherwise the shipped settings.
-    settings = replace(shipped, roles={}, implication_antecedents=[])
+    # The synthetic corpus has no role map and its own signals: generic modes on every signal,
+    # otherwise the shipped settings.
+    settings = replace(
+        shipped, roles={}, implication_antecedents=[], signals=None, negative_modes=None
+    )
     big = timed(corpus(500, 200, args.signals, seed=0), settings)
     print(
         f"shipped settings, 500 x 200 x {big['signals']} signals, "
