@@ -10,11 +10,12 @@ time to collision follows), and records its name. Two kinds:
   delayed against the others) and ``hold`` (one signal stuck for a stretch: a recurring pattern
   such as ``G(F[0,5] x <= c)`` stops recurring).
 * **Env-aware modes** read a role map (which signal is the speed, the clearance, the light
-  state, ...), given in the mining config. ``density_mismatch`` (low pedestrian clearance while
-  few people are near) and ``red_light_run`` (normal speed on the approach to a red stop line)
-  stay inside every signal's D+ range and break only a relation, and so does ``close_pass``
-  (cruising speed kept while a person is as close in front as the demonstrator ever let one
-  come, where it slowed down).
+  state, ...), given in the mining config. ``density_mismatch`` (a person closer, in a thin
+  crowd, than the demonstrator ever let one come in so thin a crowd) and ``red_light_run``
+  (normal speed on the approach to a red stop line; without a ``red_crossing`` role) stay inside
+  every signal's D+ range and break only a relation; ``close_pass`` (cruising speed kept where a
+  person came closer in front than the demonstrator ever allowed at that speed) keeps speed and
+  clearance in range.
 
 Which modes are **violations**: a mode counts as one (:data:`VIOLATION_MODES`, the modes the
 acceptance figure ``violations_satisfied`` is taken over) only when its edit makes a trace
