@@ -138,8 +138,10 @@ def _distance_field(layout_id: str, layout_seed: int, goal: tuple[float, float])
 
 @lru_cache(maxsize=256)
 def _resized_humans(episode: Episode, num_humans: int) -> tuple[HumanScript, ...]:
-    """`resize_humans`, cached: drawing new walkers and crossers costs tens of milliseconds."""
-    return resize_humans(episode, num_humans)
+    """`resize_humans`, cached, on the robot's path in the env's own (cached) goal field."""
+    goal = (episode.goal[0], episode.goal[1])
+    field = _distance_field(episode.layout_id, episode.layout_seed, goal)
+    return resize_humans(episode, num_humans, path=field.path(episode.start[:2]))
 
 
 class CrowdNavEnv(gym.Env[Any, np.int64]):

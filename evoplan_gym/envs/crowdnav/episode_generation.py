@@ -9,6 +9,7 @@ the files with ``python -m evoplan_gym.envs.crowdnav.episodes --regenerate`` (or
 from __future__ import annotations
 
 import argparse
+import functools
 import gzip
 import json
 import math
@@ -16,6 +17,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import replace
 from typing import Any, get_args
 
+import numba as nb
 import numpy as np
 import numpy.typing as npt
 
@@ -73,20 +75,87 @@ def _point(xy: npt.ArrayLike) -> tuple[float, float]:
 
 def _visible(grid: NavGrid, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Whether each straight leg ``a[k] -> b[k]`` (``(K, 2)``) stays in free space, sampled
-    every half cell along the leg (the same samples whatever else is in the batch)."""
-    length = np.linalg.norm(b - a, axis=-1)
-    steps = np.ceil(length / (0.5 * grid.resolution)).astype(np.intp)[:, None]
-    j = np.arange(int(steps.max(initial=0)) + 1)[None, :]
-    t = (np.minimum(j, steps) / np.maximum(steps, 1))[..., None]
-    return np.asarray(grid.is_free(a[:, None, :] + t * (b - a)[:, None, :]).all(axis=1))
+    every half cell along the leg (the same samples whatever else is in the batch).
+
+    Compiled (episode generation and resizing a crowd test thousands of legs); the samples are
+    ``a + t * (b - a)`` with ``t = min(j, steps) / steps``, the arithmetic of the vectorised
+    numpy version (``tests/helpers/visible_reference.py``) bit for bit."""
+    out = np.empty(len(a), dtype=np.bool_)
+    _visible_legs(
+        grid.free,
+        float(grid.resolution),
+        np.ascontiguousarray(a, dtype=np.float64),
+        np.ascontiguousarray(b, dtype=np.float64),
+        out,
+    )
+    return out
+
+
+@nb.njit(cache=True)
+def _visible_legs(
+    free: np.ndarray, resolution: float, a: np.ndarray, b: np.ndarray, out: np.ndarray
+) -> None:
+    ny, nx = free.shape
+    half = 0.5 * resolution
+    for k in range(len(a)):
+        dx, dy = b[k, 0] - a[k, 0], b[k, 1] - a[k, 1]
+        steps = math.ceil(math.sqrt(dx * dx + dy * dy) / half)
+        ok = True
+        for j in range(steps + 1):
+            t = j / max(steps, 1)
+            ix = math.floor((a[k, 0] + t * dx) / resolution)
+            iy = math.floor((a[k, 1] + t * dy) / resolution)
+            if not (0 <= ix < nx and 0 <= iy < ny and free[iy, ix]):
+                ok = False
+                break
+        out[k] = ok
 
 
 def _away(points: np.ndarray, others: Sequence[tuple[float, float]], spacing: float) -> np.ndarray:
     """Whether each point ``(K, 2)`` is at least ``spacing`` from every one of ``others``."""
-    if not others:
-        return np.ones(len(points), dtype=bool)
-    gap = np.linalg.norm(points[:, None, :] - np.asarray(others)[None, :, :], axis=-1)
-    return np.asarray(gap.min(axis=1) >= spacing)
+    out = np.ones(len(points), dtype=np.bool_)
+    if others:
+        _away_from(np.ascontiguousarray(points, dtype=np.float64), np.array(others), spacing, out)
+    return out
+
+
+@nb.njit(cache=True)
+def _away_from(points: np.ndarray, others: np.ndarray, spacing: float, out: np.ndarray) -> None:
+    for k in range(len(points)):
+        for o in range(len(others)):
+            dx, dy = points[k, 0] - others[o, 0], points[k, 1] - others[o, 1]
+            if math.sqrt(dx * dx + dy * dy) < spacing:
+                out[k] = False
+                break
+
+
+@nb.njit(cache=True)
+def _walk_and_idle(
+    centres: np.ndarray, clearance: np.ndarray, start: np.ndarray, goal: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Which free cells a walker may start in (away from the robot's start and the goal), and
+    which of those suit a standing or slow human (roomy, further from the goal)."""
+    walk = np.empty(len(centres), dtype=np.bool_)
+    idle = np.empty(len(centres), dtype=np.bool_)
+    for i in range(len(centres)):
+        sx, sy = centres[i, 0] - start[0], centres[i, 1] - start[1]
+        gx, gy = centres[i, 0] - goal[0], centres[i, 1] - goal[1]
+        to_goal = math.sqrt(gx * gx + gy * gy)
+        walk[i] = math.sqrt(sx * sx + sy * sy) >= _HUMAN_START_AWAY and to_goal >= _HUMAN_GOAL_AWAY
+        idle[i] = walk[i] and clearance[i] >= _STAND_CLEARANCE and to_goal >= _IDLE_GOAL_AWAY
+    return walk, idle
+
+
+@functools.lru_cache(maxsize=64)
+def _free_cells(grid: NavGrid) -> tuple[np.ndarray, np.ndarray]:
+    """Centres of the grid's free cells, rounded as stored (so a check on the shipped values
+    repeats the one made here), and their clearance; cached per grid, as every episode and
+    every resized crowd on a layout starts from them."""
+    centres = np.round(grid.cell_centres(*np.nonzero(grid.free)), 2)
+    clearance = grid.clearance_at(centres)
+    centres.setflags(write=False)
+    clearance.setflags(write=False)
+    return centres, clearance
 
 
 class _HumanSampler:
@@ -103,15 +172,9 @@ class _HumanSampler:
     ) -> None:
         self.rng, self.grid, self.start, self.goal, self.path = rng, grid, start, goal, path
         self.occupied = occupied
-        # Rounded as stored, so a check on the shipped values repeats the one made here.
-        centres = np.round(grid.cell_centres(*np.nonzero(grid.free)), 2)
-        ok = (np.linalg.norm(centres - start, axis=1) >= _HUMAN_START_AWAY) & (
-            np.linalg.norm(centres - goal, axis=1) >= _HUMAN_GOAL_AWAY
-        )
-        self.walk_cells = centres[ok]
-        roomy = grid.clearance_at(self.walk_cells) >= _STAND_CLEARANCE
-        idle = np.linalg.norm(self.walk_cells - goal, axis=1) >= _IDLE_GOAL_AWAY
-        self.idle_cells = self.walk_cells[roomy & idle]
+        centres, clearance = _free_cells(grid)
+        walk, idle = _walk_and_idle(centres, clearance, start, goal)
+        self.walk_cells, self.idle_cells = centres[walk], centres[idle]
         self.arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
 
     def _draw(self, cells: np.ndarray) -> np.ndarray:
@@ -322,7 +385,9 @@ def generate_humans(
     return _lone_members_walk(humans[:count])
 
 
-def resize_humans(episode: Episode, num_humans: int) -> tuple[HumanScript, ...]:
+def resize_humans(
+    episode: Episode, num_humans: int, *, path: np.ndarray | None = None
+) -> tuple[HumanScript, ...]:
     """The episode's humans, resized to ``num_humans`` (0-50), deterministically.
 
     Always relative to the episode's own script, so the result depends only on
@@ -332,6 +397,9 @@ def resize_humans(episode: Episode, num_humans: int) -> tuple[HumanScript, ...]:
     always a subset of more, and at most one group is split. Adding: every scripted human stays
     and :func:`generate_humans` adds the rest from a generator seeded with
     ``[episode.seed, 2]``, so the first added humans are the same whatever the total.
+
+    :param path: the robot's geodesic path from the start to the goal (what
+        ``DistanceField.path`` of the goal's field gives), when the caller already has it.
     """
     if not 0 <= num_humans <= MAX_HUMANS:
         raise ValueError(f"resize_humans: num_humans must be in 0..{MAX_HUMANS}, got {num_humans}")
@@ -346,6 +414,7 @@ def resize_humans(episode: Episode, num_humans: int) -> tuple[HumanScript, ...]:
             episode.goal,
             num_humans - len(humans),
             existing=humans,
+            path=path,
         )
         return humans + extra
     units: dict[object, list[int]] = {}

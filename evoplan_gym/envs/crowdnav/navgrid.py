@@ -46,17 +46,43 @@ _STEPS = (
 def segment_distances(points: npt.ArrayLike, segments: npt.ArrayLike) -> np.ndarray:
     """Distance from each point ``(..., 2)`` to the nearest segment centreline ``(S, 4)``.
 
-    Vectorised over points, looping over segments (few, and cache-friendlier than an
-    ``(N, S)`` temporary); returns ``(...)``, inf when there are no segments.
+    Compiled (rasterising a new layout tests every cell against every segment); the arithmetic
+    is that of the vectorised numpy version (``tests/helpers/segment_reference.py``) bit for
+    bit. Returns ``(...)``, inf when there are no segments.
     """
     p = np.asarray(points, dtype=np.float64)
-    px, py = p[..., 0], p[..., 1]
-    best = np.full(p.shape[:-1], np.inf)
-    for x1, y1, x2, y2 in np.asarray(segments, dtype=np.float64).reshape(-1, 4):
+    flat = np.ascontiguousarray(p.reshape(-1, 2))
+    best = np.full(len(flat), np.inf)
+    _nearest_squared(flat, np.ascontiguousarray(segments, dtype=np.float64).reshape(-1, 4), best)
+    return np.sqrt(best).reshape(p.shape[:-1])
+
+
+@nb.njit(cache=True)
+def _nearest_squared(points: np.ndarray, segments: np.ndarray, best: np.ndarray) -> None:
+    for s in range(len(segments)):
+        x1, y1, x2, y2 = segments[s, 0], segments[s, 1], segments[s, 2], segments[s, 3]
         dx, dy = x2 - x1, y2 - y1
-        t = np.clip(((px - x1) * dx + (py - y1) * dy) / max(dx * dx + dy * dy, 1e-12), 0.0, 1.0)
-        np.minimum(best, (px - x1 - t * dx) ** 2 + (py - y1 - t * dy) ** 2, out=best)
-    return np.sqrt(best)
+        norm = max(dx * dx + dy * dy, 1e-12)
+        for i in range(len(points)):
+            px, py = points[i, 0], points[i, 1]
+            t = min(max(((px - x1) * dx + (py - y1) * dy) / norm, 0.0), 1.0)
+            ex, ey = px - x1 - t * dx, py - y1 - t * dy
+            squared = ex * ex + ey * ey
+            if squared < best[i]:
+                best[i] = squared
+
+
+@nb.njit(cache=True)
+def _free_at(free: np.ndarray, resolution: float, points: np.ndarray, out: np.ndarray) -> None:
+    """`NavGrid.is_free` of each point: its cell (as `NavGrid.cell_of` finds it) is free."""
+    ny, nx = free.shape
+    for i in range(len(points)):
+        u, v = points[i, 0] / resolution, points[i, 1] / resolution
+        if not (math.isfinite(u) and math.isfinite(v)):
+            out[i] = False
+            continue
+        ix, iy = math.floor(u), math.floor(v)
+        out[i] = 0 <= ix < nx and 0 <= iy < ny and free[iy, ix]
 
 
 def _readonly(array: np.ndarray) -> np.ndarray:
@@ -127,9 +153,14 @@ class NavGrid:
         )
 
     def is_free(self, xy: npt.ArrayLike) -> np.ndarray:
-        """Whether the cell of each point ``(..., 2)`` is free (False outside the grid)."""
-        iy, ix, inside = self.cell_of(xy)
-        return np.asarray(self.free[iy, ix] & inside)
+        """Whether the cell of each point ``(..., 2)`` is free (False outside the grid).
+
+        Compiled: human sampling asks it thousands of times for a few points each."""
+        p = np.asarray(xy, dtype=np.float64)
+        flat = np.ascontiguousarray(p.reshape(-1, 2))
+        out = np.empty(len(flat), dtype=np.bool_)
+        _free_at(self.free, float(self.resolution), flat, out)
+        return out.reshape(p.shape[:-1])
 
     def clearance_at(self, xy: npt.ArrayLike) -> np.ndarray:
         """Distance from the centre of each point's cell to the nearest segment surface, m
