@@ -50,7 +50,9 @@ def test_legs_spacing_and_start_cells():
         a = np.round(rng.uniform(0.0, layout.width, size=(400, 2)), 2)
         b = np.round(a + rng.uniform(-8.0, 8.0, size=a.shape), 2)
         b[:20] = a[:20]  # zero-length legs
-        np.testing.assert_array_equal(generation._visible(grid, a, b), reference.visible(grid, a, b))
+        np.testing.assert_array_equal(
+            generation._visible(grid, a, b), reference.visible(grid, a, b)
+        )
         others = [tuple(p) for p in np.round(rng.uniform(0.0, layout.width, size=(30, 2)), 2)]
         for spacing in (0.8, 0.7):
             np.testing.assert_array_equal(
