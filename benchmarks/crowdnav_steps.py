@@ -44,19 +44,24 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     env.reset(seed=args.seed)
     actions = rng.choice(4, size=args.steps, p=[0.1, 0.6, 0.15, 0.15])
-    stepping = resetting = 0.0
+    # wall clock and this process's CPU time (on a shared machine the latter is what the env
+    # costs; the former also counts waiting for a core)
+    stepping = resetting = stepping_cpu = resetting_cpu = 0.0
     resets = 0
     for action in actions:
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         _, _, terminated, truncated, _ = env.step(int(action))
         stepping += time.perf_counter() - start
+        stepping_cpu += time.process_time() - start_cpu
         if terminated or truncated:
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             env.reset()
             resetting += time.perf_counter() - start
+            resetting_cpu += time.process_time() - start_cpu
             resets += 1
     env_us = stepping / args.steps * 1e6
     with_resets_us = (stepping + resetting) / args.steps * 1e6
+    ratio_cpu = stepping_cpu / (stepping_cpu + resetting_cpu)
 
     env.reset(seed=args.seed)
     space, substeps, dt = base.space, base.limits.substeps, base.limits.dt
@@ -85,7 +90,13 @@ def main() -> None:
     print(f"  env.step:          {1e6 / env_us:8.0f} steps/s   ({env_us:6.1f} us/step)")
     print(
         f"  with resets:       {1e6 / with_resets_us:8.0f} steps/s   ({resets} resets, "
-        f"{resetting / max(resets, 1) * 1e3:.1f} ms each)"
+        f"{resetting / max(resets, 1) * 1e3:.1f} ms each; {env_us / with_resets_us:.2f}x the "
+        f"step-only rate)"
+    )
+    print(
+        f"  in CPU time:       {ratio_cpu:.2f}x the step-only rate with resets   "
+        f"({stepping_cpu / args.steps * 1e6:.1f} us/step, "
+        f"{resetting_cpu / max(resets, 1) * 1e3:.1f} ms/reset)"
     )
     print(
         f"  bare pymunk:       {1e6 / physics_us:8.0f} steps/s   ({physics_us:6.1f} us = "

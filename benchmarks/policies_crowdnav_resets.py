@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -31,15 +32,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from tests.helpers import wavefront_reference
 
 
-def resets(env: CrowdNavEnv, ids: list[str]) -> tuple[list[float], list[np.ndarray]]:
+def resets(env: CrowdNavEnv, ids: list[str]) -> tuple[list[float], list[float], list[np.ndarray]]:
+    """Wall and CPU seconds of each reset (this process's CPU time: on a shared machine the wall
+    clock also counts waiting for a core), and the first observations."""
     env_module._distance_field.cache_clear()
-    times, observations = [], []
+    env_module._resized_humans.cache_clear()
+    times, cpu, observations = [], [], []
     for episode_id in ids:
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         obs, _ = env.reset(options={"episode_id": episode_id})
         times.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
         observations.append(obs)
-    return times, observations
+    return times, cpu, observations
 
 
 def main() -> None:
@@ -53,15 +58,23 @@ def main() -> None:
     compiled = (navgrid._wavefront, navgrid._extend)
     navgrid._wavefront = wavefront_reference._wavefront
     navgrid._extend = wavefront_reference._extend
-    before, first_before = resets(env, ids)
+    before, before_cpu, first_before = resets(env, ids)
     navgrid._wavefront, navgrid._extend = compiled
-    after, first_after = resets(env, ids)
+    after, after_cpu, first_after = resets(env, ids)
     same = all(np.array_equal(a, b) for a, b in zip(first_before, first_after, strict=True))
+    # 30 humans (most episodes gain humans: resize_humans draws them), fields not cached
+    crowded = CrowdNavEnv(config={"split": "train", "num_humans": 30})
+    resets(crowded, ids[:20])  # warm
+    _, crowded_cpu, _ = resets(crowded, ids)
     result = {
         "episodes": len(ids),
         "median_reset_ms_numpy_wavefront": float(np.median(before) * 1e3),
         "median_reset_ms_compiled": float(np.median(after) * 1e3),
         "speedup": float(np.median(before) / np.median(after)),
+        "median_reset_cpu_ms_numpy_wavefront": float(np.median(before_cpu) * 1e3),
+        "median_reset_cpu_ms_compiled": float(np.median(after_cpu) * 1e3),
+        "median_reset_cpu_ms_30_humans": float(np.median(crowded_cpu) * 1e3),
+        "load_average_1min": os.getloadavg()[0],
         "same_first_observations": same,
     }
     print(json.dumps(result, indent=1))

@@ -55,3 +55,34 @@ def start_cells(
     roomy = grid.clearance_at(walk) >= stand_clearance
     idle = np.linalg.norm(walk - goal, axis=1) >= idle_away
     return walk, walk[roomy & idle]
+
+
+def first_leg(grid: NavGrid, origin: np.ndarray, candidates: np.ndarray, reach) -> int:
+    """The index `_HumanSampler._legs` picked: the first candidate in reach and visible."""
+    length = np.linalg.norm(candidates - origin, axis=1)
+    index = np.flatnonzero((length >= reach[0]) & (length <= reach[1]))
+    ok = np.flatnonzero(visible(grid, np.broadcast_to(origin, (len(index), 2)), candidates[index]))
+    return int(index[ok[0]]) if ok.size else -1
+
+
+def first_crossing(
+    grid: NavGrid,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    robot_start: np.ndarray,
+    goal: np.ndarray,
+    others: Sequence[tuple[float, float]],
+    constants: tuple[float, float, float],
+) -> int:
+    """The index `_HumanSampler.crossing` picked: (start away, goal away, spacing)."""
+    start_away, goal_away, spacing = constants
+    ok = (
+        is_free(grid, starts)
+        & is_free(grid, ends)
+        & (np.linalg.norm(starts - robot_start, axis=1) >= start_away)
+        & (np.linalg.norm(starts - goal, axis=1) >= goal_away)
+        & away(starts, others, spacing)
+        & visible(grid, starts, ends)
+    )
+    hits = np.flatnonzero(ok)
+    return int(hits[0]) if hits.size else -1

@@ -40,7 +40,7 @@ from evoplan_gym.envs.crowdnav.episodes import (
     world,
 )
 from evoplan_gym.envs.crowdnav.layout import Layout, generate_layout
-from evoplan_gym.envs.crowdnav.navgrid import NavGrid
+from evoplan_gym.envs.crowdnav.navgrid import NavGrid, _cell_free
 
 __all__ = ["generate_episode", "generate_humans", "generate_split", "main", "resize_humans"]
 
@@ -77,38 +77,90 @@ def _visible(grid: NavGrid, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Whether each straight leg ``a[k] -> b[k]`` (``(K, 2)``) stays in free space, sampled
     every half cell along the leg (the same samples whatever else is in the batch).
 
-    Compiled (episode generation and resizing a crowd test thousands of legs); the samples are
-    ``a + t * (b - a)`` with ``t = min(j, steps) / steps``, the arithmetic of the vectorised
-    numpy version (``tests/helpers/visible_reference.py``) bit for bit."""
+    Compiled, like the sampler's other tests (generating an episode or resizing a crowd tests
+    thousands of legs and spots); the arithmetic is that of the vectorised numpy versions
+    (``tests/helpers/sampling_reference.py``) bit for bit."""
     out = np.empty(len(a), dtype=np.bool_)
-    _visible_legs(
-        grid.free,
-        float(grid.resolution),
-        np.ascontiguousarray(a, dtype=np.float64),
-        np.ascontiguousarray(b, dtype=np.float64),
-        out,
-    )
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    _visible_legs(grid.free, float(grid.resolution), a, b, out)
     return out
+
+
+@nb.njit(cache=True)
+def _leg_visible(
+    free: np.ndarray, resolution: float, ax: float, ay: float, bx: float, by: float
+) -> bool:
+    """The samples ``a + t * (b - a)``, ``t = min(j, steps) / steps``, every half cell."""
+    dx, dy = bx - ax, by - ay
+    steps = math.ceil(math.sqrt(dx * dx + dy * dy) / (0.5 * resolution))
+    for j in range(steps + 1):
+        t = j / max(steps, 1)
+        if not _cell_free(free, resolution, ax + t * dx, ay + t * dy):
+            return False
+    return True
 
 
 @nb.njit(cache=True)
 def _visible_legs(
     free: np.ndarray, resolution: float, a: np.ndarray, b: np.ndarray, out: np.ndarray
 ) -> None:
-    ny, nx = free.shape
-    half = 0.5 * resolution
     for k in range(len(a)):
-        dx, dy = b[k, 0] - a[k, 0], b[k, 1] - a[k, 1]
-        steps = math.ceil(math.sqrt(dx * dx + dy * dy) / half)
-        ok = True
-        for j in range(steps + 1):
-            t = j / max(steps, 1)
-            ix = math.floor((a[k, 0] + t * dx) / resolution)
-            iy = math.floor((a[k, 1] + t * dy) / resolution)
-            if not (0 <= ix < nx and 0 <= iy < ny and free[iy, ix]):
-                ok = False
+        out[k] = _leg_visible(free, resolution, a[k, 0], a[k, 1], b[k, 0], b[k, 1])
+
+
+@nb.njit(cache=True)
+def _first_leg(
+    free: np.ndarray,
+    resolution: float,
+    origin: np.ndarray,
+    candidates: np.ndarray,
+    reach_min: float,
+    reach_max: float,
+) -> int:
+    """The first candidate within reach of ``origin`` and visible from it, or -1."""
+    for i in range(len(candidates)):
+        dx, dy = candidates[i, 0] - origin[0], candidates[i, 1] - origin[1]
+        length = math.sqrt(dx * dx + dy * dy)
+        if reach_min <= length <= reach_max and _leg_visible(
+            free, resolution, origin[0], origin[1], candidates[i, 0], candidates[i, 1]
+        ):
+            return i
+    return -1
+
+
+@nb.njit(cache=True)
+def _first_crossing(
+    free: np.ndarray,
+    resolution: float,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    robot_start: np.ndarray,
+    goal: np.ndarray,
+    others: np.ndarray,
+) -> int:
+    """The first crossing whose start and end are free, whose start keeps away from the robot's
+    start, the goal and the other humans, and whose leg is visible; or -1."""
+    for k in range(len(starts)):
+        x, y = starts[k, 0], starts[k, 1]
+        sx, sy = x - robot_start[0], y - robot_start[1]
+        gx, gy = x - goal[0], y - goal[1]
+        if not (
+            _cell_free(free, resolution, x, y)
+            and _cell_free(free, resolution, ends[k, 0], ends[k, 1])
+            and math.sqrt(sx * sx + sy * sy) >= _HUMAN_START_AWAY
+            and math.sqrt(gx * gx + gy * gy) >= _HUMAN_GOAL_AWAY
+        ):
+            continue
+        away = True
+        for o in range(len(others)):
+            dx, dy = x - others[o, 0], y - others[o, 1]
+            if math.sqrt(dx * dx + dy * dy) < _HUMAN_SPACING:
+                away = False
                 break
-        out[k] = ok
+        if away and _leg_visible(free, resolution, x, y, ends[k, 0], ends[k, 1]):
+            return k
+    return -1
 
 
 def _away(points: np.ndarray, others: Sequence[tuple[float, float]], spacing: float) -> np.ndarray:
@@ -172,6 +224,7 @@ class _HumanSampler:
     ) -> None:
         self.rng, self.grid, self.start, self.goal, self.path = rng, grid, start, goal, path
         self.occupied = occupied
+        self.resolution = float(grid.resolution)
         centres, clearance = _free_cells(grid)
         walk, idle = _walk_and_idle(centres, clearance, start, goal)
         self.walk_cells, self.idle_cells = centres[walk], centres[idle]
@@ -195,12 +248,12 @@ class _HumanSampler:
         points = [origin]
         for _ in range(count):
             candidates = self._draw(cells)
-            length = np.linalg.norm(candidates - points[-1], axis=1)
-            near = candidates[(length >= reach[0]) & (length <= reach[1])]
-            ok = np.flatnonzero(_visible(self.grid, np.broadcast_to(points[-1], near.shape), near))
-            if ok.size == 0:
+            first = _first_leg(
+                self.grid.free, self.resolution, points[-1], candidates, reach[0], reach[1]
+            )
+            if first < 0:
                 break
-            points.append(near[ok[0]])
+            points.append(candidates[first])
         return points[1:]
 
     def _human(
@@ -275,18 +328,12 @@ class _HumanSampler:
         side = np.repeat(sides, 8)[:, None] * normal
         starts = np.round(meet + near[:, None] * side, 2)
         ends = np.round(meet - far * side, 2)
-        ok = (
-            self.grid.is_free(starts)
-            & self.grid.is_free(ends)
-            & (np.linalg.norm(starts - self.start, axis=1) >= _HUMAN_START_AWAY)
-            & (np.linalg.norm(starts - self.goal, axis=1) >= _HUMAN_GOAL_AWAY)
-            & _away(starts, self.occupied, _HUMAN_SPACING)
-            & _visible(self.grid, starts, ends)
+        others = np.array(self.occupied, dtype=np.float64).reshape(-1, 2)
+        k = _first_crossing(
+            self.grid.free, self.resolution, starts, ends, self.start, self.goal, others
         )
-        hits = np.flatnonzero(ok)
-        if hits.size == 0:
+        if k < 0:
             return []
-        k = hits[0]
         delay = _cm(max(0.0, arrive - near[k] / speed))
         return [self._human("crossing", starts[k], [ends[k]], speed, start_delay_s=delay)]
 

@@ -73,16 +73,19 @@ def _nearest_squared(points: np.ndarray, segments: np.ndarray, best: np.ndarray)
 
 
 @nb.njit(cache=True)
+def _cell_free(free: np.ndarray, resolution: float, x: float, y: float) -> bool:
+    """`NavGrid.is_free` of one point: its cell (as `NavGrid.cell_of` finds it) is free."""
+    u, v = x / resolution, y / resolution
+    if not (math.isfinite(u) and math.isfinite(v)):
+        return False
+    ix, iy = math.floor(u), math.floor(v)
+    return 0 <= ix < free.shape[1] and 0 <= iy < free.shape[0] and free[iy, ix]
+
+
+@nb.njit(cache=True)
 def _free_at(free: np.ndarray, resolution: float, points: np.ndarray, out: np.ndarray) -> None:
-    """`NavGrid.is_free` of each point: its cell (as `NavGrid.cell_of` finds it) is free."""
-    ny, nx = free.shape
     for i in range(len(points)):
-        u, v = points[i, 0] / resolution, points[i, 1] / resolution
-        if not (math.isfinite(u) and math.isfinite(v)):
-            out[i] = False
-            continue
-        ix, iy = math.floor(u), math.floor(v)
-        out[i] = 0 <= ix < nx and 0 <= iy < ny and free[iy, ix]
+        out[i] = _cell_free(free, resolution, points[i, 0], points[i, 1])
 
 
 def _readonly(array: np.ndarray) -> np.ndarray:

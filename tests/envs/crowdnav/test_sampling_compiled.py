@@ -19,6 +19,8 @@ CONSTANTS = (
     generation._IDLE_GOAL_AWAY,
 )
 
+CROSSING = (generation._HUMAN_START_AWAY, generation._HUMAN_GOAL_AWAY, generation._HUMAN_SPACING)
+
 
 def grids() -> list:
     episodes = load_split("val_unseen")
@@ -60,6 +62,24 @@ def test_legs_spacing_and_start_cells():
             )
         np.testing.assert_array_equal(generation._away(a, [], 0.8), reference.away(a, [], 0.8))
         start, goal = np.array(episode.start[:2]), np.array(episode.goal)
+        for k in range(0, 400, 16):  # 25 draws of 16 candidates, as the sampler makes them
+            for reach in ((1.5, 4.0), (2.0, 8.0)):
+                got = generation._first_leg(grid.free, grid.resolution, a[k], b[k : k + 16], *reach)
+                assert got == reference.first_leg(grid, a[k], b[k : k + 16], reach)
+            starts, ends = a[k : k + 16], b[k : k + 16]
+            for crowd in ([], others):
+                got = generation._first_crossing(
+                    grid.free,
+                    grid.resolution,
+                    starts,
+                    ends,
+                    start,
+                    goal,
+                    np.array(crowd, dtype=np.float64).reshape(-1, 2),
+                )
+                assert got == reference.first_crossing(
+                    grid, starts, ends, start, goal, crowd, CROSSING
+                )
         centres, clearance = generation._free_cells(grid)
         walk, idle = generation._walk_and_idle(centres, clearance, start, goal)
         want_walk, want_idle = reference.start_cells(grid, start, goal, CONSTANTS)
