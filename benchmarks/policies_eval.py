@@ -12,6 +12,7 @@ Usage::
 
     python benchmarks/policies_eval.py                       # both envs, 300 CrowdNav episodes
     python benchmarks/policies_eval.py --envs crowdnav --episodes 600
+    python benchmarks/policies_eval.py --envs crowdnav --crowdnav-policies crowdnav-ppo --update
 """
 
 from __future__ import annotations
@@ -87,6 +88,20 @@ def training_rows() -> list[str]:
     return rows
 
 
+def merged(path: Path, runs: list[dict[str, Any]], update: bool) -> list[dict[str, Any]]:
+    """``runs``, or with ``update`` the file's runs with these replacing the same policies'
+    (in the file's order, new policies last); only when the episodes are the same."""
+    if not (update and path.exists()):
+        return runs
+    old = json.loads(path.read_text())["runs"]
+    fresh = {run["policy"]: run for run in runs}
+    ids = [[o.get("episode_id", o.get("route_id")) for o in run["outcomes"]] for run in old + runs]
+    if any(i != ids[0] for i in ids):
+        raise SystemExit(f"--update: {path} holds other episodes; rerun every policy instead")
+    kept = [fresh.pop(run["policy"], run) for run in old]
+    return kept + list(fresh.values())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
@@ -95,6 +110,12 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=300, help="CrowdNav val_unseen episodes")
     parser.add_argument("--crowdnav-policies", nargs="+", default=CROWDNAV)
     parser.add_argument("--driving-policies", nargs="+", default=DRIVING)
+    parser.add_argument(
+        "--update",
+        action="store_true",
+        help="keep the other policies' runs already in the results files (same episodes), "
+        "replacing only those evaluated now",
+    )
     args = parser.parse_args()
     if "crowdnav" in args.envs:
         plan = starts("crowdnav", "val_unseen", args.episodes)
@@ -106,6 +127,7 @@ def main() -> None:
             summary["wall_s"] = round(time.perf_counter() - begin, 1)
             print(crowdnav_row(name, summary))
             runs.append({"policy": name, **summary, "outcomes": outcomes})
+        runs = merged(Path("results/policies_crowdnav.json"), runs, args.update)
         document = {"split": "val_unseen", "config": "default", "layouts": 60, "runs": runs}
         atomic_write("results/policies_crowdnav.json", json.dumps(document, indent=1) + "\n")
     if "driving" in args.envs:
@@ -122,6 +144,7 @@ def main() -> None:
             for layout, summary in per_layout.items():
                 print(driving_row(name, layout, summary))
             runs.append({"policy": name, "layouts": per_layout, "outcomes": outcomes})
+        runs = merged(Path("results/policies_driving.json"), runs, args.update)
         document = {"split": "eval", "config": "default", "runs": runs}
         atomic_write("results/policies_driving.json", json.dumps(document, indent=1) + "\n")
     table = [
