@@ -109,6 +109,13 @@ def main() -> None:
     )
     parser.add_argument("--episodes", type=int, default=300, help="CrowdNav val_unseen episodes")
     parser.add_argument("--crowdnav-policies", nargs="+", default=CROWDNAV)
+    parser.add_argument(
+        "--crowdnav-out",
+        type=Path,
+        default=Path("results/policies_crowdnav.json"),
+        help="where the CrowdNav runs go (elsewhere: candidates that are not shipped, left out "
+        "of results/policies.md)",
+    )
     parser.add_argument("--driving-policies", nargs="+", default=DRIVING)
     parser.add_argument(
         "--update",
@@ -127,9 +134,9 @@ def main() -> None:
             summary["wall_s"] = round(time.perf_counter() - begin, 1)
             print(crowdnav_row(name, summary))
             runs.append({"policy": name, **summary, "outcomes": outcomes})
-        runs = merged(Path("results/policies_crowdnav.json"), runs, args.update)
+        runs = merged(args.crowdnav_out, runs, args.update)
         document = {"split": "val_unseen", "config": "default", "layouts": 60, "runs": runs}
-        atomic_write("results/policies_crowdnav.json", json.dumps(document, indent=1) + "\n")
+        atomic_write(args.crowdnav_out, json.dumps(document, indent=1) + "\n")
     if "driving" in args.envs:
         plan = starts("driving", "eval")
         runs = []
