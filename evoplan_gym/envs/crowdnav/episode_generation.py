@@ -9,6 +9,7 @@ the files with ``python -m evoplan_gym.envs.crowdnav.episodes --regenerate`` (or
 from __future__ import annotations
 
 import argparse
+import functools
 import gzip
 import json
 import math
@@ -16,6 +17,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import replace
 from typing import Any, get_args
 
+import numba as nb
 import numpy as np
 import numpy.typing as npt
 
@@ -38,7 +40,7 @@ from evoplan_gym.envs.crowdnav.episodes import (
     world,
 )
 from evoplan_gym.envs.crowdnav.layout import Layout, generate_layout
-from evoplan_gym.envs.crowdnav.navgrid import NavGrid
+from evoplan_gym.envs.crowdnav.navgrid import NavGrid, _cell_free
 
 __all__ = ["generate_episode", "generate_humans", "generate_split", "main", "resize_humans"]
 
@@ -73,20 +75,139 @@ def _point(xy: npt.ArrayLike) -> tuple[float, float]:
 
 def _visible(grid: NavGrid, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Whether each straight leg ``a[k] -> b[k]`` (``(K, 2)``) stays in free space, sampled
-    every half cell along the leg (the same samples whatever else is in the batch)."""
-    length = np.linalg.norm(b - a, axis=-1)
-    steps = np.ceil(length / (0.5 * grid.resolution)).astype(np.intp)[:, None]
-    j = np.arange(int(steps.max(initial=0)) + 1)[None, :]
-    t = (np.minimum(j, steps) / np.maximum(steps, 1))[..., None]
-    return np.asarray(grid.is_free(a[:, None, :] + t * (b - a)[:, None, :]).all(axis=1))
+    every half cell along the leg (the same samples whatever else is in the batch).
+
+    Compiled, like the sampler's other tests (generating an episode or resizing a crowd tests
+    thousands of legs and spots); the arithmetic is that of the vectorised numpy versions
+    (``tests/helpers/sampling_reference.py``) bit for bit."""
+    out = np.empty(len(a), dtype=np.bool_)
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    _visible_legs(grid.free, float(grid.resolution), a, b, out)
+    return out
+
+
+@nb.njit(cache=True)
+def _leg_visible(
+    free: np.ndarray, resolution: float, ax: float, ay: float, bx: float, by: float
+) -> bool:
+    """The samples ``a + t * (b - a)``, ``t = min(j, steps) / steps``, every half cell."""
+    dx, dy = bx - ax, by - ay
+    steps = math.ceil(math.sqrt(dx * dx + dy * dy) / (0.5 * resolution))
+    for j in range(steps + 1):
+        t = j / max(steps, 1)
+        if not _cell_free(free, resolution, ax + t * dx, ay + t * dy):
+            return False
+    return True
+
+
+@nb.njit(cache=True)
+def _visible_legs(
+    free: np.ndarray, resolution: float, a: np.ndarray, b: np.ndarray, out: np.ndarray
+) -> None:
+    for k in range(len(a)):
+        out[k] = _leg_visible(free, resolution, a[k, 0], a[k, 1], b[k, 0], b[k, 1])
+
+
+@nb.njit(cache=True)
+def _first_leg(
+    free: np.ndarray,
+    resolution: float,
+    origin: np.ndarray,
+    candidates: np.ndarray,
+    reach_min: float,
+    reach_max: float,
+) -> int:
+    """The first candidate within reach of ``origin`` and visible from it, or -1."""
+    for i in range(len(candidates)):
+        dx, dy = candidates[i, 0] - origin[0], candidates[i, 1] - origin[1]
+        length = math.sqrt(dx * dx + dy * dy)
+        if reach_min <= length <= reach_max and _leg_visible(
+            free, resolution, origin[0], origin[1], candidates[i, 0], candidates[i, 1]
+        ):
+            return i
+    return -1
+
+
+@nb.njit(cache=True)
+def _first_crossing(
+    free: np.ndarray,
+    resolution: float,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    robot_start: np.ndarray,
+    goal: np.ndarray,
+    others: np.ndarray,
+) -> int:
+    """The first crossing whose start and end are free, whose start keeps away from the robot's
+    start, the goal and the other humans, and whose leg is visible; or -1."""
+    for k in range(len(starts)):
+        x, y = starts[k, 0], starts[k, 1]
+        sx, sy = x - robot_start[0], y - robot_start[1]
+        gx, gy = x - goal[0], y - goal[1]
+        if not (
+            _cell_free(free, resolution, x, y)
+            and _cell_free(free, resolution, ends[k, 0], ends[k, 1])
+            and math.sqrt(sx * sx + sy * sy) >= _HUMAN_START_AWAY
+            and math.sqrt(gx * gx + gy * gy) >= _HUMAN_GOAL_AWAY
+        ):
+            continue
+        away = True
+        for o in range(len(others)):
+            dx, dy = x - others[o, 0], y - others[o, 1]
+            if math.sqrt(dx * dx + dy * dy) < _HUMAN_SPACING:
+                away = False
+                break
+        if away and _leg_visible(free, resolution, x, y, ends[k, 0], ends[k, 1]):
+            return k
+    return -1
 
 
 def _away(points: np.ndarray, others: Sequence[tuple[float, float]], spacing: float) -> np.ndarray:
     """Whether each point ``(K, 2)`` is at least ``spacing`` from every one of ``others``."""
-    if not others:
-        return np.ones(len(points), dtype=bool)
-    gap = np.linalg.norm(points[:, None, :] - np.asarray(others)[None, :, :], axis=-1)
-    return np.asarray(gap.min(axis=1) >= spacing)
+    out = np.ones(len(points), dtype=np.bool_)
+    if others:
+        _away_from(np.ascontiguousarray(points, dtype=np.float64), np.array(others), spacing, out)
+    return out
+
+
+@nb.njit(cache=True)
+def _away_from(points: np.ndarray, others: np.ndarray, spacing: float, out: np.ndarray) -> None:
+    for k in range(len(points)):
+        for o in range(len(others)):
+            dx, dy = points[k, 0] - others[o, 0], points[k, 1] - others[o, 1]
+            if math.sqrt(dx * dx + dy * dy) < spacing:
+                out[k] = False
+                break
+
+
+@nb.njit(cache=True)
+def _walk_and_idle(
+    centres: np.ndarray, clearance: np.ndarray, start: np.ndarray, goal: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Which free cells a walker may start in (away from the robot's start and the goal), and
+    which of those suit a standing or slow human (roomy, further from the goal)."""
+    walk = np.empty(len(centres), dtype=np.bool_)
+    idle = np.empty(len(centres), dtype=np.bool_)
+    for i in range(len(centres)):
+        sx, sy = centres[i, 0] - start[0], centres[i, 1] - start[1]
+        gx, gy = centres[i, 0] - goal[0], centres[i, 1] - goal[1]
+        to_goal = math.sqrt(gx * gx + gy * gy)
+        walk[i] = math.sqrt(sx * sx + sy * sy) >= _HUMAN_START_AWAY and to_goal >= _HUMAN_GOAL_AWAY
+        idle[i] = walk[i] and clearance[i] >= _STAND_CLEARANCE and to_goal >= _IDLE_GOAL_AWAY
+    return walk, idle
+
+
+@functools.lru_cache(maxsize=64)
+def _free_cells(grid: NavGrid) -> tuple[np.ndarray, np.ndarray]:
+    """Centres of the grid's free cells, rounded as stored (so a check on the shipped values
+    repeats the one made here), and their clearance; cached per grid, as every episode and
+    every resized crowd on a layout starts from them."""
+    centres = np.round(grid.cell_centres(*np.nonzero(grid.free)), 2)
+    clearance = grid.clearance_at(centres)
+    centres.setflags(write=False)
+    clearance.setflags(write=False)
+    return centres, clearance
 
 
 class _HumanSampler:
@@ -103,15 +224,10 @@ class _HumanSampler:
     ) -> None:
         self.rng, self.grid, self.start, self.goal, self.path = rng, grid, start, goal, path
         self.occupied = occupied
-        # Rounded as stored, so a check on the shipped values repeats the one made here.
-        centres = np.round(grid.cell_centres(*np.nonzero(grid.free)), 2)
-        ok = (np.linalg.norm(centres - start, axis=1) >= _HUMAN_START_AWAY) & (
-            np.linalg.norm(centres - goal, axis=1) >= _HUMAN_GOAL_AWAY
-        )
-        self.walk_cells = centres[ok]
-        roomy = grid.clearance_at(self.walk_cells) >= _STAND_CLEARANCE
-        idle = np.linalg.norm(self.walk_cells - goal, axis=1) >= _IDLE_GOAL_AWAY
-        self.idle_cells = self.walk_cells[roomy & idle]
+        self.resolution = float(grid.resolution)
+        centres, clearance = _free_cells(grid)
+        walk, idle = _walk_and_idle(centres, clearance, start, goal)
+        self.walk_cells, self.idle_cells = centres[walk], centres[idle]
         self.arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
 
     def _draw(self, cells: np.ndarray) -> np.ndarray:
@@ -132,12 +248,12 @@ class _HumanSampler:
         points = [origin]
         for _ in range(count):
             candidates = self._draw(cells)
-            length = np.linalg.norm(candidates - points[-1], axis=1)
-            near = candidates[(length >= reach[0]) & (length <= reach[1])]
-            ok = np.flatnonzero(_visible(self.grid, np.broadcast_to(points[-1], near.shape), near))
-            if ok.size == 0:
+            first = _first_leg(
+                self.grid.free, self.resolution, points[-1], candidates, reach[0], reach[1]
+            )
+            if first < 0:
                 break
-            points.append(near[ok[0]])
+            points.append(candidates[first])
         return points[1:]
 
     def _human(
@@ -212,18 +328,12 @@ class _HumanSampler:
         side = np.repeat(sides, 8)[:, None] * normal
         starts = np.round(meet + near[:, None] * side, 2)
         ends = np.round(meet - far * side, 2)
-        ok = (
-            self.grid.is_free(starts)
-            & self.grid.is_free(ends)
-            & (np.linalg.norm(starts - self.start, axis=1) >= _HUMAN_START_AWAY)
-            & (np.linalg.norm(starts - self.goal, axis=1) >= _HUMAN_GOAL_AWAY)
-            & _away(starts, self.occupied, _HUMAN_SPACING)
-            & _visible(self.grid, starts, ends)
+        others = np.array(self.occupied, dtype=np.float64).reshape(-1, 2)
+        k = _first_crossing(
+            self.grid.free, self.resolution, starts, ends, self.start, self.goal, others
         )
-        hits = np.flatnonzero(ok)
-        if hits.size == 0:
+        if k < 0:
             return []
-        k = hits[0]
         delay = _cm(max(0.0, arrive - near[k] / speed))
         return [self._human("crossing", starts[k], [ends[k]], speed, start_delay_s=delay)]
 
@@ -322,7 +432,9 @@ def generate_humans(
     return _lone_members_walk(humans[:count])
 
 
-def resize_humans(episode: Episode, num_humans: int) -> tuple[HumanScript, ...]:
+def resize_humans(
+    episode: Episode, num_humans: int, *, path: np.ndarray | None = None
+) -> tuple[HumanScript, ...]:
     """The episode's humans, resized to ``num_humans`` (0-50), deterministically.
 
     Always relative to the episode's own script, so the result depends only on
@@ -332,6 +444,9 @@ def resize_humans(episode: Episode, num_humans: int) -> tuple[HumanScript, ...]:
     always a subset of more, and at most one group is split. Adding: every scripted human stays
     and :func:`generate_humans` adds the rest from a generator seeded with
     ``[episode.seed, 2]``, so the first added humans are the same whatever the total.
+
+    :param path: the robot's geodesic path from the start to the goal (what
+        ``DistanceField.path`` of the goal's field gives), when the caller already has it.
     """
     if not 0 <= num_humans <= MAX_HUMANS:
         raise ValueError(f"resize_humans: num_humans must be in 0..{MAX_HUMANS}, got {num_humans}")
@@ -346,6 +461,7 @@ def resize_humans(episode: Episode, num_humans: int) -> tuple[HumanScript, ...]:
             episode.goal,
             num_humans - len(humans),
             existing=humans,
+            path=path,
         )
         return humans + extra
     units: dict[object, list[int]] = {}
