@@ -1,9 +1,10 @@
 """What an optional extra installs is imported here, with an error that names the extra.
 
-``pip install evoplan-gym`` leaves out torch and Stable-Baselines3 (``[sb3]``) and PettingZoo
-(``[multiagent]``). Modules that need them call :func:`require` inside the functions that use
-them (or at the top of glue that is useless without them), so every module still imports on a
-core install and a user who reaches for a learned policy is told what to install.
+``pip install evoplan-gym`` leaves out torch and Stable-Baselines3 (``[sb3]``), PettingZoo
+(``[multiagent]``) and Ray (``[ray]``). Modules that need them call :func:`require` inside
+the functions that use them (or at the top of glue that is useless without them), so every
+module still imports on a core install and a user who reaches for a learned policy is told
+what to install.
 """
 
 from __future__ import annotations

@@ -60,11 +60,13 @@ def module_level_imports(path: Path) -> set[tuple[int, str]]:
 
 
 def test_sb3_and_multiagent_stacks_are_extras_not_core():
-    assert {"torch", "stable-baselines3", "pettingzoo"}.isdisjoint(CORE)
+    assert {"torch", "stable-baselines3", "pettingzoo", "ray"}.isdisjoint(CORE)
     assert EXTRA_OF["torch"] == EXTRA_OF["stable-baselines3"] == EXTRA_OF["rich"] == "sb3"
     assert EXTRA_OF["pettingzoo"] == "multiagent"
-    assert "evoplan-gym[sb3]" in PROJECT["optional-dependencies"]["test"]
-    pins = [r for extra in ("sb3", "multiagent") for r in PROJECT["optional-dependencies"][extra]]
+    assert EXTRA_OF["ray"] == "ray"
+    assert {"evoplan-gym[sb3]", "evoplan-gym[ray]"} <= set(PROJECT["optional-dependencies"]["test"])
+    extras = ("sb3", "multiagent", "ray")
+    pins = [r for extra in extras for r in PROJECT["optional-dependencies"][extra]]
     assert all(re.fullmatch(r"[A-Za-z0-9._-]+==[0-9][0-9A-Za-z.]*", pin) for pin in pins), pins
 
 

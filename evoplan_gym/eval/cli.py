@@ -28,6 +28,8 @@ _KEYS = (
     "alpha",
     "seed",
     "workers",
+    "backend",
+    "ray_address",
 )
 
 
@@ -70,6 +72,8 @@ def _eval(args: argparse.Namespace) -> int:
             episodes=config.episodes,
             subset=config.subset,
             workers=config.workers,
+            backend=config.backend,
+            address=config.ray_address,
         )
     except KeyError as error:  # an episode ID of a subset missing from the split
         raise ValueError(error.args[0]) from None
@@ -182,7 +186,26 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     ev.add_argument("--formula", metavar="F", help="formula (.stl path or text) for the shield")
     ev.add_argument("--alpha", type=float, help="policy-prior weight of the MPC substitute")
     ev.add_argument("--seed", type=int, help="base seed (episode seed = base + split index)")
-    ev.add_argument("--workers", type=int, metavar="K", help="processes (default 1)")
+    ev.add_argument(
+        "--workers",
+        type=int,
+        metavar="K",
+        help="processes (default 1); with --backend ray, episodes at once (default: Ray's CPUs)",
+    )
+    ev.add_argument(
+        "--backend",
+        choices=["local", "ray"],
+        help="local: processes on this machine (default); ray: episodes as Ray tasks, the same "
+        "records (needs the ray extra)",
+    )
+    ev.add_argument(
+        "--ray-address",
+        "--address",
+        dest="ray_address",
+        metavar="ADDR",
+        help="with --backend ray, the cluster to join (auto, ray://head:10001, host:6379); "
+        "default: a local Ray with --workers CPUs or all cores",
+    )
     ev.set_defaults(run=_eval)
 
     cmp = groups.add_parser(

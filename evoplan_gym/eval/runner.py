@@ -23,7 +23,7 @@ import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -41,6 +41,11 @@ from evoplan_gym.eval.records import (
 )
 from evoplan_gym.eval.shield import ShieldSpec, shield_spec, wrap_shield
 from evoplan_gym.policies import Policy
+
+if TYPE_CHECKING:
+    from multiprocessing.pool import Pool
+
+    from evoplan_gym.eval.ray_backend import RayEpisodes
 
 __all__ = [
     "ENV_ALIASES",
@@ -99,7 +104,9 @@ class EvalConfig:
     formula: str | None = None  # overrides the shield file's formula
     alpha: float | None = None  # overrides the shield file's alpha
     seed: int = 0
-    workers: int = 1
+    workers: int | None = None  # local: 1 when unset; ray: the Ray's CPUs when unset
+    backend: Literal["local", "ray"] = "local"  # ray: episodes as Ray tasks (the ray extra)
+    ray_address: str | None = None  # a Ray cluster to join; None: start a local Ray
 
 
 def condition_from_config(config: EvalConfig) -> Condition:
@@ -322,19 +329,29 @@ def run_eval(
     *,
     episodes: int | None = None,
     subset: str | None = None,
-    workers: int = 1,
+    workers: int | None = None,
+    backend: Literal["local", "ray"] = "local",
+    address: str | None = None,
     progress: bool = True,
 ) -> RunResult:
     """Evaluate ``condition`` on the chosen episodes into the run file ``out``, resuming it.
 
     :param episodes: a stratified draw of N episodes; with neither this nor ``subset``, all.
     :param subset: a shipped subset name (``val_unseen_300``).
-    :param workers: processes; the file's records do not depend on it. As with any
-        multiprocessing code, call it under ``if __name__ == "__main__":`` in a script.
+    :param workers: processes (default 1); the file's records do not depend on it. As with any
+        multiprocessing code, call it under ``if __name__ == "__main__":`` in a script. With
+        ``backend="ray"``: at most this many episodes at once (default: the Ray's CPUs).
+    :param backend: ``"ray"`` runs the episodes as Ray tasks
+        (:mod:`~evoplan_gym.eval.ray_backend`), on a cluster at ``address`` or a local Ray;
+        the records are the same.
     :raises RecordFileError: ``out`` holds records of another condition, or is corrupt.
     """
-    if workers < 1:
+    if workers is not None and workers < 1:
         raise ValueError(f"--workers must be >= 1, got {workers}")
+    if backend not in ("local", "ray"):
+        raise ValueError(f"--backend must be local or ray, got {backend!r}")
+    if address is not None and backend != "ray":
+        raise ValueError("--ray-address is the Ray cluster to run on: add --backend ray")
     env = condition.make_env()
     refs = select(catalogue(env), episodes=episodes, subset=subset)
     policy, source = resolve_policy(condition.policy, env)
@@ -360,18 +377,21 @@ def run_eval(
         ran, interrupted = 0, False
         tasks = _tasks(todo, condition.seed)
         prior = condition.shield is not None and bool(condition.shield.alpha)
-        pool = None
+        pool: Pool | RayEpisodes | None = None
         deferred = _DeferredInterrupt()
         try:
             deferred.__enter__()
-            if workers == 1 or len(tasks) <= 1:
-                results: Iterator[dict[str, Any]] = (
-                    _run_episode(env, policy, ref, seed, prior) for ref, seed in tasks
-                )
+            if backend == "ray" and tasks:
+                from evoplan_gym.eval.ray_backend import RayEpisodes
+
+                pool = RayEpisodes(condition, address=address, workers=workers)
+                results: Iterator[dict[str, Any]] = pool.imap(tasks)
+            elif (workers or 1) == 1 or len(tasks) <= 1:
+                results = (_run_episode(env, policy, ref, seed, prior) for ref, seed in tasks)
             else:
                 context = multiprocessing.get_context("spawn")
                 pool = context.Pool(
-                    min(workers, len(tasks)), initializer=_start_worker, initargs=(condition,)
+                    min(workers or 1, len(tasks)), initializer=_start_worker, initargs=(condition,)
                 )
                 results = pool.imap(_work, tasks, chunksize=1)
             for (ref, seed), result in zip(tasks, results, strict=False):
