@@ -22,16 +22,7 @@ from evoplan_gym.eval.runner import Condition, EvalConfig, condition_from_config
 
 ROOT = Path(__file__).parents[2]
 SHIELD, FORMULA = ROOT / "configs/shield/crowdnav.yaml", ROOT / "configs/formulas/paper_scand.stl"
-# short (40-step) STOP-shielded greedy episodes: the records carry metrics and shield counters
-SHORT = EvalConfig(
-    env="crowdnav",
-    policy="crowdnav-greedy",
-    out=Path("unused.jsonl"),
-    env_config={"max_episode_steps": 40},
-    shield=SHIELD,
-    shield_baseline="stop",
-    formula=str(FORMULA),
-)
+GREEDY = Condition("evoplan/CrowdNav-v0", {"split": "val_unseen"}, "crowdnav-greedy")
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +39,10 @@ def _stable(records: list[dict]) -> list[dict]:
 
 
 def test_a_ray_run_writes_the_records_of_a_local_run(tmp_path: Path, ray_address: str) -> None:
-    condition = condition_from_config(SHORT)
+    """50 short episodes over the layouts (the shield's counters: the test below)."""
+    condition = Condition(
+        GREEDY.env_id, {**GREEDY.env_config, "max_episode_steps": 40}, "crowdnav-greedy"
+    )
     local = run_eval(condition, tmp_path / "local.jsonl", episodes=50, progress=False)
     remote = run_eval(condition, tmp_path / "ray.jsonl", episodes=50, backend="ray", progress=False)
     assert (remote.ran, remote.selected) == (50, 50)
@@ -98,7 +92,15 @@ def test_a_killed_ray_run_resumes_with_no_episode_lost_or_doubled(
     assert "rerun the same command to resume" in output
     done = len(read_records(out))
     assert 1 <= killed < done < 8, "the runs were not interrupted midway"
-    config = EvalConfig(**{**vars(SHORT), "env_config": {"max_episode_steps": 80}})
+    config = EvalConfig(
+        env="crowdnav",
+        policy="crowdnav-greedy",
+        out=out,
+        env_config={"max_episode_steps": 80},
+        shield=SHIELD,
+        shield_baseline="stop",
+        formula=str(FORMULA),
+    )
     condition = condition_from_config(config)
     rest = run_eval(condition, out, episodes=8, backend="ray", progress=False)
     assert (rest.ran, rest.resumed) == (8 - done, done)
@@ -107,12 +109,11 @@ def test_a_killed_ray_run_resumes_with_no_episode_lost_or_doubled(
 
 
 def test_bad_backend_settings_are_clear_errors(tmp_path: Path, ray_address: str) -> None:
-    condition = Condition("evoplan/CrowdNav-v0", {"split": "val_unseen"}, "crowdnav-greedy")
     with pytest.raises(ValueError, match="--ray-address is the Ray cluster to run on"):
-        run_eval(condition, tmp_path / "a.jsonl", episodes=1, address="auto", progress=False)
+        run_eval(GREEDY, tmp_path / "a.jsonl", episodes=1, address="auto", progress=False)
     with pytest.raises(ValueError, match="this process already runs Ray"):
         run_eval(
-            condition,
+            GREEDY,
             tmp_path / "b.jsonl",
             episodes=1,
             backend="ray",
@@ -120,16 +121,15 @@ def test_bad_backend_settings_are_clear_errors(tmp_path: Path, ray_address: str)
             progress=False,
         )
     with pytest.raises(ValueError, match="--backend must be local or ray, got 'dask'"):
-        run_eval(condition, tmp_path / "c.jsonl", episodes=1, backend="dask", progress=False)  # type: ignore[arg-type]
+        run_eval(GREEDY, tmp_path / "c.jsonl", episodes=1, backend="dask", progress=False)  # type: ignore[arg-type]
 
 
 def test_without_the_extra_the_error_names_it(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` now fails as if absent
-    condition = Condition("evoplan/CrowdNav-v0", {"split": "val_unseen"}, "crowdnav-greedy")
     with pytest.raises(ModuleNotFoundError) as missing:
-        run_eval(condition, tmp_path / "a.jsonl", episodes=2, backend="ray", progress=False)
+        run_eval(GREEDY, tmp_path / "a.jsonl", episodes=2, backend="ray", progress=False)
     assert str(missing.value) == (
         "evoplan eval --backend ray needs 'ray', which comes with the ray extra: "
         "python -m pip install 'evoplan-gym[ray]'"
