@@ -134,3 +134,14 @@ def test_without_the_extra_the_error_names_it(
         "evoplan eval --backend ray needs 'ray', which comes with the ray extra: "
         "python -m pip install 'evoplan-gym[ray]'"
     )
+
+
+def test_importing_the_eval_package_and_backend_loads_no_ray() -> None:
+    code = (
+        "import sys, evoplan_gym.eval, evoplan_gym.eval.runner, evoplan_gym.eval.ray_backend\n"
+        "print('ray' in sys.modules)"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
+    )
+    assert result.stdout.strip() == "False"
