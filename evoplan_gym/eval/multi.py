@@ -381,6 +381,8 @@ def eval_command(args: Any) -> int:
             "--env multi_crowdnav: --shield-baseline, --formula and --alpha are single-robot "
             "options; write the formula in the --shield file"
         )
+    if args.backend not in (None, "local") or args.workers not in (None, 1):
+        raise ValueError("--env multi_crowdnav runs in one process: drop --workers and --backend")
     env_config = {} if args.env_config is None else json.loads(args.env_config)
     if args.split is not None:
         env_config["split"] = args.split
