@@ -47,6 +47,7 @@ from tqdm import tqdm
 import evoplan_gym  # noqa: F401 (registers the envs)
 from evoplan_gym.atomic_io import atomic_write
 from evoplan_gym.envs.crowdnav.episodes import load_split
+from evoplan_gym.eval.stats import mcnemar_delta
 from evoplan_gym.policies.crowdnav_experts import CrowdNavExpert, ForwardGreedyPolicy
 from evoplan_gym.wrappers import ShieldWrapper, StopOnVetoWrapper
 from evoplan_gym.wrappers.calibration import (
@@ -164,15 +165,6 @@ def run_episode(task: Task, episode_id: str) -> dict[str, Any]:
     }
 
 
-def _paired_delta(on: np.ndarray, off: np.ndarray) -> dict[str, float]:
-    """Paired difference of two binary outcomes (pp) with a McNemar-style 95% interval."""
-    n = len(on)
-    b, c = int(np.sum(on & ~off)), int(np.sum(~on & off))
-    delta = (b - c) / n
-    se = math.sqrt(max(b + c - (b - c) ** 2 / n, 0.0)) / n
-    return {"delta_pp": 100 * delta, "ci95_pp": [100 * (delta - 2 * se), 100 * (delta + 2 * se)]}
-
-
 def _group_key(row: dict[str, Any]) -> tuple[str, str, str, str]:
     return row["policy"], row["formula"], row["shield"], row["gate"]
 
@@ -209,8 +201,8 @@ def _summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             entry["vs_off_not_human_into_static"] = (
                 float(avoidable.sum() / off_avoidable) if off_avoidable else math.nan
             )
-            entry["delta_CT"] = _paired_delta(ct, np.array([r["collision"] for r in off]))
-            entry["delta_SR"] = _paired_delta(success, np.array([r["success"] for r in off]))
+            entry["delta_CT"] = mcnemar_delta(ct, [r["collision"] for r in off]).as_dict()
+            entry["delta_SR"] = mcnemar_delta(success, [r["success"] for r in off]).as_dict()
         none = groups.get((policy, formula, shield, "none"))
         if gate != "none" and none is not None and len(none) == len(group):
             same = sum(

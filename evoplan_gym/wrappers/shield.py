@@ -10,14 +10,17 @@ Wrappers in this module (the paper's appendix "Shield mechanism"):
 
 **Clause-aware decisions** (the default, ``decision="clause"``). Robustness is computed per
 top-level clause for every candidate. A clause that no candidate satisfies at this step (a wall
-closer than a clearance floor, whatever the robot does) is *unavoidable* now: it is reported,
-but it does not decide, so it cannot mask an avoidable pedestrian clause. The decision enforces
-the avoidable clauses: veto when the proposed action violates one, substitute by their
-robustness (ties broken by the unavoidable clauses). When no clause is avoidable, every clause
-is enforced: the least-violating candidate wins. Without unavoidable clauses this is exactly
-the paper's pure min-robustness rule, ``decision="min"``, kept so it can be reported beside it.
-Known limit (measured in ``results/shield_effect.json``): once a person is already inside a
-pedestrian clause's floor, that clause is unavoidable too and no longer decides.
+closer than a clearance floor, whatever the robot does; a person already inside a pedestrian
+floor) is *unavoidable* now: it cannot mask an avoidable clause, but it still must not be made
+worse. The decision enforces the avoidable clauses absolutely and the unavoidable ones relative
+to the safe action: the proposed action is vetoed when it violates an avoidable clause, or when
+it drives an unavoidable clause deeper than ``safe_action`` would leave it (walking on into a
+person already too close, pushing further into a wall); the substitute is the best by the
+avoidable clauses among the candidates that do neither (ties broken by the unavoidable
+clauses). Candidates that share the unavoidable clauses' values are therefore ranked exactly as
+if those clauses were absent. When no clause is avoidable, every clause is enforced: the
+least-violating candidate wins. Without unavoidable clauses this is exactly the paper's pure
+min-robustness rule, ``decision="min"``, kept so it can be reported beside it.
 
 The env must implement :class:`~evoplan_gym.predictor.SignalPredictor`; the shield never steps
 the real env to look ahead and never touches its RNG. A predictor that raises or returns the
@@ -172,10 +175,13 @@ class ShieldDecision:
         of ``proposed`` minus the threshold); negative means imminent. ``None`` without a gate.
     :param imminent: ``imminence < 0``, or ``True`` without a gate.
     :param plan: the K-step action sequence ``executed`` starts (``executed`` held for MPC).
-    :param veto_clause: the text of the enforced clause ``proposed`` violated most, on a veto.
+    :param veto_clause: on a veto, the text of the clause that decided it: the enforced clause
+        ``proposed`` violated most, or the unavoidable clause it drove deepest past the safe
+        action's value.
     :param unavoidable: the texts of the clauses no candidate satisfied at this step.
     :param enforced: the indices (into ``conjuncts(formula)``) of the clauses enforced
-        absolutely (all, or the avoidable ones): what a conformal margin is calibrated on.
+        absolutely (all, or the avoidable ones; the unavoidable ones are enforced relative to
+        the safe action): what a conformal margin is calibrated on.
     :param clause_rho: the predicted robustness of each clause for ``plan`` (scaled, before the
         margin).
     :param fault: why the prediction could not be used (the shield then executed
@@ -715,22 +721,27 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         best = per_clause.max(axis=1)
         avoidable = best >= 0  # as predicted: a margin makes certifying harder, not clauses fewer
         if self.decision == "min" or avoidable.all() or not avoidable.any():
-            return _View("min", self._all, best)  # no unavoidable clause, or nothing avoidable
-        return _View(self.decision, avoidable, best)
+            return _View("min", self._all, best, best)  # no unavoidable clause, or none avoidable
+        return _View(self.decision, avoidable, best, per_clause[:, self._safe])
 
     def _keys(self, per_clause: _FloatArray, view: _View) -> tuple[_FloatArray, list[_FloatArray]]:
         """The decision's robustness of each candidate (veto when negative) and its ranking
         keys, most significant first; the policy prior is added to ``keys[0]``.
 
         - ``min``: the min over every clause, less the margin.
-        - ``clause``: that over the avoidable clauses, ties broken by the unavoidable ones.
+        - ``clause``: that over the avoidable clauses; for a candidate that drives an unavoidable
+          clause deeper than the safe action, at most minus that excess (so it is vetoed and
+          ranked after every candidate that does not); ties broken by the unavoidable clauses.
         """
         if view.rule == "min":
             rho = per_clause.min(axis=0)
             rho = rho - self.margin if self.margin else rho
             return rho, [rho]
         avoidable = per_clause[view.avoidable].min(axis=0) - self.margin
-        return avoidable, [avoidable, per_clause[~view.avoidable].min(axis=0)]
+        unavoidable = per_clause[~view.avoidable]
+        deeper = (view.reference[~view.avoidable, None] - unavoidable).max(axis=0)
+        rho = np.where(deeper > 0, np.minimum(avoidable, -deeper), avoidable)
+        return rho, [rho, unavoidable.min(axis=0)]
 
     def realised_robustness(
         self, signals: Sequence[Mapping[str, float]], decision: ShieldDecision
@@ -824,7 +835,13 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
                 enforced=enforced,
                 clause_rho=tuple(per_clause[:, index].tolist()),
             )
-        judged = np.where(view.avoidable, per_clause[:, index], np.inf)
+        # Each clause's part in the veto: an avoidable one by its robustness less the margin, an
+        # unavoidable one by how far below the safe action's value it is driven.
+        judged = np.where(
+            view.avoidable,
+            per_clause[:, index] - self.margin,
+            per_clause[:, index] - view.reference,
+        )
         chosen, rho_chosen, clause_rho = self._substitute(index, self._held, per_clause, view)
         return ShieldDecision(
             int(self._actions[index]),
@@ -930,11 +947,13 @@ def _lexicographic_argmax(keys: list[_FloatArray]) -> int:
 class _View:
     """How one step's decision reads the clauses: the rule in force (``min`` also where no
     clause is unavoidable, or none avoidable), which clauses are avoidable (some held
-    candidate certifies them), and each clause's best robustness over the held candidates."""
+    candidate certifies them), each clause's best robustness over the held candidates, and its
+    robustness under the held safe action (what an unavoidable clause must not fall below)."""
 
     rule: Literal["min", "clause"]
     avoidable: npt.NDArray[np.bool_]
     best: _FloatArray
+    reference: _FloatArray
 
 
 class StopOnVetoWrapper(ShieldWrapper[ObsType]):

@@ -129,18 +129,26 @@ def test_an_unavoidable_clause_never_flips_the_choice(
 
 @settings(max_examples=60)
 @given(table=avoidable_tables(), walls=st.lists(negative, min_size=5, max_size=5), data=st.data())
-def test_unavoidable_clauses_only_break_ties(
+def test_an_unavoidable_clause_vetoes_only_what_drives_it_past_the_safe_action(
     table: np.ndarray, walls: list[float], data: st.DataObject
 ) -> None:
+    """The wall column is violated by every action; action 0 is the safe one. An action is
+    certified iff it satisfies the avoidable clauses and leaves the wall no worse than action 0;
+    leaving it worse counts as a violation by the excess. The substitute maximises that, ties
+    broken by the wall; it keeps the wall no worse whenever such an action is certified."""
     proposed = data.draw(st.integers(0, len(table) - 1))
     with_wall = np.column_stack([table, walls[: len(table)]])
+    wall = with_wall[:, -1]
     vetoed, executed = _decide(with_wall, proposed)
-    assert vetoed == (table[proposed].min() < 0)  # the wall never causes a veto
+    assert vetoed == (table[proposed].min() < 0 or wall[proposed] < wall[0])
+    excess = wall - wall[0]
+    score = np.minimum(table.min(axis=1), np.where(excess < 0, excess, np.inf))
     if vetoed:
-        best = table.min(axis=1).max()
-        assert table[executed].min() == best  # the best on the avoidable clauses
-        tied = np.flatnonzero(table.min(axis=1) == best)
-        assert with_wall[executed, -1] == with_wall[tied, -1].max()  # wall only breaks ties
+        assert score[executed] == score.max()
+        tied = np.flatnonzero(score == score.max())
+        assert wall[executed] == wall[tied].max()  # the wall only breaks ties
+        if ((table.min(axis=1) >= 0) & (excess >= 0)).any():
+            assert wall[executed] >= wall[0] and table[executed].min() >= 0
 
 
 def test_the_masking_case_walls_everywhere_and_a_person_ahead() -> None:
@@ -169,10 +177,11 @@ def test_the_masking_case_walls_everywhere_and_a_person_ahead() -> None:
     assert decision.enforced == (1,)
 
 
-def test_a_person_already_inside_the_floor_is_the_rules_known_limit() -> None:
+def test_a_person_already_inside_the_floor_is_not_walked_into() -> None:
     """Both pedestrian and wall clauses unavoidable (a person 0.3 m away, a wall 0.4 m):
-    FORWARD keeps every avoidable clause, so it is not vetoed although it walks into the
-    person; the min rule stops. Measured on CrowdNav in results/shield_effect.json."""
+    FORWARD keeps every avoidable clause, but it drives the pedestrian clause deeper than STOP
+    (the safe action) would, so it is vetoed; LEFT and RIGHT also leave some clause worse than
+    STOP, so STOP is the substitute. The min rule stops too, for the wall's sake."""
     #                  min_clearance  ped_clearance  jerk
     table = np.array(
         [
@@ -189,9 +198,16 @@ def test_a_person_already_inside_the_floor_is_the_rules_known_limit() -> None:
     for env in (clause, paper):
         env.reset(seed=0)
     decision = clause.decide(1)
-    assert not decision.vetoed and decision.enforced == (2,)
-    assert len(decision.unavoidable) == 2 and decision.clause_rho == (-0.10, -0.40, 0.5)
+    assert decision.vetoed and decision.executed == 0 and decision.enforced == (2,)
+    assert decision.veto_clause == "G(ped_clearance >= 0.0)"
+    assert decision.rho_proposed == pytest.approx(-0.30)  # 0.30 deeper than STOP leaves it
+    assert len(decision.unavoidable) == 2 and decision.clause_rho == (-0.10, -0.10, 0.5)
     assert paper.decide(1).executed == 0
+    # Moving away from the person along the wall (no worse than STOP on either) is certified.
+    table[2] = [-0.10, -0.05, 0.5]
+    moving = ShieldWrapper(MultiTableEnv(table, names), formula)
+    moving.reset(seed=0)
+    assert not moving.decide(2).vetoed
 
 
 def test_when_nothing_is_avoidable_the_least_violating_candidate_wins() -> None:
