@@ -152,7 +152,16 @@ def main() -> None:
         help="run nothing: summarise the checkpointed routes that every shield finished on both "
         "layouts (routes 0..n-1), e.g. while a long run is still going",
     )
+    parser.add_argument(
+        "--shields",
+        default=",".join(SHIELDS),
+        help="comma-separated subset of the shields to run (all are summarised); several "
+        "processes with disjoint subsets can share the checkpoint",
+    )
     args = parser.parse_args()
+    run = set(args.shields.split(","))
+    if not run <= set(SHIELDS):
+        parser.error(f"--shields: choose among {', '.join(SHIELDS)}")
     checkpoint = Path("results/raw/shield_driving.jsonl")
     checkpoint.parent.mkdir(parents=True, exist_ok=True)
     done: dict[tuple[str, str, int], dict[str, Any]] = {}
@@ -173,10 +182,15 @@ def main() -> None:
         args.routes = complete
         tasks = [task for task in tasks if task[2] < complete]
     with checkpoint.open("a", encoding="utf-8") as log:
-        for task in tqdm([t for t in tasks if t not in done], desc="routes", unit="route"):
+        todo = [t for t in tasks if t not in done and t[1] in run]
+        for task in tqdm(todo, desc="routes", unit="route"):
             done[task] = run_route(*task)
             log.write(json.dumps(done[task]) + "\n")
             log.flush()
+    missing = [task for task in tasks if task not in done]
+    if missing:
+        print(f"{len(missing)} routes of other shields still to run; no results file written")
+        return
     rows = [done[task] for task in tasks]
     result: dict[str, Any] = {
         "command": f"python benchmarks/shield_driving.py --routes {args.routes} "
