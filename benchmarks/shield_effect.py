@@ -24,7 +24,7 @@ Experiments:
 
     python benchmarks/shield_effect.py effect --episodes 120
     python benchmarks/shield_effect.py gates --episodes 120
-    python benchmarks/shield_effect.py paired --episodes 120
+    python benchmarks/shield_effect.py paired --episodes 60
     python benchmarks/shield_effect.py margin --episodes 60
 
 Results go to ``results/shield_<experiment>.json`` (summary and per-episode rows); finished
