@@ -134,6 +134,37 @@ def _leaderboard(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _demo(args: argparse.Namespace) -> int:
+    import os
+
+    from evoplan_gym.eval.demo import run_demo
+    from evoplan_gym.eval.report import format_text
+
+    result = run_demo(
+        args.out,
+        policy=args.policy,
+        formula=args.formula,
+        episodes=args.episodes,
+        workers=args.workers,
+        gif=not args.no_gif,
+    )
+    if result.interrupted:
+        print("interrupted: run `evoplan demo` again (same flags) to resume")
+        return EXIT_INTERRUPTED
+    print(format_text(result.table))
+    if result.near_miss is None and not args.no_gif:
+        print("no shielded episode vetoed and avoided a collision: no GIF (try another --formula)")
+    for role, path in result.files.items():
+        print(f"  {role:10s} {path}")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(
+        f"demo took {result.wall_s['total']:.0f} s "
+        f"(off {result.wall_s['off']:.0f} s, on {result.wall_s['on']:.0f} s, "
+        f"GIF {result.wall_s.get('gif', 0.0):.0f} s; load average {load:.1f})"
+    )
+    return EXIT_OK
+
+
 def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``eval``, ``compare`` and ``leaderboard`` to the ``evoplan`` subcommands."""
     ev = groups.add_parser(
@@ -231,3 +262,43 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="only validate submissions (or folders)",
     )
     board.set_defaults(run=_leaderboard)
+
+    from evoplan_gym.eval.demo_defaults import DEFAULTS
+
+    demo = groups.add_parser(
+        "demo",
+        help="the shield's effect in one command: paired CrowdNav run, table, violins, GIF",
+        description=(
+            "From any folder: run a shipped CrowdNav policy with the shield off and on "
+            "(the shipped shield config 'crowdnav' and a shipped formula) on a stratified draw of "
+            "val_unseen episodes (every layout), print the paired table (ΔSR, ΔCT with McNemar "
+            "95%% CIs, per cause) and write it, the per-episode safety violins and a GIF of a "
+            "vetoed near miss (off and on side by side) under --out. Rerunning resumes."
+        ),
+        epilog=(
+            f"The default formula is {DEFAULTS['formula']} (hand-written pedestrian rules); the "
+            "mined crowdnav_mined vetoes nothing yet. Exit status: 0 done, 2 bad input, "
+            "130 interrupted (rerun to resume)."
+        ),
+    )
+    demo.add_argument(
+        "--out", type=Path, default=Path("evoplan-demo"), help="folder (default ./evoplan-demo)"
+    )
+    demo.add_argument(
+        "--policy", default=DEFAULTS["policy"], help="CrowdNav policy (default %(default)s)"
+    )
+    demo.add_argument(
+        "--formula",
+        default=DEFAULTS["formula"],
+        help="shipped formula name (crowdnav_pedestrian, crowdnav_mined, paper_scand, ...), "
+        ".stl path or text (default %(default)s)",
+    )
+    demo.add_argument(
+        "--episodes",
+        type=int,
+        default=DEFAULTS["episodes"],
+        help="val_unseen episodes, spread over the layouts (default %(default)s: 3 per layout)",
+    )
+    demo.add_argument("--workers", type=int, default=2, help="processes (default %(default)s)")
+    demo.add_argument("--no-gif", action="store_true", help="skip the near-miss GIF")
+    demo.set_defaults(run=_demo)

@@ -16,7 +16,7 @@ from evoplan_gym.atomic_io import atomic_open
 from evoplan_gym.envs.crowdnav.env import COLLISION_CAUSES
 from evoplan_gym.eval.report import Run
 
-__all__ = ["comparison_figure"]
+__all__ = ["comparison_figure", "safety_violins"]
 
 
 def _save(figure: Any, path: str | Path) -> Path:
@@ -49,10 +49,24 @@ def _crowdnav(figure: Any, runs: Sequence[Run], table: Mapping[str, Any]) -> Non
         ylabel="episodes", title="Collisions by cause", ylim=(0, 1.3 * max(bottom.max(), 1))
     )
     axes[1].legend(fontsize=8)
-    for ax, metric, title, unit in (
-        (axes[2], "min_clearance", "Min clearance to humans", "m, surface to surface"),
-        (axes[3], "personal_frac", "Time in the personal zone (< 1.2 m)", "share of ticks"),
-    ):
+    _violins(axes[2:], runs)
+    for ax in axes:
+        ax.set_xticks(x, labels, rotation=20, ha="right", fontsize=8)
+
+
+_SAFETY = (
+    ("min_clearance", "Min clearance to humans", "m, surface to surface"),
+    ("personal_frac", "Time in the personal zone (< 1.2 m)", "share of ticks"),
+)
+
+
+def _violins(axes: Sequence[Any], runs: Sequence[Run]) -> None:
+    """One violin per run of each per-episode safety metric (None values, e.g. an episode with
+    no human, left out)."""
+    import numpy as np
+
+    x = np.arange(len(runs))
+    for ax, (metric, title, unit) in zip(axes, _SAFETY, strict=True):
         data = [
             [r["metrics"][metric] for r in run.records if r["metrics"][metric] is not None]
             for run in runs
@@ -61,8 +75,24 @@ def _crowdnav(figure: Any, runs: Sequence[Run], table: Mapping[str, Any]) -> Non
         if shown:
             ax.violinplot([data[i] for i in shown], positions=x[shown], showmedians=True)
         ax.set(ylabel=unit, title=title)
+
+
+def safety_violins(runs: Sequence[Run], path: str | Path, title: str | None = None) -> Path:
+    """The per-episode safety distributions of CrowdNav ``runs`` (min clearance, time in the
+    personal zone), one violin per run, to a PNG: where a shield cuts the tail of close passes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(4 + 1.2 * len(runs), 4), layout="constrained")
+    axes = figure.subplots(1, 2)
+    _violins(axes, runs)
     for ax in axes:
-        ax.set_xticks(x, labels, rotation=20, ha="right", fontsize=8)
+        ax.set_xticks(range(len(runs)), [run.label for run in runs], rotation=20, ha="right")
+    if title:
+        figure.suptitle(title, fontsize=10)
+    return _save(figure, path)
 
 
 def _driving(figure: Any, runs: Sequence[Run], table: Mapping[str, Any]) -> None:

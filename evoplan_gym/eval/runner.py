@@ -20,7 +20,7 @@ import multiprocessing
 import signal
 import threading
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -156,9 +156,18 @@ def _env_metadata(env: gym.Env[Any, Any]) -> dict[str, Any]:
 
 
 def _run_episode(
-    env: gym.Env[Any, Any], policy: Policy, ref: EpisodeRef, seed: int, prior: bool
+    env: gym.Env[Any, Any],
+    policy: Policy,
+    ref: EpisodeRef,
+    seed: int,
+    prior: bool,
+    on_step: Callable[[Any, Mapping[str, Any]], None] | None = None,
 ) -> dict[str, Any]:
-    """Roll one episode out; the part of its record that the episode decides."""
+    """Roll one episode out; the part of its record that the episode decides.
+
+    :param on_step: called after every step with the policy's action and the step's info
+        (``evoplan demo`` renders the frames of a replay with it).
+    """
     start = time.perf_counter()
     obs, info = env.reset(seed=seed, options=ref.options)
     policy.reset()
@@ -176,6 +185,8 @@ def _run_episode(
         if prior:
             env.set_action_probabilities(policy.action_probabilities(obs))  # type: ignore[attr-defined]
         obs, reward, terminated, truncated, info = env.step(action)
+        if on_step is not None:
+            on_step(action, info)
         total += float(reward)
         steps += 1
         if "shield" in info:

@@ -148,14 +148,22 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
     :param config: overrides of :meth:`default_config` (nested dicts merge key by key); an unknown
         key fails with its dotted path and the closest valid key.
     :param render_mode: ``"rgb_array"`` (a top-down frame) or ``"human"`` (a pygame window).
+    :param frame_size: ``(width, height)`` pixels of every rendered frame, the layout scaled to
+        fit (video writers need one size; layouts differ); None: 40 px per metre of the layout.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}  # noqa: RUF012
     safe_action = int(Action.STOP)
     signal_names = SIGNAL_NAMES
 
-    def __init__(self, config: dict[str, Any] | None = None, render_mode: str | None = None):
+    def __init__(
+        self,
+        config: dict[str, Any] | None = None,
+        render_mode: str | None = None,
+        frame_size: tuple[int, int] | None = None,
+    ):
         self.config: CrowdNavConfig = with_overrides(CrowdNavConfig, config)
+        self.frame_size = None if frame_size is None else (int(frame_size[0]), int(frame_size[1]))
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
@@ -617,6 +625,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
             robot_radius=self.limits.radius,
             goals=self.goal[None],
             rays=ends[None],
+            frame_size=self.frame_size,
         )
         if self.render_mode == "rgb_array":
             return frame
