@@ -47,6 +47,7 @@ from tqdm import tqdm
 import evoplan_gym  # noqa: F401 (registers the envs)
 from evoplan_gym.atomic_io import atomic_write
 from evoplan_gym.envs.crowdnav.episodes import load_split
+from evoplan_gym.eval.stats import mcnemar_delta
 from evoplan_gym.policies.crowdnav_experts import CrowdNavExpert, ForwardGreedyPolicy
 from evoplan_gym.wrappers import ShieldWrapper, StopOnVetoWrapper
 from evoplan_gym.wrappers.calibration import (
@@ -165,12 +166,9 @@ def run_episode(task: Task, episode_id: str) -> dict[str, Any]:
 
 
 def _paired_delta(on: np.ndarray, off: np.ndarray) -> dict[str, float]:
-    """Paired difference of two binary outcomes (pp) with a McNemar-style 95% interval."""
-    n = len(on)
-    b, c = int(np.sum(on & ~off)), int(np.sum(~on & off))
-    delta = (b - c) / n
-    se = math.sqrt(max(b + c - (b - c) ** 2 / n, 0.0)) / n
-    return {"delta_pp": 100 * delta, "ci95_pp": [100 * (delta - 2 * se), 100 * (delta + 2 * se)]}
+    """Paired difference of two binary outcomes (pp) with the McNemar 95% CI of eval/stats.py."""
+    delta = mcnemar_delta(on, off)
+    return {"delta_pp": delta.delta_pp, "ci95_pp": [delta.ci_low_pp, delta.ci_high_pp]}
 
 
 def _group_key(row: dict[str, Any]) -> tuple[str, str, str, str]:

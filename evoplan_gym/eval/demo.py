@@ -72,9 +72,7 @@ def _slug(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "-", stem).strip("-") or "custom"
 
 
-def pick_near_miss(
-    off: Sequence[Mapping[str, Any]], on: Sequence[Mapping[str, Any]]
-) -> str | None:
+def pick_near_miss(off: Sequence[Mapping[str, Any]], on: Sequence[Mapping[str, Any]]) -> str | None:
     """The episode that best shows a vetoed near miss: the shielded run vetoed and did not
     collide; preferring episodes the unshielded run collided in, then shielded successes, then
     the closest pass (smallest min clearance). None when no shielded episode qualifies.
@@ -108,8 +106,9 @@ def replay_frames(
     """Replay one recorded episode of ``condition`` with rendering: one annotated frame per step
     (step, time, action, speed, the shield's veto) and the episode's result (as the runner
     records it, so the caller can check the replay is the recorded episode)."""
-    from evoplan_gym.envs.crowdnav.render import annotate
+    from evoplan_gym.envs.crowdnav.render import LEGEND
     from evoplan_gym.envs.crowdnav.robot import Action
+    from evoplan_gym.envs.overlay import annotate
 
     kwargs: dict[str, Any] = {"config": dict(condition.env_config)}
     env: gym.Env[Any, Any] = gym.make(
@@ -127,16 +126,13 @@ def replay_frames(
 
     def draw(action: Any, info: Mapping[str, Any]) -> None:
         shield = info.get("shield")
-        lines = [label, f"step {base.steps}  t = {base.steps * base.limits.step_s:.2f} s"]
         vetoed = bool(shield and shield["vetoed"])
-        if shield is None:
-            lines.append(f"action {Action(int(action)).name}")
-        elif vetoed:
+        lines = [label, *base.overlay_lines()]
+        if vetoed:
             proposed, executed = Action(shield["proposed"]).name, Action(shield["executed"]).name
             lines.append(f"VETO {proposed} -> {executed}")
-        else:
-            lines.append(f"action {Action(shield['executed']).name} (no veto)")
-        lines.append(f"speed {float(base.state.speed[0]):.2f} m/s")
+        elif shield is not None:
+            lines.append("no veto")
         ended = info.get("episode_metrics")
         if ended is not None and ended.get("collision"):
             cause = str(ended.get("collision_cause") or "contact").replace("_", " ")
@@ -145,7 +141,7 @@ def replay_frames(
             lines.append("goal reached")
         frame = env.render()
         assert frame is not None  # render_mode="rgb_array"
-        frames.append(annotate(frame, lines, highlight=vetoed))
+        frames.append(annotate(frame, lines, legend=LEGEND, highlight=vetoed))
 
     prior = condition.shield is not None and bool(condition.shield.alpha)
     try:

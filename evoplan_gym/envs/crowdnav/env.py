@@ -150,6 +150,8 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
     :param render_mode: ``"rgb_array"`` (a top-down frame) or ``"human"`` (a pygame window).
     :param frame_size: ``(width, height)`` pixels of every rendered frame, the layout scaled to
         fit (video writers need one size; layouts differ); None: 40 px per metre of the layout.
+    :param overlay: draw :meth:`overlay_lines` (step, time, action, speed) and a legend on
+        rendered frames.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}  # noqa: RUF012
@@ -161,9 +163,12 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         config: dict[str, Any] | None = None,
         render_mode: str | None = None,
         frame_size: tuple[int, int] | None = None,
+        overlay: bool = False,
     ):
         self.config: CrowdNavConfig = with_overrides(CrowdNavConfig, config)
         self.frame_size = None if frame_size is None else (int(frame_size[0]), int(frame_size[1]))
+        self.overlay = overlay
+        self.last_action: int | None = None  # for the overlay
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
@@ -233,6 +238,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         self._build_world(episode)
         self.state = RobotState.at_rest(np.array(episode.start))
         self.steps = 0
+        self.last_action = None
         self.last_action: int | None = None
         self._contact: tuple[int, float] | None = None
         self._touching_walls = 0
@@ -355,7 +361,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
             raise ValueError(
                 f"action must be an int in 0..3 (STOP/FORWARD/LEFT/RIGHT), got {action!r}"
             )
-        action = index
+        action = self.last_action = index
         limits = self.limits
         state = self.state
         speeds, yaw_rates = step_profile(limits, state.speed[0], state.yaw_rate[0], action)
@@ -627,12 +633,25 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
             rays=ends[None],
             frame_size=self.frame_size,
         )
+        if self.overlay:
+            from evoplan_gym.envs.crowdnav.render import LEGEND
+            from evoplan_gym.envs.overlay import annotate
+
+            frame = annotate(frame, self.overlay_lines(), legend=LEGEND)
         if self.render_mode == "rgb_array":
             return frame
         from evoplan_gym.envs.crowdnav.render import show
 
         self._window = show(frame, self._window)
         return None
+
+    def overlay_lines(self) -> list[str]:
+        """What the overlay of a rendered frame says: step and time, the last action, speed."""
+        lines = [f"step {self.steps}  t = {self.steps * self.limits.step_s:.2f} s"]
+        if self.last_action is not None:
+            lines.append(f"action {Action(self.last_action).name}")
+        lines.append(f"speed {float(self.state.speed[0]):.2f} m/s")
+        return lines
 
     def __getstate__(self) -> dict[str, Any]:
         """Pickle without pymunk's C batch buffers and the window (remade on unpickling)."""

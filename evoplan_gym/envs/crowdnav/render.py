@@ -18,20 +18,12 @@ import numpy as np
 import numpy.typing as npt
 
 from evoplan_gym.envs.crowdnav.crowd import _array
+from evoplan_gym.envs.overlay import fit_frame
 
 if TYPE_CHECKING:
     import pygame
 
-__all__ = [
-    "COLORS",
-    "LEGEND",
-    "RenderWindow",
-    "annotate",
-    "close_window",
-    "fit_frame",
-    "render_topdown",
-    "show",
-]
+__all__ = ["COLORS", "LEGEND", "RenderWindow", "close_window", "render_topdown", "show"]
 
 COLORS: dict[str, tuple[int, int, int]] = {
     "background": (246, 246, 242),
@@ -51,15 +43,18 @@ COLORS: dict[str, tuple[int, int, int]] = {
 }
 """RGB colour of each kind of thing drawn; Hall zones are named intimate, personal, social."""
 
-LEGEND: tuple[tuple[str, str], ...] = (
-    ("robot", "robot"),
-    ("human", "human"),
-    ("inattentive", "inattentive human"),
-    ("goal", "goal"),
-    ("personal", "personal zone (1.2 m)"),
-    ("furniture", "furniture"),
+LEGEND: tuple[tuple[tuple[int, int, int], str], ...] = tuple(
+    (COLORS[key], label)
+    for key, label in (
+        ("robot", "robot"),
+        ("human", "human"),
+        ("inattentive", "inattentive human"),
+        ("goal", "goal"),
+        ("personal", "personal zone (1.2 m)"),
+        ("furniture", "furniture"),
+    )
 )
-"""What :func:`annotate`'s legend lists: a ``COLORS`` key and its label."""
+"""The legend of an annotated frame (:func:`evoplan_gym.envs.overlay.annotate`)."""
 
 _ZONES = ("intimate", "personal", "social")
 _WALL_THICKNESS = 0.1  # m, drawn line width
@@ -179,76 +174,7 @@ def render_topdown(
         nose = (x + r * np.cos(yaw), y + r * np.sin(yaw))
         pygame.draw.line(surface, COLORS["heading"], px((x, y)), px(nose), width=3)
     frame = np.ascontiguousarray(pygame.surfarray.array3d(surface).swapaxes(0, 1))
-    return frame if frame_size is None else fit_frame(frame, frame_size)
-
-
-def fit_frame(frame: npt.NDArray[np.uint8], size: tuple[int, int]) -> npt.NDArray[np.uint8]:
-    """``frame`` scaled to fit ``size`` = ``(width, height)`` pixels, aspect kept, centred on
-    the background colour: one frame size for every layout."""
-    import pygame
-
-    width, height = (int(v) for v in size)
-    if width <= 0 or height <= 0:
-        raise ValueError(f"frame_size must be positive (width, height) pixels, got {size}")
-    rows, cols = frame.shape[:2]
-    scale = min(width / cols, height / rows)
-    inner = (max(1, round(cols * scale)), max(1, round(rows * scale)))
-    source = pygame.surfarray.make_surface(np.ascontiguousarray(frame.swapaxes(0, 1)))
-    canvas = pygame.Surface((width, height))
-    canvas.fill(COLORS["background"])
-    canvas.blit(
-        pygame.transform.smoothscale(source, inner),
-        ((width - inner[0]) // 2, (height - inner[1]) // 2),
-    )
-    return np.ascontiguousarray(pygame.surfarray.array3d(canvas).swapaxes(0, 1))
-
-
-def annotate(
-    frame: npt.NDArray[np.uint8],
-    lines: Sequence[str] = (),
-    *,
-    legend: Sequence[tuple[str, str]] | None = LEGEND,
-    highlight: bool = False,
-    font_px: int = 16,
-) -> npt.NDArray[np.uint8]:
-    """``frame`` with a text box of ``lines`` at the top left (step, action, veto, speed, ...)
-    and a small colour legend at the bottom right, so a GIF explains itself.
-
-    :param legend: ``(COLORS key, label)`` pairs; None or empty for none.
-    :param highlight: draw the text box in red (e.g. on a step the shield vetoed).
-    """
-    import pygame
-
-    if not pygame.font.get_init():
-        pygame.font.init()
-    surface = pygame.surfarray.make_surface(np.ascontiguousarray(frame.swapaxes(0, 1)))
-    pad = 4
-
-    def box(rows: Sequence[tuple[tuple[int, int, int] | None, str]], size: int, right: bool) -> None:
-        font = pygame.font.Font(None, size)
-        line_h = font.get_linesize()
-        swatch = line_h - 4 if right else 0
-        texts = [font.render(text, True, (255, 255, 255)) for _, text in rows]
-        width = max(t.get_width() for t in texts) + 2 * pad + (swatch + pad if swatch else 0)
-        height = len(rows) * line_h + 2 * pad
-        left = surface.get_width() - width - pad if right else pad
-        top = surface.get_height() - height - pad if right else pad
-        panel = pygame.Surface((width, height), pygame.SRCALPHA)
-        panel.fill((200, 30, 30, 210) if highlight and not right else (20, 20, 28, 150))
-        surface.blit(panel, (left, top))
-        for i, ((colour, _), text) in enumerate(zip(rows, texts, strict=True)):
-            y = top + pad + i * line_h
-            x = left + pad
-            if colour is not None:
-                pygame.draw.rect(surface, colour, (x, y + 2, swatch, swatch))
-                x += swatch + pad
-            surface.blit(text, (x, y))
-
-    if lines:
-        box([(None, line) for line in lines], font_px, right=False)
-    if legend:
-        box([(COLORS[key], label) for key, label in legend], max(10, font_px - 4), right=True)
-    return np.ascontiguousarray(pygame.surfarray.array3d(surface).swapaxes(0, 1))
+    return frame if frame_size is None else fit_frame(frame, frame_size, COLORS["background"])
 
 
 def _arrow(surface: pygame.Surface, start: tuple[int, int], end: tuple[int, int]) -> None:

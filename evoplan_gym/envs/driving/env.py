@@ -150,14 +150,23 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
     :param config: overrides of :meth:`default_config` (nested dicts merge key by key); an
         unknown key fails with its dotted path and the closest valid key.
     :param render_mode: ``"rgb_array"`` (a top-down frame centred on the ego) or ``"human"``.
+    :param overlay: draw :meth:`overlay_lines` (decision, time, keyword, speed, the light ahead
+        and its timer) and a legend on ``rgb_array`` frames.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 1}  # noqa: RUF012
     safe_action = int(Keyword.EMERGENCY_STOP)
     signal_names = SIGNAL_NAMES
 
-    def __init__(self, config: dict[str, Any] | None = None, render_mode: str | None = None):
+    def __init__(
+        self,
+        config: dict[str, Any] | None = None,
+        render_mode: str | None = None,
+        overlay: bool = False,
+    ):
         self.config: DrivingConfig = with_overrides(DrivingConfig, config)
+        self.overlay = overlay
+        self.last_keyword: Keyword | None = None  # for the overlay
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
@@ -225,6 +234,7 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
         )
         self.time = 0.0
         self.decisions = 0
+        self.last_keyword = None
         self.ego = EgoVehicle(self.road, self.geometry.lanes[0], self.route.start_m, cfg.ego)
         self.ego.route = list(self.geometry.lanes)
         self.road.vehicles.append(self.ego)
@@ -375,7 +385,7 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
         """Apply one keyword, then simulate ``decision_period`` ticks (fewer if the route ends)."""
         if not self.action_space.contains(np.int64(action)):
             raise ValueError(f"action must be in Discrete(4), got {action!r}")
-        keyword = Keyword(int(action))
+        keyword = self.last_keyword = Keyword(int(action))
         ego = self.ego
         target, brake = latch(np.array([keyword]), np.array([ego.target_speed]), self.config.ego)
         ego.target_speed, ego.brake_limit = float(target[0]), float(brake[0])
@@ -663,6 +673,19 @@ class DrivingEnv(gym.Env[npt.NDArray[np.float32], np.int64]):
         if self._viewer is None:
             self._viewer = DrivingViewer(self)
         return self._viewer.render(self)
+
+    def overlay_lines(self) -> list[str]:
+        """What the overlay of a rendered frame says: decision and time, the last keyword, the
+        ego's speed, the next light ahead (its colour, time left in it, distance)."""
+        lines = [f"decision {self.decisions}  t = {self.time:.1f} s"]
+        if self.last_keyword is not None:
+            lines.append(f"keyword {self.last_keyword.name}")
+        lines.append(f"speed {float(self.ego.speed):.1f} m/s")
+        state, left, distance = self._light_ahead()
+        if state >= 0:
+            colour = ("GREEN", "YELLOW", "RED")[state]
+            lines.append(f"light ahead {colour}, {left:.1f} s left, {distance:.0f} m")
+        return lines
 
     def close(self) -> None:
         """Close the viewer, if any."""

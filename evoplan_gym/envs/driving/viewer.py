@@ -9,11 +9,24 @@ import numpy as np
 import numpy.typing as npt
 import pygame
 from highway_env.envs.common.graphics import EnvViewer
+from highway_env.vehicle.graphics import VehicleGraphics
+
+from evoplan_gym.envs.driving.lights import _COLOURS, GREEN, RED, YELLOW
 
 if TYPE_CHECKING:
     from evoplan_gym.envs.driving.env import DrivingEnv
 
-__all__ = ["DrivingViewer"]
+__all__ = ["LEGEND", "DrivingViewer"]
+
+
+LEGEND: tuple[tuple[tuple[int, int, int], str], ...] = (
+    (VehicleGraphics.EGO_COLOR, "ego"),
+    (VehicleGraphics.BLUE, "traffic"),
+    (_COLOURS[GREEN], "stop line, green"),
+    (_COLOURS[YELLOW], "stop line, yellow"),
+    (_COLOURS[RED], "stop line, red"),
+)
+"""The legend of an annotated frame (:func:`evoplan_gym.envs.overlay.annotate`)."""
 
 
 class DrivingViewer:
@@ -33,6 +46,10 @@ class DrivingViewer:
             env.crosswalk.draw(viewer.sim_surface, env.time)
         if env.render_mode == "rgb_array":
             frame: npt.NDArray[np.uint8] = viewer.get_image()
+            if env.overlay:
+                from evoplan_gym.envs.overlay import annotate
+
+                frame = annotate(frame, env.overlay_lines(), legend=LEGEND)
             return frame
         viewer.screen.blit(viewer.sim_surface, (0, 0))
         pygame.display.flip()

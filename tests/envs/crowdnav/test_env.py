@@ -204,6 +204,43 @@ def test_rgb_array_render() -> None:
     assert frame.std() > 0
 
 
+def test_fixed_frame_size_and_overlay_leave_the_episode_unchanged() -> None:
+    """frame_size gives one frame size over layouts of different sizes; rendering (with the
+    overlay) changes nothing the episode does."""
+    plain = CrowdNavEnv(config={"split": "val_unseen"})
+    drawn = CrowdNavEnv(
+        config={"split": "val_unseen"}, render_mode="rgb_array", frame_size=(320, 240), overlay=True
+    )
+    ids = plain.episodes.ids
+    episodes = [
+        ids[0],
+        next(i for i in ids if plain.episodes[i].layout_id != plain.episodes[ids[0]].layout_id),
+    ]
+    shapes, sizes = set(), set()
+    for episode_id in episodes:
+        a, _ = plain.reset(seed=1, options={"episode_id": episode_id})
+        b, _ = drawn.reset(seed=1, options={"episode_id": episode_id})
+        sizes.add((drawn.layout.width, drawn.layout.height))
+        for action in (1, 1, 2, 1, 3, 0, 1):
+            frame = drawn.render()
+            shapes.add(frame.shape)
+            a, ra, *_ = plain.step(action)
+            b, rb, *_ = drawn.step(action)
+            assert np.array_equal(a, b) and ra == rb
+        assert drawn.overlay_lines() == [
+            f"step 7  t = {7 * drawn.limits.step_s:.2f} s",
+            "action FORWARD",
+            f"speed {drawn.state.speed[0]:.2f} m/s",
+        ]
+    assert len(sizes) == 2 and shapes == {(240, 320, 3)}
+    bare = CrowdNavEnv(
+        config={"split": "val_unseen"}, render_mode="rgb_array", frame_size=(320, 240)
+    )
+    bare.reset(seed=1, options={"episode_id": episodes[-1]})
+    drawn.reset(seed=1, options={"episode_id": episodes[-1]})
+    assert not np.array_equal(bare.render(), drawn.render())  # the overlay is drawn
+
+
 # ---------------------------------------------------------------- scripted collision causes
 def open_start(env: CrowdNavEnv, clearance: float = 3.5) -> str:
     """A val_unseen episode whose robot starts with `clearance` m free ahead and around."""

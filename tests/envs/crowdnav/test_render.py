@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evoplan_gym.envs.crowdnav.render import COLORS, close_window, render_topdown, show
+from evoplan_gym.envs.crowdnav.render import COLORS, LEGEND, close_window, render_topdown, show
+from evoplan_gym.envs.overlay import annotate, fit_frame
 
 PPM = 40.0  # pixels per metre
 
@@ -97,3 +98,38 @@ def test_window_shows_frames_on_a_dummy_display(monkeypatch):
     window = show(scene())
     assert show(scene(), window) is window
     close_window(window)
+
+
+def test_fit_frame_keeps_the_aspect_and_centres_on_the_background():
+    frame = scene()  # 240 x 160 px
+    fitted = fit_frame(frame, (480, 480))
+    assert fitted.shape == (480, 480, 3) and fitted.dtype == np.uint8
+    # scaled x2 to 480 x 320, centred: 80 rows of background above and below
+    background = np.array(COLORS["background"], dtype=np.uint8)
+    assert (fitted[:78] == background).all()
+    assert (fitted[-78:] == background).all()
+    assert not (fitted[80:400] == background).all()
+    # the robot's body (behind its centre, world (0.85, 1)) lands at twice its pixel position,
+    # shifted down 80 rows
+    y, x = round(2 * (160 - 1 * PPM)) + 80, round(2 * 0.85 * PPM)
+    assert tuple(int(c) for c in fitted[y, x]) == COLORS["robot"]
+    assert np.array_equal(scene(frame_size=(480, 480)), fitted)
+    with pytest.raises(ValueError, match="frame_size must be positive"):
+        fit_frame(frame, (0, 10))
+
+
+def test_annotate_draws_the_text_box_and_legend_in_the_corners_only():
+    frame = scene(frame_size=(400, 300))
+    plain = annotate(frame, (), legend=None)
+    assert np.array_equal(plain, frame)
+    marked = annotate(frame, ["step 3", "VETO FORWARD -> STOP"], legend=LEGEND, highlight=True)
+    assert marked.shape == frame.shape
+    changed = np.argwhere((marked != frame).any(axis=2))
+    top_left = (changed[:, 0] < 60) & (changed[:, 1] < 200)
+    bottom_right = (changed[:, 0] > 300 - 100) & (changed[:, 1] > 400 - 160)
+    assert top_left.any() and bottom_right.any()
+    assert (top_left | bottom_right).all()  # the middle of the map stays visible
+    # the highlighted box is red-tinted where the plain one is dark
+    calm = annotate(frame, ["step 3", "VETO FORWARD -> STOP"], legend=None)
+    assert marked[6, 6, 0] > calm[6, 6, 0]
+    assert {colour for colour, _ in LEGEND} <= set(COLORS.values())

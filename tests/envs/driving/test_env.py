@@ -130,3 +130,29 @@ def test_rgb_render_headless():
     assert frame.shape == (600, 600, 3) and frame.dtype == np.uint8
     assert frame.std() > 5.0  # lanes, vehicles and lights drawn, not a blank frame
     env.close()
+
+
+def test_overlay_names_the_keyword_speed_and_light_timer():
+    os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
+    env = gym.make("evoplan/Driving-v0", render_mode="rgb_array", overlay=True)
+    plain = gym.make("evoplan/Driving-v0")
+    env.reset(seed=0, options={"route_id": 3})
+    plain.reset(seed=0, options={"route_id": 3})
+    base = env.unwrapped
+    assert base.overlay_lines()[0] == "decision 0  t = 0.0 s"
+    for _ in range(3):
+        a = env.step(1)
+        b = plain.step(1)
+        env.render()
+        assert np.array_equal(a[0], b[0]) and a[1] == b[1]  # rendering changes nothing
+    lines = base.overlay_lines()
+    assert lines[:3] == [
+        f"decision 3  t = {base.time:.1f} s",
+        f"keyword {Keyword(1).name}",
+        f"speed {base.ego.speed:.1f} m/s",
+    ]
+    state, left, distance = base._light_ahead()
+    colour = ("GREEN", "YELLOW", "RED")[state]
+    assert lines[3] == f"light ahead {colour}, {left:.1f} s left, {distance:.0f} m"
+    assert env.render().shape == (600, 600, 3)
+    env.close()

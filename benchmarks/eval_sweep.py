@@ -1,0 +1,125 @@
+"""α sweeps and paired shield tables over ``evoplan eval`` run files, one command per table.
+
+Each condition is one ``evoplan eval`` run (:func:`~evoplan_gym.eval.runner.run_eval`, so an
+interrupted sweep resumes and finished conditions are skipped): the policy unshielded, then the
+MPC shield at every α (the policy-prior weight), optionally STOP-on-veto. Driving runs every
+layout and pools their routes into one row per condition (episode IDs carry the layout, so the
+pairing holds). The paired table (``evoplan compare``'s numbers: McNemar CIs for CrowdNav,
+Bench2Drive columns and a paired bootstrap on ΔDS for Driving) goes to ``--name``.md/.json/.png
+under results/, with per-episode safety violins for CrowdNav.
+
+The shield file and formula are given as repository paths (run from the repository root), as
+the committed run files under results/runs/ name them, so their conditions match and resume:
+
+    python benchmarks/eval_sweep.py --env crowdnav --policy crowdnav-ppo \
+        --formula configs/formulas/crowdnav_pedestrian.stl --subset val_unseen_120 \
+        --alphas 0 0.05 0.1 0.2 0.3 0.5 --name alpha_sweep_crowdnav_ppo
+    python benchmarks/eval_sweep.py --env driving --policy driving-lapse --stop \
+        --alphas 0 0.05 0.1 0.2 0.3 0.5 --name alpha_sweep_driving_lapse
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from evoplan_gym.atomic_io import atomic_write
+from evoplan_gym.eval.report import (
+    Run,
+    common_episodes,
+    compare_runs,
+    format_markdown,
+    format_text,
+    write_json,
+)
+from evoplan_gym.eval.runner import Condition, run_eval
+from evoplan_gym.eval.shield import shield_spec
+
+ENVS: dict[str, tuple[str, str, str, tuple[str | None, ...]]] = {
+    # short name: env ID, split, shield file, layouts (None: the env has one)
+    "crowdnav": ("evoplan/CrowdNav-v0", "val_unseen", "configs/shield/crowdnav.yaml", (None,)),
+    "driving": ("evoplan/Driving-v0", "eval", "configs/shield/driving.yaml", ("grid", "single")),
+}
+
+
+def _conditions(args: argparse.Namespace) -> list[tuple[str, str, dict[str, Any]]]:
+    """(label, file tag, shield settings or {} for none) of every row, control first."""
+    rows: list[tuple[str, str, dict[str, Any]]] = [("off", "off", {})]
+    # configs/formulas/crowdnav_pedestrian.stl -> "pedestrian", as results/runs/ names them
+    formula_tag = Path(args.formula).stem.removeprefix(args.env + "_") if args.formula else "rules"
+    if args.stop:
+        rows.append(("stop", f"{formula_tag}_stop", {"kind": "stop"}))
+    for alpha in args.alphas:
+        tag = f"{formula_tag}_mpc" + ("" if alpha == 0 else f"_alpha{alpha:g}")
+        rows.append((f"mpc α={alpha:g}", tag, {"kind": "mpc", "alpha": alpha}))
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", choices=sorted(ENVS), required=True)
+    parser.add_argument("--policy", required=True)
+    parser.add_argument("--formula", help="overrides the shield file's (a repository path)")
+    parser.add_argument("--profile", default="default")
+    parser.add_argument("--alphas", type=float, nargs="+", default=[0.0])
+    parser.add_argument("--stop", action="store_true", help="add the STOP-on-veto row")
+    pick = parser.add_mutually_exclusive_group()
+    pick.add_argument("--subset", help="a shipped CrowdNav subset (val_unseen_120, ...)")
+    pick.add_argument("--episodes", type=int, help="a stratified draw per layout")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--runs", type=Path, default=Path("results/runs"))
+    parser.add_argument("--name", required=True, help="results/<name>.md/.json/.png")
+    args = parser.parse_args()
+    env_id, split, shield_file, layouts = ENVS[args.env]
+    runs = []
+    for label, tag, shield in _conditions(args):
+        records, paths = [], []
+        for layout in layouts:
+            env_config: dict[str, Any] = {"split": split}
+            if layout is not None:
+                env_config["layout"] = layout
+            spec = None
+            if shield:
+                spec = shield_spec(
+                    shield_file,
+                    kind=shield["kind"],
+                    profile=args.profile,
+                    formula=args.formula,
+                    alpha=shield.get("alpha"),
+                )
+            name = f"{args.env}_{args.policy.removeprefix(args.env + '-')}_{tag}"
+            path = args.runs / f"{name}{'' if layout is None else '_' + layout}.jsonl"
+            result = run_eval(
+                Condition(env_id, env_config, args.policy, spec),
+                path,
+                episodes=args.episodes,
+                subset=args.subset,
+                workers=args.workers,
+            )
+            if result.interrupted:
+                raise SystemExit(f"interrupted in {path}: rerun the same command to resume")
+            records += result.records
+            paths.append(str(path))
+        runs.append(Run(label, " + ".join(paths), records))
+    runs, _ = common_episodes(runs)
+    table = compare_runs(runs)
+    table["command"] = "python benchmarks/eval_sweep.py " + " ".join(
+        f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
+        for k, v in sorted(vars(args).items())
+        if v not in (None, False) and k not in ("workers", "runs")
+    ).replace("--stop True", "--stop")
+    table["runs_files"] = {run.label: run.path for run in runs}
+    out = Path("results") / args.name
+    atomic_write(out.with_suffix(".md"), format_markdown(table))
+    write_json(table, out.with_suffix(".json"))
+    from evoplan_gym.eval.figures import comparison_figure, safety_violins
+
+    comparison_figure(runs, table, out.with_suffix(".png"))
+    if args.env == "crowdnav":
+        safety_violins(runs, f"{out}_violins.png", title=f"{args.policy}: α sweep")
+    print(format_text(table))
+
+
+if __name__ == "__main__":
+    main()
