@@ -42,7 +42,9 @@ __all__ = [
     "write_gif",
 ]
 
-FRAME_SIZE = (400, 300)  # pixels of each half of the GIF
+FRAME_SIZE = (360, 270)  # pixels of each half of the GIF
+GIF_STEPS = 80  # the GIF shows at most this many steps, ending just after the unshielded collision
+_AFTER = 8  # steps shown after the unshielded episode ends
 _ENV_ID = "evoplan/CrowdNav-v0"
 _ENV_CONFIG: Mapping[str, Any] = {"split": "val_unseen"}
 
@@ -128,7 +130,7 @@ def replay_frames(
         shield = info.get("shield")
         vetoed = bool(shield and shield["vetoed"])
         lines = [label, *base.overlay_lines()]
-        if vetoed:
+        if shield is not None and vetoed:
             proposed, executed = Action(shield["proposed"]).name, Action(shield["executed"]).name
             lines.append(f"VETO {proposed} -> {executed}")
         elif shield is not None:
@@ -139,8 +141,8 @@ def replay_frames(
             lines.append(f"COLLISION ({cause})")
         elif ended is not None and ended.get("success"):
             lines.append("goal reached")
-        frame = env.render()
-        assert frame is not None  # render_mode="rgb_array"
+        frame: Any = env.render()
+        assert isinstance(frame, np.ndarray)  # render_mode="rgb_array"
         frames.append(annotate(frame, lines, legend=LEGEND, highlight=vetoed))
 
     prior = condition.shield is not None and bool(condition.shield.alpha)
@@ -242,7 +244,7 @@ def run_demo(
         episode = pick_near_miss(runs[0].records, runs[1].records)
         if episode is not None:
             seed = next(r["seed"] for r in runs[1].records if r["episode_id"] == episode)
-            columns = []
+            columns: list[list[npt.NDArray[np.uint8]]] = []
             for condition, run in ((off, runs[0]), (on, runs[1])):
                 frames, replayed = replay_frames(condition, episode, seed, run.label)
                 recorded = next(r for r in run.records if r["episode_id"] == episode)
@@ -252,7 +254,11 @@ def run_demo(
                         "rendering changed the episode (a bug: please report it)"
                     )
                 columns.append(frames)
-            result.files["gif"] = write_gif(out / "near_miss.gif", columns)
+            end = len(columns[0]) + _AFTER  # around the moment the unshielded episode ends
+            window = slice(max(0, end - GIF_STEPS), end)
+            result.files["gif"] = write_gif(
+                out / "near_miss.gif", [c[window] or c[-1:] for c in columns]
+            )
             result.near_miss = episode
         result.wall_s["gif"] = round(time.perf_counter() - began, 2)
     result.wall_s["total"] = round(time.perf_counter() - start, 2)

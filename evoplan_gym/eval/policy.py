@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import inspect
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,6 +48,11 @@ def resolve_policy(name_or_path: str, env: gym.Env[Any, Any]) -> tuple[Policy, P
         policy = load_policy(name_or_path, env=env)
     except (TypeError, ValueError) as error:  # e.g. an expert of another env
         raise ValueError(f"--policy {name_or_path}: {error}") from None
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        # One step of a small network at a time: torch's intra-op threads only contend with the
+        # other workers (measured: 15x the CPU time per PPO episode with 2 threads on 2 cores).
+        torch.set_num_threads(1)
     if name_or_path in CHECKPOINTS:
         sha = file_sha256(checkpoint_path(name_or_path))
     elif Path(name_or_path).is_file():

@@ -168,7 +168,6 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         self.config: CrowdNavConfig = with_overrides(CrowdNavConfig, config)
         self.frame_size = None if frame_size is None else (int(frame_size[0]), int(frame_size[1]))
         self.overlay = overlay
-        self.last_action: int | None = None  # for the overlay
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
@@ -238,7 +237,6 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         self._build_world(episode)
         self.state = RobotState.at_rest(np.array(episode.start))
         self.steps = 0
-        self.last_action = None
         self.last_action: int | None = None
         self._contact: tuple[int, float] | None = None
         self._touching_walls = 0
@@ -361,7 +359,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
             raise ValueError(
                 f"action must be an int in 0..3 (STOP/FORWARD/LEFT/RIGHT), got {action!r}"
             )
-        action = self.last_action = index
+        action = index
         limits = self.limits
         state = self.state
         speeds, yaw_rates = step_profile(limits, state.speed[0], state.yaw_rate[0], action)
