@@ -272,7 +272,7 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
             "From any folder: run a shipped CrowdNav policy with the shield off and on "
             "(the shipped shield config 'crowdnav' and a shipped formula) on a stratified draw of "
             "val_unseen episodes (every layout), print the paired table (ΔSR, ΔCT with McNemar "
-            "95%% CIs, per cause) and write it, the per-episode safety violins and a GIF of a "
+            "95% CIs, per cause) and write it, the per-episode safety violins and a GIF of a "
             "vetoed near miss (off and on side by side) under --out. Rerunning resumes."
         ),
         epilog=(
