@@ -57,7 +57,9 @@ def main() -> None:
     printed = [line for line in done.stdout.splitlines() if line.strip()]
     report = {
         "command": "python benchmarks/demo_timing.py",
-        "demo_command": "evoplan demo (defaults: crowdnav-ppo, crowdnav_pedestrian, 180 episodes, 2 workers)",
+        "demo_command": (
+            "evoplan demo (defaults: crowdnav-ppo, crowdnav_pedestrian, 180 episodes, 2 workers)"
+        ),
         "wall_s": round(wall, 1),
         "cpu_s_all_processes": round(cpu, 1),
         "idle_2_core_lower_bound_s": round(cpu / 2, 1),
