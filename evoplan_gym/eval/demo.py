@@ -108,9 +108,9 @@ def replay_frames(
     """Replay one recorded episode of ``condition`` with rendering: one annotated frame per step
     (step, time, action, speed, the shield's veto) and the episode's result (as the runner
     records it, so the caller can check the replay is the recorded episode)."""
+    from evoplan_gym.envs.crowdnav.overlay import annotate
     from evoplan_gym.envs.crowdnav.render import LEGEND
     from evoplan_gym.envs.crowdnav.robot import Action
-    from evoplan_gym.envs.overlay import annotate
 
     kwargs: dict[str, Any] = {"config": dict(condition.env_config)}
     env: gym.Env[Any, Any] = gym.make(

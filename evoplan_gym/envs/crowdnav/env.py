@@ -632,8 +632,8 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
             frame_size=self.frame_size,
         )
         if self.overlay:
+            from evoplan_gym.envs.crowdnav.overlay import annotate
             from evoplan_gym.envs.crowdnav.render import LEGEND
-            from evoplan_gym.envs.overlay import annotate
 
             frame = annotate(frame, self.overlay_lines(), legend=LEGEND)
         if self.render_mode == "rgb_array":

@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from evoplan_gym.envs.crowdnav.crowd import _array
-from evoplan_gym.envs.overlay import fit_frame
+from evoplan_gym.envs.crowdnav.overlay import fit_frame
 
 if TYPE_CHECKING:
     import pygame
@@ -54,7 +54,7 @@ LEGEND: tuple[tuple[tuple[int, int, int], str], ...] = tuple(
         ("furniture", "furniture"),
     )
 )
-"""The legend of an annotated frame (:func:`evoplan_gym.envs.overlay.annotate`)."""
+"""The legend of an annotated frame (:func:`evoplan_gym.envs.crowdnav.overlay.annotate`)."""
 
 _ZONES = ("intimate", "personal", "social")
 _WALL_THICKNESS = 0.1  # m, drawn line width

@@ -26,7 +26,7 @@ LEGEND: tuple[tuple[tuple[int, int, int], str], ...] = (
     (_COLOURS[YELLOW], "stop line, yellow"),
     (_COLOURS[RED], "stop line, red"),
 )
-"""The legend of an annotated frame (:func:`evoplan_gym.envs.overlay.annotate`)."""
+"""The legend of an annotated frame (:func:`evoplan_gym.envs.crowdnav.overlay.annotate`)."""
 
 
 class DrivingViewer:
@@ -47,7 +47,7 @@ class DrivingViewer:
         if env.render_mode == "rgb_array":
             frame: npt.NDArray[np.uint8] = viewer.get_image()
             if env.overlay:
-                from evoplan_gym.envs.overlay import annotate
+                from evoplan_gym.envs.crowdnav.overlay import annotate
 
                 frame = annotate(frame, env.overlay_lines(), legend=LEGEND)
             return frame

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from evoplan_gym.envs.crowdnav.overlay import annotate, fit_frame
 from evoplan_gym.envs.crowdnav.render import COLORS, LEGEND, close_window, render_topdown, show
-from evoplan_gym.envs.overlay import annotate, fit_frame
 
 PPM = 40.0  # pixels per metre
 

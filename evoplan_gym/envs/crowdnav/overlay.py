@@ -1,4 +1,5 @@
-"""Frames that explain themselves: a text overlay and a legend, and one frame size for all.
+"""Frames that explain themselves: a text overlay and a legend, and one frame size for all
+(CrowdNav's, and Driving's viewer uses it too).
 
 :func:`annotate` draws lines of text (step, action, veto, speed, a light's timer) at a frame's
 top left and a colour legend at its bottom right; :func:`fit_frame` scales a frame into a fixed
