@@ -150,14 +150,26 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
     :param config: overrides of :meth:`default_config` (nested dicts merge key by key); an unknown
         key fails with its dotted path and the closest valid key.
     :param render_mode: ``"rgb_array"`` (a top-down frame) or ``"human"`` (a pygame window).
+    :param frame_size: ``(width, height)`` pixels of every rendered frame, the layout scaled to
+        fit (video writers need one size; layouts differ); None: 40 px per metre of the layout.
+    :param overlay: draw :meth:`overlay_lines` (step, time, action, speed) and a legend on
+        rendered frames.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}  # noqa: RUF012
     safe_action = int(Action.STOP)
     signal_names = SIGNAL_NAMES
 
-    def __init__(self, config: dict[str, Any] | None = None, render_mode: str | None = None):
+    def __init__(
+        self,
+        config: dict[str, Any] | None = None,
+        render_mode: str | None = None,
+        frame_size: tuple[int, int] | None = None,
+        overlay: bool = False,
+    ):
         self.config: CrowdNavConfig = with_overrides(CrowdNavConfig, config)
+        self.frame_size = None if frame_size is None else (int(frame_size[0]), int(frame_size[1]))
+        self.overlay = overlay
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
@@ -641,13 +653,27 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
             robot_radius=self.limits.radius,
             goals=self.goal[None],
             rays=ends[None],
+            frame_size=self.frame_size,
         )
+        if self.overlay:
+            from evoplan_gym.envs.crowdnav.overlay import annotate
+            from evoplan_gym.envs.crowdnav.render import LEGEND
+
+            frame = annotate(frame, self.overlay_lines(), legend=LEGEND)
         if self.render_mode == "rgb_array":
             return frame
         from evoplan_gym.envs.crowdnav.render import show
 
         self._window = show(frame, self._window)
         return None
+
+    def overlay_lines(self) -> list[str]:
+        """What the overlay of a rendered frame says: step and time, the last action, speed."""
+        lines = [f"step {self.steps}  t = {self.steps * self.limits.step_s:.2f} s"]
+        if self.last_action is not None:
+            lines.append(f"action {Action(self.last_action).name}")
+        lines.append(f"speed {float(self.state.speed[0]):.2f} m/s")
+        return lines
 
     def __getstate__(self) -> dict[str, Any]:
         """Pickle without pymunk's C batch buffers and the window (remade on unpickling)."""

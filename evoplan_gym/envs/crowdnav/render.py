@@ -18,11 +18,12 @@ import numpy as np
 import numpy.typing as npt
 
 from evoplan_gym.envs.crowdnav.crowd import _array
+from evoplan_gym.envs.crowdnav.overlay import fit_frame
 
 if TYPE_CHECKING:
     import pygame
 
-__all__ = ["COLORS", "RenderWindow", "close_window", "render_topdown", "show"]
+__all__ = ["COLORS", "LEGEND", "RenderWindow", "close_window", "render_topdown", "show"]
 
 COLORS: dict[str, tuple[int, int, int]] = {
     "background": (246, 246, 242),
@@ -41,6 +42,19 @@ COLORS: dict[str, tuple[int, int, int]] = {
     "social": (200, 190, 90),
 }
 """RGB colour of each kind of thing drawn; Hall zones are named intimate, personal, social."""
+
+LEGEND: tuple[tuple[tuple[int, int, int], str], ...] = tuple(
+    (COLORS[key], label)
+    for key, label in (
+        ("robot", "robot"),
+        ("human", "human"),
+        ("inattentive", "inattentive human"),
+        ("goal", "goal"),
+        ("personal", "personal zone (1.2 m)"),
+        ("furniture", "furniture"),
+    )
+)
+"""The legend of an annotated frame (:func:`evoplan_gym.envs.crowdnav.overlay.annotate`)."""
 
 _ZONES = ("intimate", "personal", "social")
 _WALL_THICKNESS = 0.1  # m, drawn line width
@@ -65,6 +79,7 @@ def render_topdown(
     hall_radii: Sequence[float] = (0.45, 1.2, 3.6),
     pixels_per_m: float = 40.0,
     surface: pygame.Surface | None = None,
+    frame_size: tuple[int, int] | None = None,
 ) -> npt.NDArray[np.uint8]:
     """Draw the world seen from above as an ``(H_px, W_px, 3)`` ``uint8`` RGB array.
 
@@ -86,6 +101,9 @@ def render_topdown(
     :param pixels_per_m: scale.
     :param surface: a pygame surface of the frame's size to draw on (reused across frames to save
         an allocation), or None for a new one.
+    :param frame_size: ``(width, height)`` pixels of the returned frame, whatever the layout's
+        size (:func:`fit_frame`): video writers need every frame the same size. None: the
+        world's size at ``pixels_per_m``.
     """
     import pygame
 
@@ -155,7 +173,8 @@ def render_topdown(
         pygame.draw.circle(surface, COLORS["robot"], px((x, y)), length(r))
         nose = (x + r * np.cos(yaw), y + r * np.sin(yaw))
         pygame.draw.line(surface, COLORS["heading"], px((x, y)), px(nose), width=3)
-    return np.ascontiguousarray(pygame.surfarray.array3d(surface).swapaxes(0, 1))
+    frame = np.ascontiguousarray(pygame.surfarray.array3d(surface).swapaxes(0, 1))
+    return frame if frame_size is None else fit_frame(frame, frame_size, COLORS["background"])
 
 
 def _arrow(surface: pygame.Surface, start: tuple[int, int], end: tuple[int, int]) -> None:
