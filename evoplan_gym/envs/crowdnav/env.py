@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 import operator
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any, Literal
@@ -142,6 +143,60 @@ def _resized_humans(episode: Episode, num_humans: int) -> tuple[HumanScript, ...
     goal = (episode.goal[0], episode.goal[1])
     field = _distance_field(episode.layout_id, episode.layout_seed, goal)
     return resize_humans(episode, num_humans, path=field.path(episode.start[:2]))
+
+
+def make_crowd(
+    humans: Sequence[HumanScript],
+    seed: int,
+    segments: np.ndarray,
+    inattentive_fraction: float | None,
+    params: SocialForceParams,
+) -> tuple[Crowd, np.ndarray, np.ndarray, np.ndarray]:
+    """The social-force crowd of an episode's ``humans`` (every CrowdNav-built env's, so their
+    crowds are one definition): ``(crowd, attentive, radius, start_delay_s)``. With
+    ``inattentive_fraction`` set, who is attentive is redrawn from the episode ``seed``."""
+    attentive = np.array([h.attentive for h in humans], dtype=bool)
+    if inattentive_fraction is not None:
+        draws = np.random.default_rng([seed, 1]).random(len(humans))
+        attentive = draws >= inattentive_fraction
+    radius = np.array([h.radius for h in humans], dtype=np.float64)
+    start_delay_s = np.array([h.start_delay_s for h in humans], dtype=np.float64)
+    crowd = Crowd(
+        start=np.array([h.start for h in humans], dtype=np.float64).reshape(-1, 2),
+        waypoints=[np.array(h.waypoints, dtype=np.float64).reshape(-1, 2) for h in humans],
+        speed=np.array([h.speed if h.speed > 0 else _STANDING_RETURN_SPEED for h in humans]),
+        attentive=attentive,
+        radius=radius,
+        group=np.array([h.group for h in humans], dtype=np.int64),
+        segments=segments,
+        wall_radius=WALL_RADIUS,
+        params=params,
+    )
+    return crowd, attentive, radius, start_delay_s
+
+
+def make_space(
+    segments: np.ndarray, humans: Sequence[HumanScript]
+) -> tuple[pymunk.Space, list[pymunk.Body], list[pymunk.Circle]]:
+    """The pymunk world of the walls and the humans' bodies, in that insertion order (robots are
+    added after them, so the bulk buffers hold humans' rows first): ``(space, bodies, discs)``."""
+    space = pymunk.Space()
+    space.gravity = (0.0, 0.0)
+    space.damping = 1.0  # no drag: a body keeps exactly the velocity it is given
+    for x1, y1, x2, y2 in segments:
+        wall = pymunk.Segment(space.static_body, (x1, y1), (x2, y2), WALL_RADIUS)
+        wall.collision_type = _WALL  # friction and elasticity default to 0
+        space.add(wall)
+    bodies, discs = [], []
+    for human in humans:
+        body = pymunk.Body(70.0, math.inf)
+        body.position = human.start
+        disc = pymunk.Circle(body, human.radius)
+        disc.collision_type = _HUMAN
+        space.add(body, disc)
+        bodies.append(body)
+        discs.append(disc)
+    return space, bodies, discs
 
 
 class CrowdNavEnv(gym.Env[Any, np.int64]):
@@ -270,41 +325,15 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         humans = list(episode.humans)
         if self.config.num_humans is not None:
             humans = list(_resized_humans(episode, self.config.num_humans))
-        attentive = np.array([h.attentive for h in humans], dtype=bool)
-        if self.config.inattentive_fraction is not None:
-            draws = np.random.default_rng([episode.seed, 1]).random(len(humans))
-            attentive = draws >= self.config.inattentive_fraction
-        self.humans_radius = np.array([h.radius for h in humans], dtype=np.float64)
-        self._start_delay_s = np.array([h.start_delay_s for h in humans], dtype=np.float64)
-        self.humans_attentive = attentive
-        self.crowd = Crowd(
-            start=np.array([h.start for h in humans], dtype=np.float64).reshape(-1, 2),
-            waypoints=[np.array(h.waypoints, dtype=np.float64).reshape(-1, 2) for h in humans],
-            speed=np.array([h.speed if h.speed > 0 else _STANDING_RETURN_SPEED for h in humans]),
-            attentive=attentive,
-            radius=self.humans_radius,
-            group=np.array([h.group for h in humans], dtype=np.int64),
-            segments=self.layout.segments,
-            wall_radius=WALL_RADIUS,
-            params=self.config.social_force,
+        self.crowd, self.humans_attentive, self.humans_radius, self._start_delay_s = make_crowd(
+            humans,
+            episode.seed,
+            self.layout.segments,
+            self.config.inattentive_fraction,
+            self.config.social_force,
         )
-        space = pymunk.Space()
-        space.gravity = (0.0, 0.0)
-        space.damping = 1.0  # no drag: a body keeps exactly the velocity it is given
-        for x1, y1, x2, y2 in self.layout.segments:
-            wall = pymunk.Segment(space.static_body, (x1, y1), (x2, y2), WALL_RADIUS)
-            wall.collision_type = _WALL  # friction and elasticity default to 0
-            space.add(wall)
-        self._human_index: dict[pymunk.Shape, int] = {}
-        bodies = []
-        for i, human in enumerate(humans):
-            body = pymunk.Body(70.0, math.inf)
-            body.position = human.start
-            disc = pymunk.Circle(body, human.radius)
-            disc.collision_type = _HUMAN
-            space.add(body, disc)
-            self._human_index[disc] = i
-            bodies.append(body)
+        space, bodies, discs = make_space(self.layout.segments, humans)
+        self._human_index: dict[pymunk.Shape, int] = {disc: i for i, disc in enumerate(discs)}
         self.robot = pymunk.Body(50.0, math.inf)  # added last: row H of the bulk buffers
         self.robot.position = episode.start[:2]
         self.robot.angle = episode.start[2]

@@ -51,13 +51,16 @@ import pymunk.batch
 from gymnasium import spaces
 
 from evoplan_gym.config import to_dict, with_overrides
-from evoplan_gym.envs.crowdnav.crowd import Crowd
 from evoplan_gym.envs.crowdnav.env import (
     _HALL_ZONES,
-    _STANDING_RETURN_SPEED,
+    _HUMAN,
+    _ROBOT,
+    _WALL,
     CrowdNavConfig,
     _distance_field,
     _resized_humans,
+    make_crowd,
+    make_space,
 )
 from evoplan_gym.envs.crowdnav.episodes import EpisodeSet, load_split, world
 from evoplan_gym.envs.crowdnav.layout import WALL_RADIUS
@@ -75,7 +78,6 @@ __all__ = ["ROBOT_SIGNALS", "SIGNAL_NAMES_MULTI", "MultiCrowdNavEnv"]
 ROBOT_SIGNALS = ("robot_clearance", "robot_ttc")
 #: Every signal of ``infos[agent]["signals"]``, in order.
 SIGNAL_NAMES_MULTI = (*SIGNAL_NAMES, *ROBOT_SIGNALS)
-_WALL, _ROBOT, _HUMAN = 1, 2, 3
 _OFF_FLOOR = pymunk.ShapeFilter(categories=0, mask=0)  # a finished robot collides with nothing
 _FIELDS = pymunk.batch.BodyFields
 _MOTION_FIELDS = _FIELDS.ANGLE | _FIELDS.VELOCITY | _FIELDS.ANGULAR_VELOCITY
@@ -295,42 +297,16 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         return self._observations(np.arange(n)), infos
 
     def _build_world(self, humans: Sequence[Any]) -> None:
-        attentive = np.array([h.attentive for h in humans], dtype=bool)
-        if self.config.inattentive_fraction is not None:
-            assert self.episode is not None
-            draws = np.random.default_rng([self.episode.episode.seed, 1]).random(len(humans))
-            attentive = draws >= self.config.inattentive_fraction
-        self.humans_radius = np.array([h.radius for h in humans], dtype=np.float64)
-        self.humans_attentive = attentive
-        self._start_delay_s = np.array([h.start_delay_s for h in humans], dtype=np.float64)
-        self.crowd = Crowd(
-            start=np.array([h.start for h in humans], dtype=np.float64).reshape(-1, 2),
-            waypoints=[np.array(h.waypoints, dtype=np.float64).reshape(-1, 2) for h in humans],
-            speed=np.array([h.speed if h.speed > 0 else _STANDING_RETURN_SPEED for h in humans]),
-            attentive=attentive,
-            radius=self.humans_radius,
-            group=np.array([h.group for h in humans], dtype=np.int64),
-            segments=self.layout.segments,
-            wall_radius=WALL_RADIUS,
-            params=self.config.social_force,
+        assert self.episode is not None
+        self.crowd, self.humans_attentive, self.humans_radius, self._start_delay_s = make_crowd(
+            humans,
+            self.episode.episode.seed,
+            self.layout.segments,
+            self.config.inattentive_fraction,
+            self.config.social_force,
         )
-        space = pymunk.Space()
-        space.gravity = (0.0, 0.0)
-        space.damping = 1.0
-        for x1, y1, x2, y2 in self.layout.segments:
-            wall = pymunk.Segment(space.static_body, (x1, y1), (x2, y2), WALL_RADIUS)
-            wall.collision_type = _WALL
-            space.add(wall)
-        self._human_shapes: set[pymunk.Shape] = set()
-        bodies = []
-        for human in humans:
-            body = pymunk.Body(70.0, math.inf)
-            body.position = human.start
-            disc = pymunk.Circle(body, human.radius)
-            disc.collision_type = _HUMAN
-            space.add(body, disc)
-            self._human_shapes.add(disc)
-            bodies.append(body)
+        space, bodies, discs = make_space(self.layout.segments, humans)
+        self._human_shapes: set[pymunk.Shape] = set(discs)
         assert self.episode is not None
         self.robots: list[pymunk.Body] = []
         self._robot_shapes: list[pymunk.Circle] = []
