@@ -1,8 +1,8 @@
 """The shield on Driving-v0: the lapse driver on the 40 eval routes of both layouts (pooled).
 
 Shield off / STOP-on-veto / MPC with the policy prior at alpha 0 and 0.3, all from
-``configs/shield/driving.yaml`` (its hand-written rules formula ``configs/formulas/
-driving_rules.stl``, clause-aware decisions, ``default`` gate profile); the prior is the lapse
+``configs/shield/driving_strict.yaml`` (its hand-written strict rules formula ``configs/formulas/
+driving_rules_strict.stl``, clause-aware decisions, ``default`` gate profile); the prior is the lapse
 driver's own keyword distribution. Reports vehicle collisions, red-light runs, mean Driving
 Score (DS) and route completion (RC), veto rate and predictor faults, pooled over both layouts
 (the paper: collisions 14 -> 4, red lights 13 -> 3, DS 62.96 -> 65.61). ``--calibrate N`` also
@@ -36,7 +36,7 @@ from evoplan_gym.wrappers.calibration import (
     predicted_robustness,
 )
 
-CONFIG = "configs/shield/driving.yaml"
+CONFIG = "configs/shield/driving_strict.yaml"
 LAYOUTS = ("grid", "single")
 SHIELDS = ("off", "stop", "mpc_a0", "mpc_a0.3")
 DELTAS = (0.05, 0.1)

@@ -25,7 +25,11 @@ from evoplan_gym.wrappers.calibration import (
 from tests.helpers.corridor import FORWARD, CorridorEnv
 
 CONFIGS = Path(__file__).parents[2] / "configs" / "shield"
-ENV_IDS = {"crowdnav.yaml": "evoplan/CrowdNav-v0", "driving.yaml": "evoplan/Driving-v0"}
+ENV_IDS = {
+    "crowdnav.yaml": "evoplan/CrowdNav-v0",
+    "driving.yaml": "evoplan/Driving-v0",
+    "driving_strict.yaml": "evoplan/Driving-v0",
+}
 
 
 @pytest.mark.parametrize("name", sorted(ENV_IDS))
