@@ -1,12 +1,13 @@
 """The shield on Driving-v0: the lapse driver on the 40 eval routes of both layouts (pooled).
 
 Shield off / STOP-on-veto / MPC with the policy prior at alpha 0 and 0.3, all from
-``configs/shield/driving_strict.yaml`` (its hand-written strict rules formula ``configs/formulas/
-driving_rules_strict.stl``, clause-aware decisions, ``default`` gate profile); the prior is the lapse
-driver's own keyword distribution. Reports vehicle collisions, red-light runs, mean Driving
-Score (DS) and route completion (RC), veto rate and predictor faults, pooled over both layouts
-(the paper: collisions 14 -> 4, red lights 13 -> 3, DS 62.96 -> 65.61). ``--calibrate N`` also
-reports the conformal margin q of the MPC shield (alpha 0) at delta = 0.05 and 0.1, calibrated
+``configs/shield/driving_strict.yaml`` (its hand-written strict rules formula
+``configs/formulas/driving_rules_strict.stl``, clause-aware decisions, ``default`` gate profile);
+the prior is the lapse driver's own keyword distribution. Reports vehicle collisions, red-light
+runs, mean Driving Score (DS) and route completion (RC), veto rate and predictor faults, pooled over
+both layouts (the paper: collisions 14 -> 4, red lights 13 -> 3, DS 62.96 -> 65.61). ``--calibrate
+N`` also reports the conformal margin q of the MPC shield (alpha 0) at delta = 0.05 and 0.1,
+calibrated
 on the first N *train* routes of each layout.
 
     python benchmarks/shield_driving.py --routes 40 --calibrate 20
