@@ -7,8 +7,7 @@ the prior is the lapse driver's own keyword distribution. Reports vehicle collis
 runs, mean Driving Score (DS) and route completion (RC), veto rate and predictor faults, pooled over
 both layouts (the paper: collisions 14 -> 4, red lights 13 -> 3, DS 62.96 -> 65.61). ``--calibrate
 N`` also reports the conformal margin q of the MPC shield (alpha 0) at delta = 0.05 and 0.1,
-calibrated
-on the first N *train* routes of each layout.
+calibrated on the first N *train* routes of each layout.
 
     python benchmarks/shield_driving.py --routes 40 --calibrate 20
 
