@@ -58,7 +58,7 @@ def main() -> None:
     report = {
         "command": "python benchmarks/demo_timing.py",
         "demo_command": (
-            "evoplan demo (defaults: crowdnav-ppo, crowdnav_pedestrian, 180 episodes, 2 workers)"
+            "evoplan demo (defaults: crowdnav-ppo, crowdnav_mined_delta05, 180 episodes, 2 workers)"
         ),
         "wall_s": round(wall, 1),
         "cpu_s_all_processes": round(cpu, 1),

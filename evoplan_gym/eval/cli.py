@@ -335,8 +335,8 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     demo.add_argument(
         "--formula",
         default=DEFAULTS["formula"],
-        help="shipped formula name (crowdnav_pedestrian, crowdnav_mined, paper_scand, ...), "
-        ".stl path or text (default %(default)s)",
+        help="shipped formula name (crowdnav_mined_delta05, crowdnav_pedestrian, paper_scand, "
+        "...), .stl path or text (default %(default)s)",
     )
     demo.add_argument(
         "--episodes",

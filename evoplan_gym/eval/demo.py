@@ -8,8 +8,9 @@ passes after vetoes, both replayed side by side with a text overlay. Everything 
 folder (``./evoplan-demo/``); the run files resume like ``evoplan eval``'s, so an interrupted demo
 picks up where it stopped.
 
-The default formula is ``crowdnav_pedestrian`` (the hand-written pedestrian rules): the mined
-``crowdnav_mined`` is too loose to veto anything yet; ``formula=`` picks another one.
+The default formula is ``crowdnav_mined_delta05``, mined from the expert's demonstrations at
+δ = 0.05 (``crowdnav_mined``, at δ = 0.01, is too loose to veto anything); ``formula=`` picks
+another one, e.g. the hand-written ``crowdnav_pedestrian``.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ __all__ = ["DEFAULTS"]
 
 DEFAULTS: dict[str, Any] = {
     "policy": "crowdnav-ppo",
-    # the hand-written pedestrian rules: the mined crowdnav_mined vetoes nothing yet
-    "formula": "crowdnav_pedestrian",
+    # mined from the expert's demonstrations at delta 0.05 (crowdnav_mined, at 0.01, vetoes nothing)
+    "formula": "crowdnav_mined_delta05",
     "episodes": 180,  # 3 per val_unseen layout
 }

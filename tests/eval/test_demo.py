@@ -91,7 +91,7 @@ def test_demo_from_another_folder_writes_its_files(tmp_path: Path) -> None:
     off, on = (read_records(out / result.files[k].name) for k in ("off", "on"))
     assert [r["episode_id"] for r in off] == [r["episode_id"] for r in on]
     assert len({r["stratum"] for r in off}) == 2  # two layouts
-    assert on[0]["condition"]["shield"]["formula_source"] == "crowdnav_pedestrian"
+    assert on[0]["condition"]["shield"]["formula_source"] == "crowdnav_mined_delta05"
     rows = result.table["runs"]
     assert [row["label"] for row in rows] == ["shield off", "shield on"]
     assert result.near_miss == pick_near_miss(off, on)
