@@ -199,6 +199,40 @@ def make_space(
     return space, bodies, discs
 
 
+def rollout_signals(
+    scene: StaticScene,
+    limits: DiffDriveLimits,
+    roll: dict[str, np.ndarray],
+    humans_pos: np.ndarray,
+    humans_vel: np.ndarray,
+    humans_radius: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """CrowdNav's signals (N, K) along a robot rollout ``roll`` (arrays (N, K)) with the humans
+    at ``humans_pos`` and moving at ``humans_vel``, (K, H, 2) each: the one definition every
+    CrowdNav-built env's predictions read (the multi-robot env adds its robot-robot signals)."""
+    n, k = roll["x"].shape
+    m = n * k
+    world = scene.signals(
+        np.stack([roll["x"].ravel(), roll["y"].ravel()], axis=1),
+        roll["yaw"].ravel(),
+        roll["speed"].ravel(),
+        np.broadcast_to(humans_pos, (n, *humans_pos.shape)).reshape(m, -1, 2),
+        np.broadcast_to(humans_vel, (n, *humans_vel.shape)).reshape(m, -1, 2),
+        humans_radius,
+    )
+    own = kinematic_signals(
+        limits,
+        roll["speed"],
+        roll["yaw_rate"],
+        roll["accel"],
+        roll["jerk"],
+        roll["cmd_yaw_rate"],
+    )
+    out = {name: value.reshape(n, k) for name, value in world.items()}
+    out.update(own)
+    return {name: np.asarray(out[name], dtype=np.float64).reshape(n, k) for name in SIGNAL_NAMES}
+
+
 class CrowdNavEnv(gym.Env[Any, np.int64]):
     """A differential-drive robot among humans in an indoor layout; see the module docstring.
 
@@ -632,29 +666,10 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         """Every signal along a robot rollout ``roll`` (arrays (N, K), see :meth:`predict_robot`)
         with the humans at ``humans_pos`` and moving at ``humans_vel``, (K, H, 2) each, at the K
         ticks: the one definition of the signals every prediction of this env reads."""
-        n, k = roll["x"].shape
-        m = n * k
-        world = self.scene.signals(
-            np.stack([roll["x"].ravel(), roll["y"].ravel()], axis=1),
-            roll["yaw"].ravel(),
-            roll["speed"].ravel(),
-            np.broadcast_to(humans_pos, (n, *humans_pos.shape)).reshape(m, -1, 2),
-            np.broadcast_to(humans_vel, (n, *humans_vel.shape)).reshape(m, -1, 2),
-            self.humans_radius,
+        out = rollout_signals(
+            self.scene, self.limits, roll, humans_pos, humans_vel, self.humans_radius
         )
-        own = kinematic_signals(
-            self.limits,
-            roll["speed"],
-            roll["yaw_rate"],
-            roll["accel"],
-            roll["jerk"],
-            roll["cmd_yaw_rate"],
-        )
-        out = {name: value.reshape(n, k) for name, value in world.items()}
-        out.update(own)
-        return {
-            name: np.asarray(out[name], dtype=np.float64).reshape(n, k) for name in SIGNAL_NAMES
-        }
+        return {name: out[name] for name in SIGNAL_NAMES}
 
     # ------------------------------------------------------------------ rendering
     def render(self) -> np.ndarray | None:

@@ -61,6 +61,7 @@ from evoplan_gym.envs.crowdnav.env import (
     _resized_humans,
     make_crowd,
     make_space,
+    rollout_signals,
 )
 from evoplan_gym.envs.crowdnav.episodes import EpisodeSet, load_split, world
 from evoplan_gym.envs.crowdnav.layout import WALL_RADIUS
@@ -669,24 +670,16 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         times = np.arange(1, k + 1) * self.limits.step_s
         future = humans[None, :, :2] + times[:, None, None] * humans[None, :, 2:]  # (K, H, 2)
         m = n * k
-        x, y, yaw, speed = (roll[f].ravel() for f in ("x", "y", "yaw", "speed"))
-        pos = np.stack([x, y], axis=1)
-        world = self.scene.signals(
-            pos,
-            yaw,
-            speed,
-            np.broadcast_to(future, (n, *future.shape)).reshape(m, -1, 2),
-            np.broadcast_to(humans[:, 2:], (m, h, 2)),
+        out = rollout_signals(
+            self.scene,
+            self.limits,
+            roll,
+            future,
+            np.broadcast_to(humans[:, 2:], future.shape),
             self.humans_radius,
         )
-        own = kinematic_signals(
-            self.limits,
-            roll["speed"],
-            roll["yaw_rate"],
-            roll["accel"],
-            roll["jerk"],
-            roll["cmd_yaw_rate"],
-        )
+        x, y, yaw, speed = (roll[f].ravel() for f in ("x", "y", "yaw", "speed"))
+        pos = np.stack([x, y], axis=1)
         others_pos, others_vel = self._others_future(i, k, plans or {})
         pair = robot_signals(
             pos,
@@ -697,8 +690,6 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
             self.config.sensing.sensor_range,
             self.config.sensing.ttc_cap,
         )
-        out = {name: value.reshape(n, k) for name, value in world.items()}
-        out.update(own)
         out.update(pair)
         return {
             name: np.asarray(out[name], dtype=np.float64).reshape(n, k)
