@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -94,6 +95,7 @@ def main() -> None:
         for line in args.raw.read_text().splitlines():
             row = json.loads(line)
             done[(row["arm"], row["seed"])] = row
+    load_start = os.getloadavg()[0]
     todo = [(arm, s) for arm in ARMS for s in range(args.episodes) if (arm, s) not in done]
     with args.raw.open("a") as raw:
         for arm, seed in tqdm(todo, desc="episodes"):
@@ -113,6 +115,8 @@ def main() -> None:
         if faster["crash_rate"]
         else None,
         "speed_vs_idle": shielded["mean_speed"] / idle["mean_speed"],
+        "decision": ShieldWrapper.__init__.__kwdefaults__["decision"],
+        "load_average": {"start": load_start, "end": os.getloadavg()[0]},
         "note": "step_ms of the shielded arm is the whole decision: 5 actions x 5 predicted "
         "steps on deep copies plus the real step",
     }

@@ -8,12 +8,20 @@
 3. **calibrate**: ``calibrate_shield`` of the learned predictor under the forward-greedy policy,
    the formula and settings of ``configs/shield/crowdnav.yaml``, on train episodes the fit did not
    use (delta 0.1), into ``results/predictors_learned_calibration.json``;
-4. **eval**: ``run_eval`` of crowdnav-greedy on ``val_unseen_300`` (5 episodes of each of the 60
-   layouts): unshielded, shielded by the learned predictor with the margin, without it, and by
-   the analytic predictor; then the learned shield with the margin but no imminence gate (the
-   shield file's ``strict`` profile) and with STOP substituted (``--shield-baseline stop``),
-   into ``results/runs/predictors_learned_*.jsonl`` (resumable), and the paired table
-   (``evoplan compare``'s) into ``results/predictors_learned_ct.{md,json}``.
+4. **bounds**: per-signal conformal bounds (``calibrate_bounds``, delta 0.1, 4 bands of predicted
+   value per signal and step, safe sides from the formula and the gate) on rollouts of the
+   forward-greedy policy *under the learned shield* (no margin), on other unfitted train
+   episodes, into ``results/predictors_learned_bounds.json``: the margin applied to the signals
+   themselves, so the imminence gate and the robustness read the same cautious prediction;
+5. **eval**: ``run_eval`` of crowdnav-greedy on ``val_unseen_300`` (5 episodes of each of the 60
+   layouts): unshielded, shielded by the learned predictor with the margin, without it, with the
+   signal bounds, and by the analytic predictor; then the learned shield with the margin but no
+   imminence gate (the shield file's ``strict`` profile) and with STOP substituted
+   (``--shield-baseline stop``), into ``results/runs/predictors_learned_*.jsonl`` (resumable),
+   and the paired table (``evoplan compare``'s) into ``results/predictors_learned_ct.{md,json}``.
+
+The formula is pinned to ``configs/formulas/paper_scand.stl`` (the settings are those of
+``configs/shield/crowdnav.yaml``), so the figures do not move when that file's default does.
 
     nice -n 10 python benchmarks/predictors_learned.py
 
@@ -28,7 +36,9 @@ import argparse
 import dataclasses
 import hashlib
 import json
+import re
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -43,17 +53,26 @@ from evoplan_gym.eval.episodes import catalogue, stratified
 from evoplan_gym.eval.report import compare_runs, format_markdown, load_runs, write_json
 from evoplan_gym.eval.runner import Condition, run_eval
 from evoplan_gym.eval.shield import shield_spec, wrap_shield
+from evoplan_gym.formula_file import as_formula
 from evoplan_gym.policies import load_policy
-from evoplan_gym.predictors import LearnedPredictor, SignalModel, measure_prediction_error
+from evoplan_gym.predictors import (
+    LearnedPredictor,
+    SignalModel,
+    calibrate_bounds,
+    collect_rollouts,
+    measure_prediction_error,
+    safe_directions,
+)
 from evoplan_gym.predictors.cli import FitPredictorConfig, fit_from_config
 from evoplan_gym.wrappers import ShieldConfig
 from evoplan_gym.wrappers.calibration import calibrate_shield
-from evoplan_gym.wrappers.shield import resolve_config_path
 
 FIT_CONFIG = Path("configs/predictors/crowdnav.yaml")
 SHIELD = Path("configs/shield/crowdnav.yaml")
+FORMULA = Path("configs/formulas/paper_scand.stl")  # pinned: not whatever SHIELD names today
 RESULTS = Path("results")
 CALIBRATION = RESULTS / "predictors_learned_calibration.json"
+BOUNDS = RESULTS / "predictors_learned_bounds.json"
 HORIZON = 5
 SIGNALS = ("ped_clearance", "front_ped_clearance", "min_clearance", "speed")
 POLICY = "crowdnav-greedy"
@@ -64,10 +83,13 @@ class LearnedCondition(Condition):
     """A condition whose env answers ``predict_signals`` with a learned model."""
 
     model: str = ""
+    bounds: str | None = None  # a SignalBounds file
 
     def make_env(self) -> gym.Env[Any, Any]:
         env = LearnedPredictor(
-            gym.make(self.env_id, config=dict(self.env_config)), SignalModel.load(self.model)
+            gym.make(self.env_id, config=dict(self.env_config)),
+            SignalModel.load(self.model),
+            self.bounds,
         )
         return env if self.shield is None else wrap_shield(env, self.shield)
 
@@ -143,23 +165,17 @@ def calibrate(model_path: Path, fitted: list[str], episodes: int, delta: float) 
     env = LearnedPredictor(
         gym.make("evoplan/CrowdNav-v0", config={"split": "train"}), SignalModel.load(model_path)
     )
-    seen = set(fitted)
-    split = catalogue(env)
-    assert split is not None
-    pool = [ref for ref in split.episodes if ref.episode_id not in seen]
-    refs = stratified(pool, episodes, seed=1)
     greedy = load_policy(POLICY, env)
 
     def policy(obs: Any, info: dict[str, Any]) -> int:
         return int(np.asarray(greedy.predict(obs, deterministic=True)[0]).reshape(()))
 
-    formula = resolve_config_path(SHIELD, load_config(SHIELD, ShieldConfig).formula)
     start = time.perf_counter()
     calibration = calibrate_shield(
         env,
         policy,
-        Path(formula),
-        episodes=[{"seed": ref.index, "options": ref.options} for ref in refs],
+        FORMULA,
+        episodes=_unfitted(fitted, episodes, seed=1),
         delta=delta,
         out=CALIBRATION,
         **_shield_settings(),
@@ -171,17 +187,86 @@ def calibrate(model_path: Path, fitted: list[str], episodes: int, delta: float) 
     }
 
 
-def _learned_shield_file(name: str, model_sha: str, margin: bool) -> Path:
-    """The crowdnav shield's settings for the learned predictor (with or without the margin)."""
-    path = RESULTS / name
-    text = SHIELD.read_text().replace("formula: ../formulas/", "formula: ../configs/formulas/")
+def _unfitted(fitted: list[str], episodes: int, seed: int, skip: int = 0) -> list[dict[str, Any]]:
+    """``reset`` arguments of train episodes the fit did not use, stratified over the layouts;
+    ``skip``: first leave out the draw of that many with seed 1 (the margin's episodes)."""
+    split = catalogue(gym.make("evoplan/CrowdNav-v0", config={"split": "train"}))
+    assert split is not None
+    seen = set(fitted)
+    pool = [ref for ref in split.episodes if ref.episode_id not in seen]
+    if skip:
+        used = {ref.episode_id for ref in stratified(pool, skip, seed=1)}
+        pool = [ref for ref in pool if ref.episode_id not in used]
+    return [{"seed": ref.index, "options": ref.options} for ref in stratified(pool, episodes, seed)]
+
+
+def bounds(
+    model_path: Path,
+    fitted: list[str],
+    episodes: int,
+    skip: int,
+    delta: float,
+    bands: int,
+) -> dict[str, Any]:
+    """Per-signal bounds of the learned model, calibrated under its own shield (no margin)."""
+    model = SignalModel.load(model_path)
+    env = gym.make("evoplan/CrowdNav-v0", config={"split": "train"})
+    shielded = wrap_shield(
+        LearnedPredictor(env, model), shield_spec(_learned_shield_file("none", _sha(model_path)))
+    )
+    start = time.perf_counter()
+    runs = _unfitted(fitted, episodes, seed=2, skip=skip)
+    rollouts = collect_rollouts(
+        shielded, model.names, runs, policy=load_policy(POLICY, env), explore=0.0
+    )
+    gate = load_config(SHIELD, ShieldConfig).gate("default") or {}
+    direction = safe_directions(as_formula(FORMULA), gate=tuple(gate))
+    calibrated = calibrate_bounds(model, rollouts, direction, delta=delta, bands=bands)
+    calibrated.save(BOUNDS)
+    k = model.horizon - 1
+    return {
+        "episodes": f"{episodes} unfitted train episodes (not the margin's), stratified over the "
+        "layouts, crowdnav-greedy under the learned shield without margin",
+        "samples": calibrated.samples,
+        "delta": delta,
+        "bands": bands,
+        f"ped_clearance_k{k + 1}": {
+            "edges": calibrated.edges["ped_clearance"][k],
+            "quantiles": calibrated.quantiles["ped_clearance"][k],
+        },
+        "seconds": time.perf_counter() - start,
+        "model": _sha(model_path),
+        "sha256": _sha(BOUNDS),
+    }
+
+
+def _learned_shield_file(kind: str, model_sha: str) -> Path:
+    """The crowdnav shield's settings, formula pinned, for the learned predictor: ``kind`` is
+    ``none`` (raw predictions), ``margin`` (the robustness margin) or ``bounds`` (the signal
+    bounds, which the condition passes to LearnedPredictor)."""
+    suffix = {"none": "", "margin": "_margin", "bounds": "_bounds"}[kind]
+    path = RESULTS / f"predictors_learned_shield{suffix}.yaml"
+    text = re.sub(
+        r"^formula: .*$",
+        f"formula: ../{FORMULA}   # relative to this file",
+        SHIELD.read_text(),
+        count=1,
+        flags=re.MULTILINE,
+    )
+    if kind == "bounds":
+        how = f", its predictions bounded by {BOUNDS.name} (sha256 {_sha(BOUNDS)})"
+    else:
+        how = (
+            f", with the conformal margin of {CALIBRATION.name}"
+            if kind == "margin"
+            else ", no margin"
+        )
     header = (
         f"# The shield of {SHIELD} for LearnedPredictor(CrowdNav-v0, SignalModel.load("
-        f"'results/predictors_learned_crowdnav.pt')), model sha256 {model_sha}"
-        + (f", with the conformal margin of {CALIBRATION.name}" if margin else ", no margin")
-        + ". Written by benchmarks/predictors_learned.py.\n"
+        f"'results/predictors_learned_crowdnav.pt')), model sha256 {model_sha}{how}"
+        ". Written by benchmarks/predictors_learned.py.\n"
     )
-    body = text + (f"margin: {CALIBRATION.name}\n" if margin else "")
+    body = text + (f"margin: {CALIBRATION.name}\n" if kind == "margin" else "")
     atomic_write(path, header + body)
     return path
 
@@ -190,30 +275,33 @@ def evaluate(model_path: Path, conditions: list[str]) -> dict[str, Any]:
     """crowdnav-greedy on val_unseen_300 under each condition; the paired table."""
     model_sha = _sha(model_path)
     base: dict[str, Any] = {"env_id": "evoplan/CrowdNav-v0", "env_config": {"split": "val_unseen"}}
-    files = {
-        False: _learned_shield_file("predictors_learned_shield.yaml", model_sha, False),
-        True: _learned_shield_file("predictors_learned_shield_margin.yaml", model_sha, True),
-    }
+    kinds = ["none", "margin"] + (["bounds"] if any("bounds" in c for c in conditions) else [])
+    files = {kind: _learned_shield_file(kind, model_sha) for kind in kinds}
 
-    def learned(margin: bool, **spec: Any) -> LearnedCondition:
-        shield = shield_spec(files[margin], **spec)
-        return LearnedCondition(**base, policy=POLICY, shield=shield, model=str(model_path))
+    def learned(kind: str, **spec: Any) -> LearnedCondition:
+        shield = shield_spec(files[kind], **spec)
+        bounded = str(BOUNDS) if kind == "bounds" else None
+        return LearnedCondition(
+            **base, policy=POLICY, shield=shield, model=str(model_path), bounds=bounded
+        )
 
-    made: dict[str, Condition] = {
-        "off": Condition(**base, policy=POLICY),
-        "analytic": Condition(**base, policy=POLICY, shield=shield_spec(SHIELD)),
-        "learned": learned(False),
-        "learned_margin": learned(True),
+    analytic = shield_spec(SHIELD, formula=str(FORMULA))
+    made: dict[str, Callable[[], Condition]] = {
+        "off": lambda: Condition(**base, policy=POLICY),
+        "analytic": lambda: Condition(**base, policy=POLICY, shield=analytic),
+        "learned": lambda: learned("none"),
+        "learned_margin": lambda: learned("margin"),
+        "learned_bounds": lambda: learned("bounds"),
         # the same veto without the imminence gate (the shield file's "strict" profile)
-        "learned_margin_strict": learned(True, profile="strict"),
+        "learned_margin_strict": lambda: learned("margin", profile="strict"),
         # the same veto, STOP substituted (the shield file with --shield-baseline stop)
-        "learned_margin_stop": learned(True, kind="stop"),
+        "learned_margin_stop": lambda: learned("margin", kind="stop"),
     }
     paths = []
     for label in conditions:
         path = RESULTS / "runs" / f"predictors_learned_{label}.jsonl"
         start = time.perf_counter()
-        result = run_eval(made[label], path, subset="val_unseen_300")
+        result = run_eval(made[label](), path, subset="val_unseen_300")
         print(f"{label}: {len(result.records)} episodes ({time.perf_counter() - start:.0f} s)")
         if result.interrupted:
             raise SystemExit("interrupted; rerun to resume")
@@ -233,6 +321,8 @@ def main() -> None:
     parser.add_argument("--error-episodes", type=int, default=60)
     parser.add_argument("--calibration-episodes", type=int, default=100)
     parser.add_argument("--delta", type=float, default=0.1)
+    parser.add_argument("--bounds-episodes", type=int, default=200)
+    parser.add_argument("--bands", type=int, default=4)
     parser.add_argument(
         "--conditions",
         nargs="+",
@@ -240,6 +330,7 @@ def main() -> None:
             "off",
             "learned_margin",
             "learned",
+            "learned_bounds",
             "analytic",
             "learned_margin_strict",
             "learned_margin_stop",
@@ -265,10 +356,20 @@ def main() -> None:
             "model": _sha(model_path),
         }
         atomic_write(out, json.dumps(summary, indent=2) + "\n")
+    wanted = any("bounds" in c for c in args.conditions)
+    if wanted and (
+        summary.get("bounds", {}).get("model") != _sha(model_path) or not BOUNDS.exists()
+    ):
+        summary["bounds"] = bounds(
+            model_path, fitted, args.bounds_episodes, args.calibration_episodes, args.delta,
+            args.bands,
+        )  # fmt: skip
+        atomic_write(out, json.dumps(summary, indent=2) + "\n")
     summary["ct"] = evaluate(model_path, args.conditions)
     summary["command"] = "nice -n 10 python benchmarks/predictors_learned.py"
     atomic_write(out, json.dumps(summary, indent=2) + "\n")
-    print(json.dumps({k: summary[k] for k in ("error", "calibration") if k in summary}, indent=1))
+    shown = ("error", "calibration", "bounds")
+    print(json.dumps({k: summary[k] for k in shown if k in summary}, indent=1))
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@
 - :func:`highway_signals`: the signal extractor for stock highway-env envs;
 - :class:`LearnedPredictor`: for envs that cannot be copied, an MLP fitted to rollouts
   (:func:`fit_signal_model`; ``evoplan fit-predictor``), collected (:func:`collect_rollouts`)
-  or logged (:func:`load_rollouts`);
+  or logged (:func:`load_rollouts`), its predictions bounded per signal (:func:`calibrate_bounds`);
 - :func:`measure_prediction_error`: how far any env's predictor is from what stepping reports.
 """
 
@@ -16,14 +16,17 @@ __all__ = [
     "LearnedPredictor",
     "PredictionErrorReport",
     "Rollout",
+    "SignalBounds",
     "SignalExtractor",
     "SignalModel",
     "SnapshotPredictor",
+    "calibrate_bounds",
     "collect_rollouts",
     "fit_signal_model",
     "highway_signals",
     "load_rollouts",
     "measure_prediction_error",
+    "safe_directions",
     "save_rollouts",
 ]
 
@@ -36,6 +39,9 @@ __getattr__, __dir__ = lazy_exports(
         "measure_prediction_error": "evoplan_gym.predictors.error",
         "highway_signals": "evoplan_gym.predictors.highway",
         "FitReport": "evoplan_gym.predictors.learned",
+        "SignalBounds": "evoplan_gym.predictors.learned",
+        "calibrate_bounds": "evoplan_gym.predictors.learned",
+        "safe_directions": "evoplan_gym.predictors.learned",
         "LearnedPredictor": "evoplan_gym.predictors.learned",
         "SignalModel": "evoplan_gym.predictors.learned",
         "fit_signal_model": "evoplan_gym.predictors.learned",

@@ -5,16 +5,20 @@ plan) to the signals after each of the K steps, as changes from the signals now.
 carries what one sample cannot (how fast a pedestrian closes in). :func:`fit_signal_model` fits
 it to rollouts, collected from the env or logged (:mod:`~evoplan_gym.predictors.rollouts`), and
 reports its error on held-out episodes; :class:`LearnedPredictor` wraps the env and answers
-``predict_signals`` with it. It is approximate: pair it with the shield's conformal margin
-(:func:`~evoplan_gym.wrappers.calibrate_shield`), and measure it with
-:func:`~evoplan_gym.predictors.measure_prediction_error`.
+``predict_signals`` with it. It is approximate: bound its predictions per signal
+(:func:`calibrate_bounds`: a conformal quantile of its optimism, per horizon step and per band
+of predicted value, so it is most cautious where it is most wrong, near contact), or pair it
+with the shield's robustness margin (:func:`~evoplan_gym.wrappers.calibrate_shield`); measure it
+with :func:`~evoplan_gym.predictors.measure_prediction_error`.
 """
 
 from __future__ import annotations
 
+import json
 import math
+import os
 from collections import deque
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -25,10 +29,19 @@ import numpy as np
 import numpy.typing as npt
 from tqdm import tqdm
 
-from evoplan_gym.atomic_io import atomic_open
+from evoplan_gym.atomic_io import atomic_open, atomic_write
 from evoplan_gym.predictors.rollouts import Rollout, collect_rollouts
+from evoplan_gym.stl import Formula
 
-__all__ = ["FitReport", "LearnedPredictor", "SignalModel", "fit_signal_model"]
+__all__ = [
+    "FitReport",
+    "LearnedPredictor",
+    "SignalBounds",
+    "SignalModel",
+    "calibrate_bounds",
+    "fit_signal_model",
+    "safe_directions",
+]
 
 _Float = npt.NDArray[np.float64]
 _Int = npt.NDArray[np.int64]
@@ -178,6 +191,15 @@ def _samples(
     return history, obs, plans, change
 
 
+def _stack(
+    model: SignalModel, chunk: Sequence[tuple[_Float, _Float, _Int, _Float]]
+) -> tuple[_Float, _Float]:
+    """The model's inputs ``(M, F)`` and targets ``(M, K * S)`` of a list of samples."""
+    x = np.concatenate([model.features(h, o, p) for h, o, p, _ in chunk])
+    y = np.concatenate([c.reshape(len(c), -1) for *_, c in chunk])
+    return x, y
+
+
 @dataclass(frozen=True)
 class FitReport:
     """What :func:`fit_signal_model` measured on the held-out episodes: ``median[name][k]``
@@ -302,12 +324,7 @@ def fit_signal_model(
             "longer episodes, or lower horizon"
         )
 
-    def stack(chunk: list[tuple[_Float, _Float, _Int, _Float]]) -> tuple[_Float, _Float]:
-        x = np.concatenate([model.features(h, o, p) for h, o, p, _ in chunk])
-        y = np.concatenate([c.reshape(len(c), -1) for *_, c in chunk])
-        return x, y
-
-    x, y = stack(train)
+    x, y = _stack(model, train)
     x_mean, x_std = x.mean(0), x.std(0) + 1e-6
     y_mean, y_std = y.mean(0), y.std(0) + 1e-6
     torch.manual_seed(seed)
@@ -334,7 +351,7 @@ def fit_signal_model(
     hold: dict[str, list[float]] = {}
     samples = sum(len(p[2]) for p in test)
     if samples:
-        xs, ys = stack(test)
+        xs, ys = _stack(model, test)
         error = np.abs(model._apply(xs) - ys).reshape(samples, horizon, len(names))
         still = np.abs(ys).reshape(samples, horizon, len(names))  # holding: the change is 0
         for i, name in enumerate(names):
@@ -345,14 +362,180 @@ def fit_signal_model(
     return model, report
 
 
+def safe_directions(formula: Formula, gate: Sequence[str] = ()) -> dict[str, float]:
+    """Which way each signal of ``formula`` is safe: ``+1`` where larger values satisfy its
+    atoms (``x >= c``), ``-1`` where smaller ones do; the ``gate`` signals of an imminence gate
+    (vetoes fire below their thresholds) count as ``+1``. A signal that the formula bounds both
+    ways (or that a negation or an antecedent turns around) has no safe side and is left out."""
+    from evoplan_gym.stl import Atom, Implies, Not
+
+    seen: dict[str, set[float]] = {name: {1.0} for name in gate}
+
+    def walk(node: Formula, polarity: float) -> None:
+        if isinstance(node, Atom):
+            seen.setdefault(node.signal, set()).add(polarity * node.sign)
+        elif isinstance(node, Not):
+            walk(node.child, -polarity)
+        elif isinstance(node, Implies):
+            walk(node.antecedent, -polarity)
+            walk(node.consequent, polarity)
+        else:
+            for child in node.children():
+                walk(child, polarity)
+
+    walk(formula, 1.0)
+    return {name: signs.pop() for name, signs in sorted(seen.items()) if len(signs) == 1}
+
+
+@dataclass(frozen=True)
+class SignalBounds:
+    """Conformal bounds on a :class:`SignalModel`'s predictions, one signal at a time.
+
+    For a signal whose safe side is ``direction[name]`` (:func:`safe_directions`), the model's
+    optimism is ``direction * (predicted - actual)``; ``quantiles[name][k][b]`` is its
+    ``1 - delta`` conformal quantile (floored at 0) among calibration samples at horizon step
+    ``k + 1`` whose prediction falls in band ``b`` of ``edges[name][k]`` (the bands' inner
+    edges, equal-count bands of the calibration predictions). :meth:`apply` moves each
+    prediction that far towards the unsafe side, so the shield's gate and its robustness read
+    the same cautious signal: with exchangeable data, the actual value is on the safe side of
+    the bound with probability at least ``1 - delta`` in every band and step.
+    """
+
+    names: tuple[str, ...]  # the model's signal names, in its order
+    horizon: int
+    delta: float
+    direction: dict[str, float]
+    edges: dict[str, list[list[float]]]
+    quantiles: dict[str, list[list[float]]]
+    samples: int
+
+    def apply(self, predicted: _Float) -> _Float:
+        """Bounded signals ``(N, K, S)`` from the model's ``(N, K, S)``, ``K <= horizon``."""
+        out = np.array(predicted, np.float64)
+        for name, sign in self.direction.items():
+            i = self.names.index(name)
+            for k in range(out.shape[1]):
+                band = np.searchsorted(self.edges[name][k], out[:, k, i], side="right")
+                out[:, k, i] -= sign * np.asarray(self.quantiles[name][k])[band]
+        return out
+
+    def check(self, model: SignalModel) -> None:
+        """Refuse bounds calibrated for a model with other signals or a shorter horizon."""
+        if self.names != model.names or self.horizon < model.horizon:
+            raise ValueError(
+                f"SignalBounds: calibrated for signals {self.names} at horizon {self.horizon}; "
+                f"the model predicts {model.names} at horizon {model.horizon}: recalibrate "
+                "with calibrate_bounds(model, ...)"
+            )
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the bounds as JSON, atomically."""
+        record = {f.name: getattr(self, f.name) for f in fields(self)}
+        return atomic_write(path, json.dumps(record, indent=1) + "\n")
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> SignalBounds:
+        """Read bounds :meth:`save` wrote."""
+        record = json.loads(Path(path).read_text())
+        wanted = {f.name for f in fields(cls)}
+        if not isinstance(record, dict) or set(record) != wanted:
+            keys = sorted(record) if isinstance(record, dict) else type(record).__name__
+            raise ValueError(
+                f"{path}: not a SignalBounds file (keys {keys}, expected {sorted(wanted)}); "
+                "write it with calibrate_bounds(...).save(path)"
+            )
+        return cls(**{**record, "names": tuple(record["names"])})
+
+
+def calibrate_bounds(
+    model: SignalModel,
+    rollouts: Sequence[Rollout],
+    direction: Mapping[str, float],
+    *,
+    delta: float = 0.1,
+    bands: int = 4,
+) -> SignalBounds:
+    """Calibrate :class:`SignalBounds` of ``model`` on ``rollouts`` it was not fitted on.
+
+    Every K-step block of every rollout is a sample (plan = the actions the rollout took), as
+    in the fit. Collect the rollouts where the model will be used (e.g. under the shield it
+    feeds: what the shield does changes the states it is asked about).
+
+    :param direction: signal -> ``+1`` / ``-1``, its safe side (:func:`safe_directions`).
+    :param bands: equal-count bands of predicted value per signal and step (``1``: one
+        quantile per step); more bands follow the error where it depends on the value.
+    """
+    if not 0 < delta < 1:
+        raise ValueError(f"calibrate_bounds: delta must be in (0, 1), got {delta!r}")
+    if bands < 1:
+        raise ValueError(f"calibrate_bounds: bands must be >= 1, got {bands!r}")
+    unknown = sorted(set(direction) - set(model.names))
+    if unknown:
+        raise ValueError(
+            f"calibrate_bounds: direction names {unknown}, which the model does not predict "
+            f"({', '.join(model.names)})"
+        )
+    bad = {name: sign for name, sign in direction.items() if sign not in (1, -1)}
+    if bad:
+        raise ValueError(f"calibrate_bounds: directions must be +1 or -1, got {bad}")
+    trimmed = [replace(r, obs=r.obs[:, : model.obs_dim]) for r in rollouts]
+    parts = [_samples(r, model.window, model.obs_window, model.horizon) for r in trimmed]
+    parts = [part for part in parts if len(part[2])]
+    if not parts:
+        raise ValueError(f"calibrate_bounds: no rollout has {model.horizon} steps")
+    x, y = _stack(model, parts)
+    shape = (len(x), model.horizon, len(model.names))
+    predicted, actual = model._apply(x).reshape(shape), y.reshape(shape)
+    now = np.concatenate([h[:, -1] for h, *_ in parts])  # (M, S): the signals at each start
+    edges: dict[str, list[list[float]]] = {}
+    quantiles: dict[str, list[list[float]]] = {}
+    for name, sign in direction.items():
+        i = model.names.index(name)
+        edges[name], quantiles[name] = [], []
+        for k in range(model.horizon):
+            value = now[:, i] + predicted[:, k, i]  # band by the predicted signal, not its change
+            optimism = sign * (predicted[:, k, i] - actual[:, k, i])
+            inner = np.unique(np.quantile(value, np.arange(1, bands) / bands))
+            band = np.searchsorted(inner, value, side="right")
+            edges[name].append(inner.tolist())
+            quantiles[name].append(
+                [_conformal(optimism[band == b], delta) for b in range(len(inner) + 1)]
+            )
+    return SignalBounds(
+        model.names, model.horizon, float(delta), dict(direction), edges, quantiles, len(x)
+    )
+
+
+def _conformal(scores: _Float, delta: float) -> float:
+    """The split-conformal ``1 - delta`` quantile of ``scores``, floored at 0 (never optimistic);
+    with too few samples for that level, their maximum."""
+    if not len(scores):
+        return 0.0
+    level = min(1.0, math.ceil((len(scores) + 1) * (1 - delta)) / len(scores))
+    return max(0.0, float(np.quantile(scores, level, method="higher")))
+
+
 class LearnedPredictor(gym.Wrapper[Any, Any, Any, Any]):
     """Answer ``predict_signals`` with a :class:`SignalModel`; the env must report
     ``info["signals"]`` itself. Plans shorter than the model's horizon are padded with their
-    last action (the extra steps' predictions are dropped); longer ones are refused."""
+    last action (the extra steps' predictions are dropped); longer ones are refused.
 
-    def __init__(self, env: gym.Env[Any, Any], model: SignalModel) -> None:
+    :param bounds: :class:`SignalBounds` (or its file) applied to every prediction.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env[Any, Any],
+        model: SignalModel,
+        bounds: SignalBounds | str | os.PathLike[str] | None = None,
+    ) -> None:
         super().__init__(env)
         self.model = model
+        if bounds is not None and not isinstance(bounds, SignalBounds):
+            bounds = SignalBounds.load(bounds)
+        if bounds is not None:
+            bounds.check(model)
+        self.bounds = bounds
         self.signal_names: tuple[str, ...] = model.names
         self.safe_action: int = model.safe_action
         self._history: deque[_Float] = deque(maxlen=model.window)
@@ -404,4 +587,6 @@ class LearnedPredictor(gym.Wrapper[Any, Any, Any, Any]):
             [plans, np.repeat(plans[:, -1:], self.model.horizon - k, axis=1)], axis=1
         )
         y = self.model.predict(np.stack(self._history), np.stack(self._seen), padded)[:, :k]
+        if self.bounds is not None:
+            y = self.bounds.apply(y)
         return {name: np.ascontiguousarray(y[:, :, i]) for i, name in enumerate(self.signal_names)}

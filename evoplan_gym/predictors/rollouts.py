@@ -101,6 +101,10 @@ def collect_rollouts(
         ``(obs, info) -> action``; with probability ``explore`` a step takes a random action
         instead (from a copy of the action space seeded with ``seed``). ``None``: random only.
     :param observations: record the flattened observations (``False``: signals only).
+
+    ``env`` may be shielded (a :class:`~evoplan_gym.wrappers.ShieldWrapper` over a learned
+    predictor: data from the states the shield leads to); each step records the action the env
+    executed (``info["shield"]["executed"]``), not the one proposed.
     """
     space = env.action_space
     if not isinstance(space, gym.spaces.Discrete):
@@ -128,7 +132,9 @@ def collect_rollouts(
             else:
                 action, state = _act(policy, obs, info, state, not actions)
             obs, _, terminated, truncated, info = env.step(action)
-            actions.append(action - start)
+            # under a ShieldWrapper the env ran its substitute: record what moved the signals
+            executed = info.get("shield", {}).get("executed", action)
+            actions.append(int(executed) - start)
             signals.append(_signals(info, signal_names))
             seen.append(_flat(obs, observations))
             done = terminated or truncated

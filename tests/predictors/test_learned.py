@@ -1,5 +1,7 @@
 """LearnedPredictor: the contract, a held-out error well below holding the signal, save/load,
-the same window online as in training, rollout files, and ``evoplan fit-predictor``."""
+the same window online as in training, rollout files, ``evoplan fit-predictor``, and the
+per-signal conformal bounds (their coverage on fresh episodes, the safe sides of a formula,
+rollouts collected under a shield)."""
 
 from __future__ import annotations
 
@@ -13,15 +15,20 @@ from evoplan_gym.cli import main
 from evoplan_gym.predictor import check_signal_predictor
 from evoplan_gym.predictors import (
     LearnedPredictor,
+    SignalBounds,
     SignalModel,
     SnapshotPredictor,
+    calibrate_bounds,
     collect_rollouts,
     fit_signal_model,
     load_rollouts,
+    safe_directions,
     save_rollouts,
 )
 from evoplan_gym.predictors.learned import _windows
+from evoplan_gym.stl import parse
 from evoplan_gym.traces import TraceFileError
+from evoplan_gym.wrappers import ShieldWrapper
 from tests.predictors.test_snapshot import cartpole_signals
 
 NAMES = ("x", "theta")
@@ -152,3 +159,97 @@ def test_fit_predictor_cli_bad_config_names_the_key(tmp_path: Path, capsys) -> N
     with pytest.raises(SystemExit):
         main(["fit-predictor", "--help"])
     assert "--window" in capsys.readouterr().out
+
+
+def _online(env: LearnedPredictor, seeds: range, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """Predicted and realised theta ``(M, K)``: at each step, the plan the episode then takes."""
+    predicted, realised = [], []
+    for seed in seeds:
+        actions = np.random.default_rng(seed).integers(0, 2, size=500)
+        env.reset(seed=seed)
+        thetas, made = [], []
+        for t, action in enumerate(actions):
+            made.append(env.predict_signals(actions[None, t : t + horizon])["theta"][0])
+            _, _, terminated, truncated, info = env.step(int(action))
+            thetas.append(info["signals"]["theta"])
+            if terminated or truncated:
+                break
+        for t in range(len(thetas) - horizon + 1):
+            predicted.append(made[t])
+            realised.append(thetas[t : t + horizon])
+    return np.array(predicted), np.array(realised)
+
+
+def test_signal_bounds_cover_fresh_episodes_in_every_band(fitted, tmp_path: Path) -> None:
+    """Calibrated on some episodes, the lower bound on theta holds on others at >= 1 - delta of
+    the steps, in each band of predicted value, where the raw model's prediction holds at
+    about half; the file round-trips; -1 bounds the other side."""
+    model, _ = fitted
+    rollouts = collect_rollouts(cartpole_with_signals(), NAMES, 60, seed=100, progress=False)
+    bounds = calibrate_bounds(model, rollouts, {"theta": 1}, delta=0.1, bands=3)
+    assert len(bounds.edges["theta"][0]) == 2 and bounds.samples > 500
+    loaded = SignalBounds.load(bounds.save(tmp_path / "b.json"))
+    assert loaded == bounds
+    raw, real = _online(LearnedPredictor(cartpole_with_signals(), model), range(300, 340), 3)
+    bounded, again = _online(
+        LearnedPredictor(cartpole_with_signals(), model, tmp_path / "b.json"), range(300, 340), 3
+    )
+    np.testing.assert_array_equal(real, again)
+    assert (real >= raw).mean() < 0.7
+    assert (real >= bounded).mean() >= 0.88
+    for k in range(3):
+        band = np.searchsorted(bounds.edges["theta"][k], raw[:, k], side="right")
+        for b in range(3):  # ~200 samples a band and step, correlated within an episode
+            held = (real[band == b, k] >= bounded[band == b, k]).mean()
+            assert held >= 0.8, (k, b, held)
+    upper = calibrate_bounds(model, rollouts, {"theta": -1}, delta=0.1, bands=1)
+    shifted = upper.apply(np.zeros((1, 3, 2)))
+    assert np.all(shifted[..., 1] >= 0) and np.all(shifted[..., 0] == 0)  # x is left alone
+
+
+def test_bounds_of_another_model_and_bad_directions_are_refused(fitted, tmp_path: Path) -> None:
+    model, _ = fitted
+    rollouts = collect_rollouts(cartpole_with_signals(), NAMES, 4, seed=5, progress=False)
+    with pytest.raises(ValueError, match=r"\['speed'\]"):
+        calibrate_bounds(model, rollouts, {"speed": 1})
+    with pytest.raises(ValueError, match=r"\+1 or -1"):
+        calibrate_bounds(model, rollouts, {"theta": 0.5})
+    bounds = calibrate_bounds(model, rollouts, {"theta": 1})
+    other = SignalBounds(("theta",), 3, 0.1, {}, {}, {}, 1)
+    with pytest.raises(ValueError, match="recalibrate"):
+        LearnedPredictor(cartpole_with_signals(), model, other)
+    (tmp_path / "bad.json").write_text('{"delta": 0.1}')
+    with pytest.raises(ValueError, match="not a SignalBounds file"):
+        LearnedPredictor(cartpole_with_signals(), model, tmp_path / "bad.json")
+    assert LearnedPredictor(cartpole_with_signals(), model, bounds).bounds is bounds
+
+
+def test_safe_directions_follow_the_atoms_through_negation_and_implication() -> None:
+    formula = parse(
+        "G(gap >= 1) & G(speed <= 3) & G(!(jerk >= 2)) & G(light >= 0.5 -> stop <= 1) & "
+        "G(lane >= -1) & G(lane <= 1)"
+    )
+    assert safe_directions(formula) == {
+        "gap": 1.0, "speed": -1.0, "jerk": -1.0, "light": -1.0, "stop": -1.0,
+    }  # fmt: skip
+    assert safe_directions(formula, gate=("gap", "clear")) == {
+        "clear": 1.0, "gap": 1.0, "speed": -1.0, "jerk": -1.0, "light": -1.0, "stop": -1.0,
+    }  # fmt: skip
+    assert "speed" not in safe_directions(formula, gate=("speed",))  # both sides now
+
+
+def test_rollouts_under_a_shield_record_the_executed_actions() -> None:
+    """Replaying a shielded rollout's actions on the bare env gives back its signals."""
+    shielded = ShieldWrapper(cartpole_with_signals(), "G(x <= 0.02)", horizon=2)
+    (rollout,) = collect_rollouts(shielded, NAMES, [{"seed": 4}], explore=1.0, seed=3,
+                                  progress=False)  # fmt: skip
+    bare = cartpole_with_signals()
+    _, info = bare.reset(seed=4)
+    replayed = [[info["signals"][n] for n in NAMES]]
+    for action in rollout.actions:
+        info = bare.step(int(action))[4]
+        replayed.append([info["signals"][n] for n in NAMES])
+    np.testing.assert_array_equal(rollout.signals, np.array(replayed))
+    random = collect_rollouts(cartpole_with_signals(), NAMES, [{"seed": 4}], seed=3,
+                              progress=False)[0]  # fmt: skip
+    assert not np.array_equal(random.actions[: len(rollout.actions)], rollout.actions)
