@@ -8,11 +8,13 @@
 3. **calibrate**: ``calibrate_shield`` of the learned predictor under the forward-greedy policy,
    the formula and settings of ``configs/shield/crowdnav.yaml``, on train episodes the fit did not
    use (delta 0.1), into ``results/predictors_learned_calibration.json``;
-4. **bounds**: per-signal conformal bounds (``calibrate_bounds``, delta 0.1, 4 bands of predicted
-   value per signal and step, safe sides from the formula and the gate) on rollouts of the
-   forward-greedy policy *under the learned shield* (no margin), on other unfitted train
-   episodes, into ``results/predictors_learned_bounds.json``: the margin applied to the signals
-   themselves, so the imminence gate and the robustness read the same cautious prediction;
+4. **bounds**: per-signal conformal bounds (``calibrate_bounds``, delta 0.1, 8 bands of
+   predicted value per step) on the three distances the formula floors and the gate reads
+   (``ped_clearance``, ``front_ped_clearance``, ``min_clearance``; safe sides from the formula
+   and the gate), calibrated on rollouts of the forward-greedy policy *under the learned
+   shield* (no margin) on 200 other unfitted train episodes (cached in ``results/raw/``), into
+   ``results/predictors_learned_bounds.json``: the margin applied to the signals themselves,
+   so the imminence gate and the robustness read the same cautious prediction;
 5. **eval**: ``run_eval`` of crowdnav-greedy on ``val_unseen_300`` (5 episodes of each of the 60
    layouts): unshielded, shielded by the learned predictor with the margin, without it, with the
    signal bounds, and by the analytic predictor; then the learned shield with the margin but no
@@ -57,11 +59,14 @@ from evoplan_gym.formula_file import as_formula
 from evoplan_gym.policies import load_policy
 from evoplan_gym.predictors import (
     LearnedPredictor,
+    Rollout,
     SignalModel,
     calibrate_bounds,
     collect_rollouts,
+    load_rollouts,
     measure_prediction_error,
     safe_directions,
+    save_rollouts,
 )
 from evoplan_gym.predictors.cli import FitPredictorConfig, fit_from_config
 from evoplan_gym.wrappers import ShieldConfig
@@ -73,6 +78,9 @@ FORMULA = Path("configs/formulas/paper_scand.stl")  # pinned: not whatever SHIEL
 RESULTS = Path("results")
 CALIBRATION = RESULTS / "predictors_learned_calibration.json"
 BOUNDS = RESULTS / "predictors_learned_bounds.json"
+#: the distances the formula floors and the gate reads (ttc-like signals, capped at 10 s, have
+#: errors of seconds far from people, which bounded would veto every motion)
+BOUND_SIGNALS = ("ped_clearance", "front_ped_clearance", "min_clearance")
 HORIZON = 5
 SIGNALS = ("ped_clearance", "front_ped_clearance", "min_clearance", "speed")
 POLICY = "crowdnav-greedy"
@@ -200,6 +208,28 @@ def _unfitted(fitted: list[str], episodes: int, seed: int, skip: int = 0) -> lis
     return [{"seed": ref.index, "options": ref.options} for ref in stratified(pool, episodes, seed)]
 
 
+def _shielded_rollouts(
+    model_path: Path, fitted: list[str], episodes: int, skip: int
+) -> list[Rollout]:
+    """crowdnav-greedy under the learned shield (no margin) on unfitted train episodes, cached
+    in ``results/raw/`` by model hash (a rerun reuses them)."""
+    model = SignalModel.load(model_path)
+    cache = RESULTS / "raw" / f"predictors_learned_bounds_{_sha(model_path)[:12]}_{episodes}.npz"
+    if cache.exists():
+        return load_rollouts(cache, model.names)
+    env = gym.make("evoplan/CrowdNav-v0", config={"split": "train"})
+    shielded = wrap_shield(
+        LearnedPredictor(env, model), shield_spec(_learned_shield_file("none", _sha(model_path)))
+    )
+    runs = _unfitted(fitted, episodes, seed=2, skip=skip)
+    rollouts = collect_rollouts(
+        shielded, model.names, runs, policy=load_policy(POLICY, env), explore=0.0
+    )
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    save_rollouts(cache, rollouts, model.names)
+    return rollouts
+
+
 def bounds(
     model_path: Path,
     fitted: list[str],
@@ -207,33 +237,35 @@ def bounds(
     skip: int,
     delta: float,
     bands: int,
+    signals: list[str],
 ) -> dict[str, Any]:
-    """Per-signal bounds of the learned model, calibrated under its own shield (no margin)."""
+    """Per-signal bounds of the learned model on ``signals`` (their safe sides from the formula
+    and the gate), calibrated under its own shield (no margin)."""
     model = SignalModel.load(model_path)
-    env = gym.make("evoplan/CrowdNav-v0", config={"split": "train"})
-    shielded = wrap_shield(
-        LearnedPredictor(env, model), shield_spec(_learned_shield_file("none", _sha(model_path)))
-    )
     start = time.perf_counter()
-    runs = _unfitted(fitted, episodes, seed=2, skip=skip)
-    rollouts = collect_rollouts(
-        shielded, model.names, runs, policy=load_policy(POLICY, env), explore=0.0
-    )
+    rollouts = _shielded_rollouts(model_path, fitted, episodes, skip)
     gate = load_config(SHIELD, ShieldConfig).gate("default") or {}
-    direction = safe_directions(as_formula(FORMULA), gate=tuple(gate))
+    sides = safe_directions(as_formula(FORMULA), gate=tuple(gate))
+    missing = sorted(set(signals) - set(sides))
+    if missing:
+        raise SystemExit(f"--bound-signals {missing}: no safe side in {FORMULA} or the gate")
+    direction = {name: sides[name] for name in signals}
     calibrated = calibrate_bounds(model, rollouts, direction, delta=delta, bands=bands)
     calibrated.save(BOUNDS)
     k = model.horizon - 1
     return {
         "episodes": f"{episodes} unfitted train episodes (not the margin's), stratified over the "
         "layouts, crowdnav-greedy under the learned shield without margin",
+        "signals": signals,
         "samples": calibrated.samples,
         "delta": delta,
         "bands": bands,
         f"ped_clearance_k{k + 1}": {
             "edges": calibrated.edges["ped_clearance"][k],
             "quantiles": calibrated.quantiles["ped_clearance"][k],
-        },
+        }
+        if "ped_clearance" in direction
+        else None,
         "seconds": time.perf_counter() - start,
         "model": _sha(model_path),
         "sha256": _sha(BOUNDS),
@@ -285,7 +317,9 @@ def evaluate(model_path: Path, conditions: list[str]) -> dict[str, Any]:
             **base, policy=POLICY, shield=shield, model=str(model_path), bounds=bounded
         )
 
-    analytic = shield_spec(SHIELD, formula=str(FORMULA))
+    analytic = shield_spec(SHIELD)
+    if Path(analytic.formula_source).resolve() != FORMULA.resolve():  # SHIELD's default moved
+        analytic = shield_spec(SHIELD, formula=str(FORMULA))
     made: dict[str, Callable[[], Condition]] = {
         "off": lambda: Condition(**base, policy=POLICY),
         "analytic": lambda: Condition(**base, policy=POLICY, shield=analytic),
@@ -322,7 +356,13 @@ def main() -> None:
     parser.add_argument("--calibration-episodes", type=int, default=100)
     parser.add_argument("--delta", type=float, default=0.1)
     parser.add_argument("--bounds-episodes", type=int, default=200)
-    parser.add_argument("--bands", type=int, default=4)
+    parser.add_argument("--bands", type=int, default=8)
+    parser.add_argument(
+        "--bound-signals",
+        nargs="+",
+        default=list(BOUND_SIGNALS),
+        help="signals the bounds move to their unsafe side (the others stay raw)",
+    )
     parser.add_argument(
         "--conditions",
         nargs="+",
@@ -357,12 +397,15 @@ def main() -> None:
         }
         atomic_write(out, json.dumps(summary, indent=2) + "\n")
     wanted = any("bounds" in c for c in args.conditions)
-    if wanted and (
-        summary.get("bounds", {}).get("model") != _sha(model_path) or not BOUNDS.exists()
-    ):
+    made = summary.get("bounds", {})
+    settings = {"signals": args.bound_signals, "bands": args.bands, "delta": args.delta}
+    stale = made.get("model") != _sha(model_path) or any(
+        made.get(k) != v for k, v in settings.items()
+    )
+    if wanted and (stale or not BOUNDS.exists()):
         summary["bounds"] = bounds(
             model_path, fitted, args.bounds_episodes, args.calibration_episodes, args.delta,
-            args.bands,
+            args.bands, args.bound_signals,
         )  # fmt: skip
         atomic_write(out, json.dumps(summary, indent=2) + "\n")
     summary["ct"] = evaluate(model_path, args.conditions)
