@@ -310,9 +310,9 @@ def evaluate(model_path: Path, conditions: list[str]) -> dict[str, Any]:
     kinds = ["none", "margin"] + (["bounds"] if any("bounds" in c for c in conditions) else [])
     files = {kind: _learned_shield_file(kind, model_sha) for kind in kinds}
 
-    def learned(kind: str, **spec: Any) -> LearnedCondition:
-        shield = shield_spec(files[kind], **spec)
-        bounded = str(BOUNDS) if kind == "bounds" else None
+    def learned(variant: str, **spec: Any) -> LearnedCondition:
+        shield = shield_spec(files[variant], **spec)
+        bounded = str(BOUNDS) if variant == "bounds" else None
         return LearnedCondition(
             **base, policy=POLICY, shield=shield, model=str(model_path), bounds=bounded
         )
