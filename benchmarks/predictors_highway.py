@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 from pathlib import Path
 from typing import Any
@@ -68,6 +67,32 @@ def run_episode(arm: str, seed: int) -> dict[str, Any]:
     }
 
 
+def interleaved_timing(steps: int, seed: int = 0) -> dict[str, float]:
+    """A shield decision against a plain step, timed alternately on the same seeded episode, so
+    both see the same machine load: medians (ms) and their ratio."""
+    plain: gym.Env[Any, Any] = gym.make(ENV_ID)
+    shield = ShieldWrapper(
+        SnapshotPredictor(gym.make(ENV_ID), signals=highway_signals), FORMULA, horizon=HORIZON
+    )
+    faster = plain.unwrapped.action_type.actions_indexes["FASTER"]  # type: ignore[attr-defined]
+    plain.reset(seed=seed)
+    shield.reset(seed=seed)
+    decide_ms, step_ms = [], []
+    for _ in range(steps):
+        start = time.perf_counter()
+        shield.decide(faster)
+        decide_ms.append(1000 * (time.perf_counter() - start))
+        start = time.perf_counter()
+        _, _, terminated, truncated, _ = plain.step(faster)
+        step_ms.append(1000 * (time.perf_counter() - start))
+        if terminated or truncated:
+            plain.reset(seed=seed)
+        shield.step(faster)
+    decide, step = float(np.median(decide_ms)), float(np.median(step_ms))
+    return {"steps": steps, "decide_ms_median": decide, "step_ms_median": step,
+            "ratio": decide / step}  # fmt: skip
+
+
 def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Crash rate, mean speed, veto rate and step time of one arm's episodes."""
     steps = [ms for row in rows for ms in row["step_ms"]]
@@ -88,6 +113,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=30, help="seeds 0 .. N-1 (default 30)")
     parser.add_argument("--out", type=Path, default=Path("results/predictors_highway.json"))
     parser.add_argument("--raw", type=Path, default=Path("results/raw/predictors_highway.jsonl"))
+    parser.add_argument("--timing-steps", type=int, default=20, help="interleaved timing steps")
     args = parser.parse_args()
     args.raw.parent.mkdir(parents=True, exist_ok=True)
     done = {}
@@ -95,7 +121,6 @@ def main() -> None:
         for line in args.raw.read_text().splitlines():
             row = json.loads(line)
             done[(row["arm"], row["seed"])] = row
-    load_start = os.getloadavg()[0]
     todo = [(arm, s) for arm in ARMS for s in range(args.episodes) if (arm, s) not in done]
     with args.raw.open("a") as raw:
         for arm, seed in tqdm(todo, desc="episodes"):
@@ -116,9 +141,10 @@ def main() -> None:
         else None,
         "speed_vs_idle": shielded["mean_speed"] / idle["mean_speed"],
         "decision": ShieldWrapper.__init__.__kwdefaults__["decision"],
-        "load_average": {"start": load_start, "end": os.getloadavg()[0]},
+        "interleaved_timing": interleaved_timing(args.timing_steps),
         "note": "step_ms of the shielded arm is the whole decision: 5 actions x 5 predicted "
-        "steps on deep copies plus the real step",
+        "steps on deep copies plus the real step; the arms run one after another, so on a shared "
+        "machine their times may be at different loads",
     }
     atomic_write(args.out, json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
