@@ -88,11 +88,11 @@ def _driving_privileged(name: str, env: gym.Env[Any, Any], seed: int) -> Policy:
         expert = ExpertDriver(env)
         return CallablePolicy(4, lambda: expert(None, {}), moment=moment)
     lapse = LapseDriver(seed=seed)
-    episodes = [0]
 
     def reset() -> None:
-        lapse.reset(seed + episodes[0])  # a new draw of lapses per episode, seeded
-        episodes[0] += 1
+        # A new draw of lapses per episode, seeded by its route (reset runs after env.reset), so
+        # an episode's lapses do not depend on which episodes ran before it in this process.
+        lapse.reset(seed + base.route.route_id)
 
     def decide() -> int:
         return lapse(None, {"signals": signals.current()})

@@ -5,8 +5,10 @@
 The ego follows its route's lane centres under the exact keyword latch and P-controller
 (:mod:`~evoplan_gym.envs.driving.vehicles`); every other vehicle keeps its velocity (a straight
 line: a cut-in drifting into the ego's lane becomes the lead, a crossing car counts while it is
-on a route lane) but holds at a red stop line as the NPCs do; lights and walkers follow their
-exact schedules. The signals are the env's own (:mod:`~evoplan_gym.envs.driving.signals`), tick
+on a route lane) but holds at a red stop line as the NPCs do, and a follower (behind the ego on
+its route) stays behind it, as the NPCs' IDM keeps it: at constant velocity it would drive
+through a braking ego and become a lead at a negative gap, so braking would look unsafe. Lights
+and walkers follow their exact schedules. The signals are the env's own (:mod:`~evoplan_gym.envs.driving.signals`), tick
 by tick for all N plans at once, reduced as the env reduces them.
 """
 
@@ -44,7 +46,7 @@ def predict_signals(
     cfg, dt = env.config, env.dt
     ticks = horizon * cfg.decision_period
     times = np.cumsum(np.concatenate([[env.time], np.full(ticks, dt)]))[1:]
-    traffic = _traffic(env, env._others(), times - env.time)
+    traffic = _traffic(env, env._others(), times - env.time, env.progress)
     walkers = env.crosswalk.positions(times) if env.crosswalk is not None else None
     v = np.full(n, float(env.ego.speed))
     s = np.full(n, env.progress)
@@ -89,12 +91,14 @@ def _walker_distance(
 
 
 def _traffic(
-    env: DrivingEnv, others: list[Vehicle], elapsed: npt.NDArray[np.float64]
+    env: DrivingEnv, others: list[Vehicle], elapsed: npt.NDArray[np.float64], ego_s: float
 ) -> TrafficFrames:
     """``others`` seen from the route lanes after ``elapsed`` s (shape ``(ticks,)``, equal
     steps of ``dt``): at constant velocity, except that a vehicle approaching a red light (or
     a yellow it can stop for, as :class:`~evoplan_gym.envs.driving.lights.SignalAwareIDMVehicle`
-    decides) holds at its stop line until the light lets it go."""
+    decides) holds at its stop line until the light lets it go, and a follower (on the route
+    now, behind the ego's centre at route distance ``ego_s`` on every route lane it is on) is on
+    none of the route lanes ahead of the ego: it never becomes the lead."""
     positions = np.array([v.position for v in others], dtype=np.float64).reshape(-1, 2)
     directions = np.array([v.direction for v in others], dtype=np.float64).reshape(-1, 2)
     speeds = np.array([v.speed for v in others], dtype=np.float64)
@@ -104,9 +108,14 @@ def _traffic(
     if held is not None:
         index, held_travel, held_speed = held
         travel[:, index], moving[:, index] = held_travel, held_speed
-    return TrafficFrames.of_vehicles(
+    frames = TrafficFrames.of_vehicles(
         env.geometry, others, positions + travel[..., None] * directions, moving
     )
+    now = TrafficFrames.of_vehicles(env.geometry, others)
+    follower = now.on_lane.any(axis=1) & ~(now.on_lane & (now.route_s >= ego_s)).any(axis=1)
+    if follower.any():
+        frames.on_lane[:, follower, :] = False
+    return frames
 
 
 def _held_at_lights(

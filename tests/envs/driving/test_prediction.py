@@ -105,3 +105,22 @@ def test_a_lead_approaching_a_red_is_predicted_to_hold_at_its_stop_line():
     # The model holds the lead 0.5 m behind the line; IDM stops it there (0-1 m behind it).
     assert predicted.max() == pytest.approx(held, abs=1e-6)
     assert info["signals"]["lead_gap"] == pytest.approx(predicted[-1], abs=0.5)
+
+
+def test_a_follower_stays_behind_a_braking_ego():
+    """A faster car behind the ego: at constant velocity it would pass through the stopping ego
+    (and be a lead at a negative gap); the model keeps it behind, as the env's IDM does."""
+    env = DrivingEnv(config=EMPTY)
+    route = quiet_route(env.routes[0])
+    env.reset(seed=0, options={"route": route})
+    follower = env.add_vehicle(env.geometry.lanes[0], route.start_m - 14.0, 9.0)
+    plan = [E] * 5
+    predicted = env.predict_signals(np.array([plan]))
+    passes_at = 14.0 / (follower.speed - 0.0)  # s, at constant velocity past a stopped ego
+    assert passes_at < len(plan)  # so a constant-velocity follower would have come out ahead
+    for k, action in enumerate(plan):
+        _, _, terminated, _, info = env.step(action)
+        assert not terminated  # IDM stops the follower behind the ego
+        assert info["signals"]["lead_gap"] == predicted["lead_gap"][0, k] == 100.0
+    heading = np.array([np.cos(env.ego.heading), np.sin(env.ego.heading)])
+    assert np.dot(follower.position - env.ego.position, heading) < 0  # still behind
