@@ -92,6 +92,7 @@ from evoplan_gym.stl import (
 )
 
 __all__ = [
+    "Continuation",
     "Decision",
     "OnFault",
     "PriorFn",
@@ -114,6 +115,9 @@ PriorFn = Callable[[Any], npt.ArrayLike]
 Decision = Literal["clause", "min"]
 #: What a predictor fault does: execute ``safe_action`` and report it, or raise.
 OnFault = Literal["safe_action", "raise"]
+#: What each candidate plan does after its first step: ``hold`` the action, or take the env's
+#: ``safe`` action (a backup plan: "b now, and we can still stop after").
+Continuation = Literal["hold", "safe"]
 _IntArray = npt.NDArray[np.int64]
 _FloatArray = npt.NDArray[np.float64]
 
@@ -233,6 +237,7 @@ class ShieldConfig:
         :func:`~evoplan_gym.wrappers.calibration.calibrate_shield`), or the path of a saved
         calibration file (relative to the config file).
     :param on_fault: ``safe_action`` or ``raise`` on a predictor fault.
+    :param continuation: ``hold`` or ``safe``: what a candidate plan does after its first step.
     :param profiles: gate profile name -> imminence gate (signal -> threshold in its units), or
         ``null`` for no gate; :meth:`ShieldWrapper.from_config` picks one by name.
     """
@@ -246,6 +251,7 @@ class ShieldConfig:
     scales: dict[str, float] = field(default_factory=dict)
     margin: float | str = 0.0
     on_fault: OnFault = "safe_action"
+    continuation: Continuation = "hold"
     profiles: dict[str, dict[str, float] | None] = field(default_factory=lambda: {"default": None})
 
     def __post_init__(self) -> None:
@@ -442,8 +448,8 @@ def _pointwise(node: Formula, stacked: _FloatArray, names: tuple[str, ...]) -> _
 class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
     """Veto actions whose predicted K-step rollout violates ``formula``; substitute by MPC.
 
-    Every step, each action ``b`` of the space is held for ``horizon`` steps and its signals are
-    predicted in one batched :meth:`~evoplan_gym.predictor.SignalPredictor.predict_signals` call;
+    Every step, each action ``b`` of the space is held for ``horizon`` steps (or, with
+    ``continuation="safe"``, followed by the env's safe action) and its signals are predicted in one batched :meth:`~evoplan_gym.predictor.SignalPredictor.predict_signals` call;
     the robustness of every top-level clause of every rollout, taken at its first predicted tick,
     is one batched STL evaluation. Which clauses decide depends on ``decision`` (see the module
     docstring). The proposed action is vetoed when its robustness over those clauses, less
@@ -478,6 +484,12 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         predicted robustness is at least q; or the path of a calibration file.
     :param on_fault: ``"safe_action"`` (execute it, report ``info["shield"]["fault"]``) or
         ``"raise"`` (:class:`ShieldFault`).
+    :param continuation: ``"hold"`` (each candidate repeats its action for K steps) or
+        ``"safe"`` (its action, then ``safe_action`` for the other K - 1): a backup-plan
+        certificate, so an action is vetoed only when the safe action could no longer rescue
+        it. Where the action is a latched command (Driving's keywords), holding ACCELERATE for
+        K steps overshoots any speed limit and holding COAST runs any red light ahead, so every
+        forward keyword looks unsafe and the substitute (the most robust, the slowest) stalls.
     :raises TypeError: the env does not implement SignalPredictor, or its actions are not
         Discrete.
     :raises MissingSignalError: the formula names a signal the env does not provide.
@@ -501,6 +513,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         scales: Mapping[str, float] | None = None,
         margin: float | str | os.PathLike[str] = 0.0,
         on_fault: OnFault = "safe_action",
+        continuation: Continuation = "hold",
     ) -> None:
         super().__init__(env)
         self.predictor: SignalPredictor = find_signal_predictor(env)
@@ -527,7 +540,12 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             raise ValueError(
                 f"ShieldWrapper: on_fault must be 'safe_action' or 'raise', got {on_fault!r}"
             )
+        if continuation not in ("hold", "safe"):
+            raise ValueError(
+                f"ShieldWrapper: continuation must be 'hold' or 'safe', got {continuation!r}"
+            )
         self.alpha, self.epsilon = float(alpha), float(epsilon)
+        self.continuation: Continuation = continuation
         self.decision: Decision = decision
         self.on_fault: OnFault = on_fault
         self.imminence = self._check_imminence(imminence, available)
@@ -539,8 +557,11 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         self._scored = rescale(self.formula, self.scales) if self.scales else self.formula
         self._space = space
         self._actions: _IntArray = np.arange(space.n, dtype=np.int64) + int(space.start)
-        self._held: _IntArray = np.repeat(self._actions[:, None], self.horizon, axis=1)
         self._safe = _action_index(self.predictor.safe_action, space)
+        #: The candidate plans, one per action: held, or continued by the safe action.
+        self._held: _IntArray = np.repeat(self._actions[:, None], self.horizon, axis=1)
+        if continuation == "safe":
+            self._held[:, 1:] = self._actions[self._safe]
         self._names = tuple(sorted(self.formula.signals | set(self.imminence or ())))
         self._table = _ClauseTable(self._scored, self._names)
         self._all = np.ones(len(self.clauses), dtype=bool)
@@ -597,6 +618,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             "scales": config.scales,
             "margin": resolve(config.margin) if isinstance(config.margin, str) else config.margin,
             "on_fault": config.on_fault,
+            "continuation": config.continuation,
             "imminence": config.gate(profile),
         }
         for key in cls._unused_config_keys:
@@ -974,6 +996,7 @@ class StopOnVetoWrapper(ShieldWrapper[ObsType]):
         scales: Mapping[str, float] | None = None,
         margin: float | str | os.PathLike[str] = 0.0,
         on_fault: OnFault = "safe_action",
+        continuation: Continuation = "hold",
     ) -> None:
         super().__init__(
             env,
@@ -984,6 +1007,7 @@ class StopOnVetoWrapper(ShieldWrapper[ObsType]):
             scales=scales,
             margin=margin,
             on_fault=on_fault,
+            continuation=continuation,
         )
 
     _unused_config_keys: ClassVar[tuple[str, ...]] = ("alpha", "epsilon", "beam_width")
