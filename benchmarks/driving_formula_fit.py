@@ -11,9 +11,9 @@ Writes ``results/driving_formula_fit.json``.
 from __future__ import annotations
 
 from evoplan_gym.eval.report import write_json
+from evoplan_gym.formula_file import as_formula
 from evoplan_gym.mining.demonstrations import Demonstrations
 from evoplan_gym.mining.run import validation_rates
-from evoplan_gym.formula_file import as_formula
 
 CORPUS = "results/mining_demos/driving_eval.npz"
 FORMULAS = ("driving_rules", "driving_rules_strict", "driving_mined")

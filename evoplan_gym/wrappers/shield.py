@@ -449,8 +449,9 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
     """Veto actions whose predicted K-step rollout violates ``formula``; substitute by MPC.
 
     Every step, each action ``b`` of the space is held for ``horizon`` steps (or, with
-    ``continuation="safe"``, followed by the env's safe action) and its signals are predicted in one batched :meth:`~evoplan_gym.predictor.SignalPredictor.predict_signals` call;
-    the robustness of every top-level clause of every rollout, taken at its first predicted tick,
+    ``continuation="safe"``, followed by the env's safe action) and its signals are predicted in
+    one batched :meth:`~evoplan_gym.predictor.SignalPredictor.predict_signals` call; the
+    robustness of every top-level clause of every rollout, taken at its first predicted tick,
     is one batched STL evaluation. Which clauses decide depends on ``decision`` (see the module
     docstring). The proposed action is vetoed when its robustness over those clauses, less
     ``margin``, is negative and, with an ``imminence`` gate, some gate signal's predicted

@@ -8,8 +8,9 @@ line: a cut-in drifting into the ego's lane becomes the lead, a crossing car cou
 on a route lane) but holds at a red stop line as the NPCs do, and a follower (behind the ego on
 its route) stays behind it, as the NPCs' IDM keeps it: at constant velocity it would drive
 through a braking ego and become a lead at a negative gap, so braking would look unsafe. Lights
-and walkers follow their exact schedules. The signals are the env's own (:mod:`~evoplan_gym.envs.driving.signals`), tick
-by tick for all N plans at once, reduced as the env reduces them.
+and walkers follow their exact schedules. The signals are the env's own
+(:mod:`~evoplan_gym.envs.driving.signals`), tick by tick for all N plans at once, reduced as the
+env reduces them.
 """
 
 from __future__ import annotations
