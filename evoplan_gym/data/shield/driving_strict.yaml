@@ -1,5 +1,7 @@
 # ShieldWrapper settings for evoplan/Driving-v0 with the strict rules formula (never inside 1 m of
-# a red line; measured to stall routes, see the README), read by ShieldWrapper.from_config.
+# a red line) and held plans (continuation: hold, the default): measured to stall routes, see the
+# README. driving.yaml is the same formula with continuation: safe, which does not stall.
+# Read by ShieldWrapper.from_config.
 formula: ../formulas/driving_rules_strict.stl   # the strict rules (red_stop_margin, scales)
 horizon: 5          # K, predicted decisions per candidate (5 s ahead)
 alpha: 0.0          # policy-prior weight (the lapse driver exposes keyword probabilities)
