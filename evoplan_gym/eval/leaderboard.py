@@ -32,7 +32,7 @@ from typing import Any
 from evoplan_gym.atomic_io import atomic_write
 from evoplan_gym.envs.driving.scoring import INFRACTIONS
 from evoplan_gym.eval.records import file_sha256, read_records
-from evoplan_gym.eval.report import Run, _ci, common_episodes, compare_runs
+from evoplan_gym.eval.report import Run, common_episodes, compare_runs, format_ci
 
 __all__ = [
     "FIELDS",
@@ -259,7 +259,7 @@ def _delta(key: str) -> Column:
     return Column(
         f"Δ{key[1:].replace('_agent', '-agent')} pp [95% CI]",
         value,
-        lambda row: _ci(row["deltas"] and row["deltas"][key]),
+        lambda row: format_ci(row["deltas"] and row["deltas"][key]),
     )
 
 

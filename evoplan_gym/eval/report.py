@@ -29,6 +29,7 @@ __all__ = [
     "Run",
     "common_episodes",
     "compare_runs",
+    "format_ci",
     "format_markdown",
     "format_text",
     "load_runs",
@@ -129,7 +130,9 @@ def compare_runs(runs: Sequence[Run]) -> dict[str, Any]:
     return {"env_id": env_id, "runs": plain(rows)}
 
 
-def _ci(delta: Mapping[str, Any] | None) -> str:
+def format_ci(delta: Mapping[str, Any] | None) -> str:
+    """A paired difference (a ``deltas`` entry of :func:`compare_runs`) as the tables print it,
+    ``+16.5 [+14.1, +18.8]``, with `` ns`` when its 95% CI contains 0; ``-`` for none."""
     if delta is None:
         return "-"
     mark = "" if delta["significant"] else " ns"
@@ -154,9 +157,9 @@ def _crowdnav_rows(table: Mapping[str, Any]) -> tuple[list[str], list[list[str]]
                 f"{s['CT_pct']:.1f}",
                 f"{s['CT_agent_pct']:.1f}",
                 f"{s['veto_rate_pct']:.1f}",
-                _ci(d and d["dSR"]),
-                _ci(d and d["dCT"]),
-                _ci(d and d["dCT_agent"]),
+                format_ci(d and d["dSR"]),
+                format_ci(d and d["dCT"]),
+                format_ci(d and d["dCT_agent"]),
                 "-" if d is None else _cut(d["CT_cut"]),
                 "-" if d is None else _cut(d["CT_agent_cut"]),
                 run["control"] or "-",

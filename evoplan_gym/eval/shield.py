@@ -17,6 +17,7 @@ from typing import Any, Literal
 import gymnasium as gym
 
 from evoplan_gym.config import ConfigError, load_config
+from evoplan_gym.data import DATA_DIR
 from evoplan_gym.eval.records import file_sha256
 from evoplan_gym.formula_file import as_formula, formula_hash
 from evoplan_gym.wrappers import ShieldConfig, ShieldWrapper, StopOnVetoWrapper
@@ -30,8 +31,12 @@ class ShieldSpec:
     """A condition's shield, fully resolved.
 
     :param kind: ``"mpc"`` (ShieldWrapper) or ``"stop"`` (StopOnVetoWrapper).
-    :param formula: the formula's canonical text; ``formula_source`` is where it came from
-        (``formula_override`` is set when ``--formula`` replaced the file's).
+    :param config: the shield file, or a shipped config's name (also when it was reached
+        through a path into the package's data), so records do not depend on where the package
+        is installed and a run resumes from any checkout.
+    :param formula: the formula's canonical text; ``formula_source`` is where it came from, a
+        shipped formula by name (``formula_override`` is set when ``--formula`` replaced the
+        file's).
     :param imminence: the gate of ``profile`` (``None``: veto every predicted violation).
     :param alpha: the policy-prior weight (``None`` for ``stop``, which has no prior).
     """
@@ -81,10 +86,10 @@ def shield_spec(
         raise ValueError("--alpha weighs the MPC substitute; --shield-baseline stop has none")
     return ShieldSpec(
         kind=kind,
-        config=path,
+        config=_shipped_name(path, "shield", ".yaml"),
         config_sha256=file_sha256(path),
         profile=profile,
-        formula_source=source,
+        formula_source=_shipped_name(source, "formulas", ".stl"),
         formula_override=formula is not None,
         formula=str(parsed),
         formula_sha256=formula_hash(parsed),
@@ -94,6 +99,17 @@ def shield_spec(
         beam_width=None if kind == "stop" else settings.beam_width,
         imminence=gate,
     )
+
+
+def _shipped_name(source: str, kind: str, suffix: str) -> str:
+    """``source``'s shipped name if it is a file of the package's ``kind`` data, else itself."""
+    try:
+        path = Path(source).resolve()
+    except (OSError, ValueError):
+        return source
+    if path.suffix == suffix and path.parent == (DATA_DIR / kind).resolve() and path.is_file():
+        return path.stem
+    return source
 
 
 def wrap_shield(env: gym.Env[Any, Any], spec: ShieldSpec) -> ShieldWrapper[Any]:

@@ -92,6 +92,7 @@ def test_demo_from_another_folder_writes_its_files(tmp_path: Path) -> None:
     assert [r["episode_id"] for r in off] == [r["episode_id"] for r in on]
     assert len({r["stratum"] for r in off}) == 2  # two layouts
     assert on[0]["condition"]["shield"]["formula_source"] == "crowdnav_mined_delta05"
+    assert on[0]["condition"]["shield"]["config"] == "crowdnav"  # not this machine's path
     rows = result.table["runs"]
     assert [row["label"] for row in rows] == ["shield off", "shield on"]
     assert result.near_miss == pick_near_miss(off, on)

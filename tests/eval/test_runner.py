@@ -86,6 +86,22 @@ def test_a_shipped_shield_by_name_is_its_repo_file() -> None:
     assert named is not None and pathed is not None and stopped is not None
     assert named.config_sha256 == pathed.config_sha256 == stopped.config_sha256
     assert named.formula_sha256 == pathed.formula_sha256 and stopped.kind == "stop"
+    # Recorded by name, not by where the package sits, so a run resumes from any checkout.
+    assert named.config == pathed.config == stopped.config == "crowdnav"
+    assert named.formula_source == pathed.formula_source == "crowdnav_mined_delta05"
+
+
+def test_a_users_shield_file_is_recorded_by_its_path(tmp_path: Path) -> None:
+    mine = tmp_path / "mine.yaml"
+    mine.write_text(
+        Path(SHIELD)
+        .read_text()
+        .replace("../formulas/", str(Path(SHIELD).parent.parent / "formulas") + "/")
+    )
+    config = EvalConfig(env="crowdnav", policy="crowdnav-greedy", out=Path("x"), shield=mine)
+    spec = condition_from_config(config).shield
+    assert spec is not None and spec.config == str(mine)
+    assert spec.formula_source == "crowdnav_mined_delta05"  # the formula it names is shipped
 
 
 def test_two_workers_write_the_same_records_as_one(tmp_path: Path) -> None:

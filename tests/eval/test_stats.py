@@ -153,3 +153,12 @@ def test_driving_summary_columns() -> None:
 def test_relative_change() -> None:
     assert relative_change(5.2, 30.1) == pytest.approx(-0.8272, abs=1e-4)  # the paper's MLP CT
     assert relative_change(3.0, 0.0) is None
+
+
+def test_format_ci_prints_the_hand_computed_interval() -> None:
+    from evoplan_gym.eval.report import format_ci
+
+    # -10 pp +- 1.96 sqrt(19) = [-18.5, -1.5]; b = c gives 0 with "ns".
+    assert format_ci(mcnemar_delta(*_pairs(40, 5, 15, 40)).as_dict()) == "-10.0 [-18.5, -1.5]"
+    assert format_ci(mcnemar_delta(*_pairs(10, 7, 7, 76)).as_dict()).endswith(" ns")
+    assert format_ci(None) == "-"

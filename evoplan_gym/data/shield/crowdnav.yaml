@@ -1,6 +1,6 @@
 # ShieldWrapper settings for evoplan/CrowdNav-v0 (the paper's appendix "Shield mechanism"),
 # read strictly by ShieldWrapper.from_config(env, "configs/shield/crowdnav.yaml", profile=...).
-formula: ../formulas/paper_scand.stl   # relative to this file
+formula: ../formulas/crowdnav_mined_delta05.stl   # relative to this file: mined from the expert
 horizon: 5          # K, predicted steps per candidate (0.25 s each: 1.25 s ahead)
 alpha: 0.0          # policy-prior weight; the paper uses 0.05 for a recurrent policy (PointNav)
 beam_width: null    # null: single-step MPC; 4 to search action sequences
@@ -8,8 +8,9 @@ decision: clause    # unavoidable clauses (a wall inside a floor) do not mask av
 on_fault: safe_action
 # Imminence gates: veto only when some gate signal's minimum over the K predicted ticks is
 # below its threshold (m, surface to surface). A gate changes decisions only below the floors
-# the formula itself puts on those signals (paper_scand: clearances >= ~0.5 m); above them,
-# every predicted violation is already "imminent" and the gate is the same as none.
+# the formula itself puts on those signals; above them, every predicted violation of those
+# floors is already "imminent", and the gate only holds back vetoes of the other clauses
+# (accel, jerk, approach rate) until something is that close.
 profiles:
   default:          # veto a predicted violation only when a person or obstacle is this close
     min_clearance: 0.3
