@@ -215,12 +215,17 @@ def _summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return summary
 
 
-def _tasks(experiment: str, episodes: int) -> Iterator[Task]:
+def _tasks(
+    experiment: str,
+    episodes: int,
+    formulas: tuple[str, ...] = tuple(FORMULAS),
+    rules: tuple[str, ...] = ("min", "clause"),
+) -> Iterator[Task]:
     for i in range(episodes):
         if experiment == "effect":
             yield ("forward_biased", "", "off", "none", i, 20)
-            for formula in FORMULAS:
-                for rule in ("min", "clause"):
+            for formula in formulas:
+                for rule in rules:
                     yield ("forward_biased", formula, rule, "none", i, 20)
         elif experiment == "gates":
             for gate in ("none", "former", "default"):
@@ -250,8 +255,14 @@ def _print(summary: list[dict[str, Any]]) -> None:
     print("coll* = collisions whose cause is not human_into_static")
 
 
-def run_episodes(experiment: str, episodes: int) -> None:
-    """Run (or resume) an episode experiment and write its results file."""
+def run_episodes(
+    experiment: str,
+    episodes: int,
+    formulas: tuple[str, ...] = tuple(FORMULAS),
+    rules: tuple[str, ...] = ("min", "clause"),
+) -> None:
+    """Run (or resume) an episode experiment and write its results file (``effect``: only the
+    ``formulas`` and ``rules`` named, beside shield off)."""
     picks = stratified("val_unseen", episodes)
     checkpoint = Path(f"results/raw/shield_{experiment}.jsonl")
     checkpoint.parent.mkdir(parents=True, exist_ok=True)
@@ -260,19 +271,22 @@ def run_episodes(experiment: str, episodes: int) -> None:
         for line in checkpoint.read_text(encoding="utf-8").splitlines():
             row = json.loads(line)
             done[tuple(row.pop("task"))] = row  # type: ignore[arg-type]
-    tasks = [task for task in _tasks(experiment, episodes) if task not in done]
+    tasks = [task for task in _tasks(experiment, episodes, formulas, rules) if task not in done]
     with checkpoint.open("a", encoding="utf-8") as log:
         for task in tqdm(tasks, desc=experiment, unit="ep"):
             row = run_episode(task, picks[task[4]])
             done[task] = row
             log.write(json.dumps({"task": list(task), **row}) + "\n")
             log.flush()
-    rows = [done[task] for task in _tasks(experiment, episodes)]
+    rows = [done[task] for task in _tasks(experiment, episodes, formulas, rules)]
     summary = _summarise(rows)
     layouts = {load_split("val_unseen")[episode_id].layout_id for episode_id in picks}
+    command = f"python benchmarks/shield_effect.py {experiment} --episodes {episodes}"
+    if experiment == "effect" and (formulas, rules) != (tuple(FORMULAS), ("min", "clause")):
+        command += f" --formulas {' '.join(formulas)} --rules {' '.join(rules)}"
     result = {
         "experiment": experiment,
-        "command": f"python benchmarks/shield_effect.py {experiment} --episodes {episodes}",
+        "command": command,
         "episodes": episodes,
         "layouts": len(layouts),
         "formulas": FORMULAS,
@@ -355,11 +369,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("experiment", choices=["effect", "gates", "paired", "margin"])
     parser.add_argument("--episodes", type=int, default=120, help="episodes across all layouts")
+    parser.add_argument(
+        "--formulas", nargs="+", choices=list(FORMULAS), default=list(FORMULAS), help="effect only"
+    )
+    parser.add_argument(
+        "--rules",
+        nargs="+",
+        choices=["min", "clause"],
+        default=["min", "clause"],
+        help="effect only",
+    )
     args = parser.parse_args()
     if args.experiment == "margin":
         run_margin(args.episodes)
     else:
-        run_episodes(args.experiment, args.episodes)
+        run_episodes(args.experiment, args.episodes, tuple(args.formulas), tuple(args.rules))
 
 
 if __name__ == "__main__":

@@ -101,6 +101,7 @@ def _eval(args: argparse.Namespace) -> int:
 
 def _compare(args: argparse.Namespace) -> int:
     from evoplan_gym.atomic_io import atomic_write
+    from evoplan_gym.eval.paper import paper_markdown, paper_rows
     from evoplan_gym.eval.report import (
         common_episodes,
         compare_runs,
@@ -113,12 +114,16 @@ def _compare(args: argparse.Namespace) -> int:
     runs, dropped = common_episodes(load_runs(args.runs, args.labels))
     table = compare_runs(runs)
     labels = [] if args.labels is None else ["--labels", *args.labels]
-    table["command"] = " ".join(["evoplan compare", *map(str, args.runs), *labels])
+    paper = ["--paper"] if args.paper else []
+    table["command"] = " ".join(["evoplan compare", *map(str, args.runs), *labels, *paper])
+    quoted = paper_markdown(table["env_id"]) if args.paper else ""
+    if args.paper:
+        table["paper"] = paper_rows(table["env_id"])
     cut = ", ".join(f"{label} -{k}" for label, k in dropped.items() if k)
     print(f"{len(runs[0].records)} episodes common to all runs" + (f" ({cut})" if cut else ""))
-    print(format_text(table))
+    print(format_text(table) + (f"\n\n{quoted}" if quoted else ""))
     if args.markdown is not None:
-        atomic_write(args.markdown, format_markdown(table))
+        atomic_write(args.markdown, format_markdown(table) + (f"\n{quoted}" if quoted else ""))
     if args.json is not None:
         write_json(table, args.json)
     if args.figure is not None:
@@ -278,6 +283,11 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     cmp.add_argument("--markdown", type=Path, metavar="MD", help="also write Markdown tables")
     cmp.add_argument("--json", type=Path, metavar="JSON", help="also write the numbers as JSON")
     cmp.add_argument("--figure", type=Path, metavar="PNG", help="also draw the comparison")
+    cmp.add_argument(
+        "--paper",
+        action="store_true",
+        help="add the paper's rows for this benchmark (HA-VLN-CE, Bench2Drive), marked quoted",
+    )
     cmp.set_defaults(run=_compare)
 
     board = groups.add_parser(
@@ -321,8 +331,8 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
             "vetoed near miss (off and on side by side) under --out. Rerunning resumes."
         ),
         epilog=(
-            f"The default formula is {DEFAULTS['formula']} (hand-written pedestrian rules); the "
-            "mined crowdnav_mined vetoes nothing yet. Exit status: 0 done, 2 bad input, "
+            f"The default formula is {DEFAULTS['formula']} (mined from the expert's "
+            "demonstrations at delta 0.05). Exit status: 0 done, 2 bad input, "
             "130 interrupted (rerun to resume)."
         ),
     )

@@ -95,6 +95,14 @@ def test_compare_prints_and_writes_the_paired_table(
     assert stop_row["control"] is None and table["runs"][1]["control"] == "stop"
     assert "| run | n | SR% |" in md.read_text()
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # --paper adds the paper's HA-VLN-CE rows, marked as quoted, as its tables print them.
+    assert main([*argv, "--paper"]) == EXIT_OK
+    quoted = md.read_text()
+    assert "the paper (quoted, not measured here" in quoted
+    assert "| PointNav (DD-PPO) | on, alpha 0.05 | 57.6 | 18.5 | -1.1 [-2.9, +0.7] ns |" in quoted
+    assert "| -19.6 [-22.0, -17.2] | -51% | 241 → 44 (-82%) | 455 → 297 (-35%) |" in quoted
+    assert "209 → 14 (-93%)" in quoted and "+0.6 [-0.7, +2.0] ns" in quoted
+    assert json.loads(js.read_text())["paper"]["quoted"] is True
     runs, dropped = common_episodes(load_runs([off, off], ["a", "b"]))
     twin = compare_runs(runs)["runs"][1]["deltas"]
     assert twin["dSR"]["delta_pp"] == 0 and dropped == {"a": 0, "b": 0}
