@@ -873,6 +873,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             plans = np.concatenate([plans, beam])
             per_clause = np.concatenate([per_clause, beam_clauses], axis=1)
         rho, keys = self._keys(per_clause, view)
+        keys += _leximin(per_clause, view)
         if self.alpha > 0:
             prior = prior_bonus(self._probabilities(proposed), self.alpha, self.epsilon)
             keys[0] = keys[0] + prior[plans[:, 0] - int(self._space.start)]
@@ -897,6 +898,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             )
             per_clause, _ = self._predict(plans)
             _, keys = self._keys(per_clause, view)
+            keys += _leximin(per_clause, view)
             keep = np.lexsort([-key for key in reversed(keys)])[: self.beam_width]
             prefixes, per_clause = plans[keep], per_clause[:, keep]
         return prefixes, per_clause
@@ -932,6 +934,15 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
                 vetoes=self._vetoes, veto_rate=self._vetoes / self._steps, faults=self._faults
             )
         return obs, reward, terminated, truncated, {**info, "shield": report}
+
+
+def _leximin(per_clause: _FloatArray, view: _View) -> list[_FloatArray]:
+    """Tie-breaks after the decision's keys: the enforced clauses' robustness in increasing
+    order from the second-worst on (leximin), so candidates tied on their worst clause (a clause
+    every candidate meets exactly, such as ``lat_accel <= 0`` while going straight) are ranked
+    by the next one instead of by their order in the action space."""
+    rows = per_clause if view.rule == "min" else per_clause[view.avoidable]
+    return list(np.sort(rows, axis=0)[1:])
 
 
 def _lexicographic_argmax(keys: list[_FloatArray]) -> int:

@@ -105,8 +105,9 @@ def test_the_gate_defaults_change_decisions_on_crowdnav() -> None:
     """The ``default`` profile sits below the paper formula's clearance floors, so it lets
     predicted violations far from anything through; no gate vetoes them."""
     env = gym.make("evoplan/CrowdNav-v0", config={"split": "val_unseen", "num_humans": 20})
-    gated = ShieldWrapper.from_config(env, CONFIGS / "crowdnav.yaml")
-    strict = ShieldWrapper.from_config(env, CONFIGS / "crowdnav.yaml", profile="strict")
+    paper = {"formula": "paper_scand"}  # the shipped config's own formula is the mined one
+    gated = ShieldWrapper.from_config(env, CONFIGS / "crowdnav.yaml", **paper)
+    strict = ShieldWrapper.from_config(env, CONFIGS / "crowdnav.yaml", profile="strict", **paper)
     gated.reset(seed=0, options={"episode_id": "val_unseen-00042"})
     rng = np.random.default_rng(0)
     differ = 0

@@ -427,3 +427,15 @@ def test_a_larger_margin_never_vetoes_less(
     assert (
         _decide(with_wall, proposed, margin=low)[0] <= _decide(with_wall, proposed, margin=high)[0]
     )
+
+
+@pytest.mark.parametrize("decision", ["clause", "min"])
+def test_candidates_tied_on_the_worst_clause_are_ranked_by_the_next(decision: str) -> None:
+    # Clause 0 is met exactly (0) by every candidate but the vetoed one, as `lat_accel <= 0`
+    # is while going straight; clause 1 separates them: action 2 keeps the most margin on it,
+    # so it is the substitute, not action 0 (the first in the action space).
+    table = np.array([[0.0, 0.2], [-1.0, 0.5], [0.0, 0.9], [0.0, 0.4]])
+    assert _decide(table, 1, decision=decision) == (True, 2)
+    # A strict difference on the worst clause still decides first (leximin only breaks ties).
+    table[3] = [0.05, 0.1]
+    assert _decide(table, 1, decision=decision) == (True, 3)
