@@ -44,7 +44,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -79,7 +79,14 @@ from evoplan_gym.planner.solve import solve_problem
 from evoplan_gym.stl import Always, Atom, Formula, clause_robustness, conjuncts
 from evoplan_gym.wrappers.shield import ShieldWrapper
 
-__all__ = ["DEFAULT_FORMULA", "ExecutionLoop", "LoopConfig", "MissionReport", "clearance_floor"]
+__all__ = [
+    "DEFAULT_FORMULA",
+    "ExecutionLoop",
+    "LoopConfig",
+    "MissionReport",
+    "clearance_floor",
+    "plan_metres",
+]
 
 #: The hand-written clearance formula the loop checks by default (see the module docstring),
 #: a shipped formula found by name (package data).
@@ -96,6 +103,7 @@ class LoopConfig:
     walker_horizon_s: float = 3.0  # s, how far ahead walkers are predicted (constant velocity)
     max_wait_s: float = 6.0  # s, longest wait for the way to clear before an action is rejected
     fact_ttl_s: float = 30.0  # s of simulated time a failure fact holds
+    passing_ttl_s: float = 6.0  # s it holds when only people walking caused it
     max_replans: int = 40
     max_time_s: float = 600.0  # s of simulated time before the mission is given up
     shield_horizon: int = 8  # steps the shield looks ahead (2 s: braking takes 1.4 s)
@@ -103,15 +111,30 @@ class LoopConfig:
     # clearance floor (a known limit of ShieldWrapper), which is when a worker walks into a robot
     shield_decision: Literal["clause", "min"] = "min"
     monitor_hold_s: float = 2.0  # s the online monitor may hold the robot at a time
+    off_route_m: float = 1.0  # m off its route at which a move is grounded again from there
+    stuck_m: float = 0.1  # m a move must cover in stuck_s, else it is grounded again
+    stuck_s: float = 8.0
+    max_reroutes: int = 3  # groundings again of one action before it fails
     planner_time_limit_s: float = 10.0
     seed: int = 0  # the planner's seed
 
     def __post_init__(self) -> None:
-        for name in ("aisle_half_width", "walker_horizon_s", "fact_ttl_s", "max_time_s"):
+        for name in (
+            "aisle_half_width",
+            "walker_horizon_s",
+            "fact_ttl_s",
+            "passing_ttl_s",
+            "max_time_s",
+            "off_route_m",
+            "stuck_m",
+            "stuck_s",
+        ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"LoopConfig.{name} must be > 0, got {getattr(self, name)}")
-        if self.max_wait_s < 0 or self.monitor_hold_s < 0 or self.max_replans < 0:
-            raise ValueError("LoopConfig: max_wait_s, monitor_hold_s and max_replans must be >= 0")
+        if min(self.max_wait_s, self.monitor_hold_s, self.max_replans, self.max_reroutes) < 0:
+            raise ValueError(
+                "LoopConfig: max_wait_s, monitor_hold_s, max_replans and max_reroutes must be >= 0"
+            )
 
 
 def clearance_floor(formula: Formula) -> float:
@@ -234,6 +257,8 @@ class ExecutionLoop:
         self.holds = 0
         self.plan_wall = 0.0
         self.ended: tuple[bool, str] | None = None  # (terminated by the env, why) once over
+        self._escape: int | None = None  # the turn that replaces a vetoed one (_escape_turn)
+        self._vetoed: int | None = None  # the action the shield vetoed on the latest step
         remaining: list[PlanStep] = []
         reason = ""
         try:
@@ -248,6 +273,7 @@ class ExecutionLoop:
     def _mission(self, remaining: list[PlanStep]) -> str:
         config = self.config
         plan = self._plan()
+        rerouted = 0  # times the action in hand was grounded again from where the robot was
         while True:
             if self.ended is not None:
                 return self.ended[1]
@@ -268,13 +294,16 @@ class ExecutionLoop:
             last = len(plan) == 1
             motion, facts, rho = self._ground(step, last)
             if motion is None:
+                passing = self._passing(step, last)
                 for fact in facts:
-                    self._add_fact(fact)
-                self._record("reject", action=str(step), rho=_finite(rho), facts=facts)
+                    self._add_fact(fact, passing)
+                self._record(
+                    "reject", action=str(step), rho=_finite(rho), facts=facts, passing=passing
+                )
                 if self.replans >= config.max_replans:
                     return f"replan limit {config.max_replans} reached"
                 self.replans += 1
-                plan = self._plan()
+                plan = self._replan(plan, facts, passing)
                 continue
             self._record(
                 "dispatch",
@@ -283,20 +312,27 @@ class ExecutionLoop:
                 wait_s=motion.wait_steps * self.env.limits.step_s,
                 planned_steps=len(motion.actions),
             )
-            done, facts = self._execute(step, motion)
-            if done:
+            outcome, facts = self._execute(step, motion, rerouted)
+            if outcome == "done":
                 self._commit(step)
                 plan = plan[1:]
                 remaining[:] = plan
+                rerouted = 0
                 continue
+            if outcome == "off-route" and self.ended is None:
+                rerouted += 1
+                self._record("reroute", action=str(step), count=rerouted)
+                continue
+            rerouted = 0
             if self.ended is None:
+                passing = self._passing(step, last)
                 for fact in facts:
-                    self._add_fact(fact)
-                self._record("abort", action=str(step), facts=facts)
+                    self._add_fact(fact, passing)
+                self._record("abort", action=str(step), facts=facts, passing=passing)
                 if self.replans >= config.max_replans:
                     return f"replan limit {config.max_replans} reached"
                 self.replans += 1
-                plan = self._plan()
+                plan = self._replan(plan, facts, passing)
 
     # ------------------------------------------------------------------ planning
     def _expire(self) -> None:
@@ -305,12 +341,40 @@ class ExecutionLoop:
                 del self.facts[fact]
                 self._record("expire", fact=fact)
 
-    def _add_fact(self, fact: str) -> None:
-        """Hold ``fact`` for ``fact_ttl_s`` doubled for each earlier time it was added: a
+    def _add_fact(self, fact: str, passing: bool) -> None:
+        """Hold ``fact`` for ``passing_ttl_s`` (a passing walker caused it) or ``fact_ttl_s``
+        (people standing still, or no route), doubled for each earlier time it was added: a
         blockage met again is trusted longer, so alternating detours cannot cycle forever."""
         seen = self.added.count(fact)
-        self.facts[fact] = self.now + self.config.fact_ttl_s * 2.0**seen
+        ttl = self.config.passing_ttl_s if passing else self.config.fact_ttl_s
+        self.facts[fact] = self.now + ttl * 2.0**seen
         self.added.append(fact)
+
+    def _passing(self, step: PlanStep, last: bool) -> bool:
+        """Whether ``step`` failed only because of people walking: grounded against the people
+        standing still alone (no wait), it is admissible."""
+        return self._ground(step, last, walkers=False)[0] is not None
+
+    def _replan(self, old: list[PlanStep], facts: list[str], passing: bool) -> list[PlanStep] | str:
+        """The next plan after ``facts`` were added. A passing walker's facts soon expire: when
+        the detour the planner finds is longer (in metres at cruise speed) than the plan it
+        replaces plus the wait for them to expire, the robot waits (STOP) and plans again."""
+        plan = self._plan()
+        if not passing or isinstance(plan, str):
+            return plan
+        until = max(self.facts[f] for f in facts)
+        speed = self.env.limits.cruise_speed
+        detour = (plan_metres(plan) - plan_metres(old)) / speed
+        if detour > until - self.now:
+            self._record(
+                "wait",
+                reason=f"the detour is {detour:.1f} s longer; waiting for the walker to pass",
+                until=round(until, 3),
+                facts=sorted(self.facts),
+            )
+            self._hold_until(until)
+            plan = self._plan()
+        return plan
 
     def _plan(self) -> list[PlanStep] | str:
         """A plan from the committed state under the facts in force, or why there is none."""
@@ -390,17 +454,23 @@ class ExecutionLoop:
         )
         return global_route(navgrid(), start, goal, region)
 
-    def _ground(self, step: PlanStep, last: bool) -> tuple[MotionPlan | None, list[str], float]:
-        """The admissible motion of ``step``, or the failure facts that say why there is none."""
+    def _ground(
+        self, step: PlanStep, last: bool, *, walkers: bool = True
+    ) -> tuple[MotionPlan | None, list[str], float]:
+        """The admissible motion of ``step``, or the failure facts that say why there is none
+        (``walkers=False``: checked against the people standing still only, no wait)."""
         here = self.env.robot_position()
         if step.action == "move":
             _, a, b = step.args
             pa, pb = np.array(WAYPOINTS[a]), np.array(WAYPOINTS[b])
-            route = self._route([(here, pa), (pa, pb)], here, pb)
+            # a robot put off its route mid-edge may rejoin the aisle where it stands
+            edge = pb - pa
+            on_edge = pa + float(np.clip((here - pa) @ edge / (edge @ edge), 0.0, 1.0)) * edge
+            route = self._route([(here, pa), (here, on_edge), (pa, pb)], here, pb)
             blocked = [f"(route-blocked {a} {b})", f"(route-blocked {b} {a})"]
             if route is None:
                 return None, blocked, -math.inf
-            motion, rho = self._check([Leg(route, stop=last)])
+            motion, rho = self._check([Leg(route, stop=last)], walkers)
             return motion, ([] if motion else blocked), rho
         station = STATIONS[step.args[2]]
         wp = np.array(WAYPOINTS[station.waypoint])
@@ -412,19 +482,19 @@ class ExecutionLoop:
             if approach is None or back is None:
                 continue
             legs = [Leg(approach, stop=True, dwell_steps=2), Leg(back, stop=last)]
-            motion, rho = self._check(legs)
+            motion, rho = self._check(legs, walkers)
             best = max(best, rho)
             if motion is not None:
                 return motion, [], rho
         return None, [f"(no-safe-approach {ROBOT} {station.name})"], best
 
-    def _check(self, legs: list[Leg]) -> tuple[MotionPlan | None, float]:
+    def _check(self, legs: list[Leg], walkers: bool = True) -> tuple[MotionPlan | None, float]:
         return ground_legs(
             self.env,
             legs,
             self.formula,
-            walker_horizon_s=self.config.walker_horizon_s,
-            max_wait_s=self.config.max_wait_s,
+            walker_horizon_s=self.config.walker_horizon_s if walkers else 0.0,
+            max_wait_s=self.config.max_wait_s if walkers else 0.0,
             rho_now=self._tick_rho(),
         )
 
@@ -437,6 +507,7 @@ class ExecutionLoop:
             self._record("collision", cause=info["collision_cause"])
         self.measured_rho = min(self.measured_rho, self._tick_rho())
         self.vetoes += bool(info["shield"]["vetoed"])
+        self._vetoed = int(action) if info["shield"]["vetoed"] else None
         if self.on_frame is not None and self.env.steps % self.frame_every == 0:
             frame = self.env.render()
             if frame is not None:
@@ -459,11 +530,20 @@ class ExecutionLoop:
         while self.now < until and self.ended is None and self.now < self.config.max_time_s:
             self._step(int(Action.STOP))
 
-    def _execute(self, step: PlanStep, motion: MotionPlan) -> tuple[bool, list[str]]:
-        """Track ``motion``'s legs closed-loop through the shield; ``(finished, facts)``."""
-        env = self.env
+    def _execute(
+        self, step: PlanStep, motion: MotionPlan, rerouted: int = 0
+    ) -> tuple[Literal["done", "failed", "off-route"], list[str]]:
+        """Track ``motion``'s legs closed-loop through the shield; the outcome and, when it
+        failed, the failure facts. A move whose robot ends up more than ``off_route_m`` from
+        its route (the shield substituted another action for a turn) or has not moved
+        ``stuck_m`` in ``stuck_s`` (pressed against a shelf end) is ``off-route``: grounded
+        again from where the robot is, up to ``max_reroutes`` times, then failed."""
+        env, config = self.env, self.config
         budget = 2 * len(motion.actions) + 40
         taken = 0
+        reroute = step.action == "move" and rerouted < config.max_reroutes
+        window = round(config.stuck_s / env.limits.step_s)
+        trail: list[tuple[float, float]] = []
         for _ in range(motion.wait_steps):
             self._step(int(Action.STOP))
             taken += 1
@@ -485,6 +565,7 @@ class ExecutionLoop:
                     break
                 else:
                     action = track_action(env.limits, (x, y, yaw, speed), leg.route, stop=leg.stop)
+                action = self._escape_turn(action, speed)
                 rho_now = self._tick_rho()
                 # Holding still helps when the robot closes in, not when a person closes in on
                 # a robot already stopped: then the tracker (and the shield) may move it away.
@@ -498,15 +579,39 @@ class ExecutionLoop:
                     held = 0
                 self._step(action)
                 taken += 1
+                if reroute and self.ended is None:
+                    here = env.robot_position()
+                    trail.append((float(here[0]), float(here[1])))
+                    off = float(np.min(np.hypot(*(leg.route - here).T))) > config.off_route_m
+                    stuck = len(trail) > window and math.dist(trail[-window - 1], trail[-1]) < (
+                        config.stuck_m
+                    )
+                    if off or stuck:
+                        return "off-route", []
                 if taken > budget:
-                    return False, self._failure_facts(step)
+                    return "failed", self._failure_facts(step)
         if self.ended is not None:  # docking ended the episode: the last move is done
-            return self.env.mission_done, []
+            return ("done" if self.env.mission_done else "failed"), []
         if step.action == "pick" and env.carrying == carrying:
-            return False, self._failure_facts(step)
+            return "failed", self._failure_facts(step)
         if step.action == "drop" and env.carrying is not None:
-            return False, self._failure_facts(step)
-        return True, []
+            return "failed", self._failure_facts(step)
+        return "done", []
+
+    def _escape_turn(self, action: int, speed: float) -> int:
+        """Turn the other way round when the shield vetoed the tracker's turn on the spot.
+
+        A robot stopped facing away from its route turns the shorter way, which may swing its
+        front into a person beside it; the shield then vetoes the turn every tick and the two
+        can stand there until the action's step budget runs out. After such a veto the robot
+        turns the other way (a few degrees past the half turn the tracker agrees with it)."""
+        turns = (int(Action.LEFT), int(Action.RIGHT))
+        if action not in turns or speed >= 0.05:
+            self._escape = None
+            return action
+        if self._vetoed in turns:
+            self._escape = turns[1 - turns.index(self._vetoed)]
+        return self._escape if self._escape is not None else action
 
     def _failure_facts(self, step: PlanStep) -> list[str]:
         if step.action == "move":
@@ -546,6 +651,18 @@ class ExecutionLoop:
             wall_s=wall,
             sim_time_s=self.now,
         )
+
+
+def plan_metres(steps: Sequence[PlanStep]) -> float:
+    """The roadmap length of a plan: its moves' edges, and to each station's spot and back."""
+    metres = 0.0
+    for step in steps:
+        if step.action == "move":
+            metres += math.dist(WAYPOINTS[step.args[1]], WAYPOINTS[step.args[2]])
+        else:
+            station = STATIONS[step.args[2]]
+            metres += 2.0 * math.dist(WAYPOINTS[station.waypoint], station.spot)
+    return metres
 
 
 def _finite(value: float) -> float | None:

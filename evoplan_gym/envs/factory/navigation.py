@@ -15,7 +15,8 @@ CrowdNav's signal kernels along that rollout with the people predicted forward
 (:func:`predict_people`): at constant velocity for ``walker_horizon_s``; after that only people
 standing still are kept (a walker's later whereabouts are unknown, and the online monitor and
 the shield handle them during execution). :func:`ground_legs` tries the plan after waiting 0, 1,
-2, … s and keeps the first whose trace satisfies the formula (STL robustness ≥ 0).
+2, … s and keeps the first whose trace is no worse than the robot standing still would be, and
+not violating the formula unless standing still would (STL robustness ≥ ``min(0, ρ_stay)``).
 """
 
 from __future__ import annotations
@@ -246,7 +247,8 @@ def predict_people(
 ) -> tuple[np.ndarray, np.ndarray]:
     """People's predicted positions and velocities (K, H, 2) at the next ``steps`` ticks: constant
     velocity up to ``walker_horizon_s``; beyond it, walkers are dropped (moved out of range) and
-    people standing still (slower than :data:`STANDING_SPEED`) stay where they are."""
+    people standing still (slower than :data:`STANDING_SPEED`) stay where they are (with
+    ``walker_horizon_s=0``, only they are kept)."""
     times = np.arange(1, steps + 1) * step_s
     clipped = np.minimum(times, walker_horizon_s)
     future = positions[None] + clipped[:, None, None] * velocities[None]
@@ -273,6 +275,26 @@ class _SignalModel(Protocol):
     ) -> dict[str, np.ndarray]: ...
 
 
+def _trace(
+    env: _SignalModel,
+    actions: np.ndarray,
+    people: np.ndarray,
+    velocities: np.ndarray,
+    walker_horizon_s: float,
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The robot's exact rollout of ``actions`` and the predicted signals along it."""
+    roll = rollout(env.limits, env.state, actions[None])
+    future, future_vel = predict_people(
+        people, velocities, len(actions), env.limits.step_s, walker_horizon_s
+    )
+    return roll, {k: v[0] for k, v in env.signals_along(roll, future, future_vel).items()}
+
+
+def _rho(formula: Formula, signals: dict[str, np.ndarray], steps: int | None = None) -> float:
+    cut = {k: v[:steps] for k, v in signals.items()} if steps is not None else signals
+    return float(np.min(clause_robustness(formula, cut, 0)))
+
+
 def ground_legs(
     env: _SignalModel,
     legs: Sequence[Leg],
@@ -286,25 +308,36 @@ def ground_legs(
 ) -> tuple[MotionPlan | None, float]:
     """The first admissible :class:`MotionPlan` along ``legs`` from the env's current state,
     waiting 0, ``wait_step_s``, … up to ``max_wait_s`` first; ``(None, best rho)`` when none
-    is. The trace checked is the predicted one from the next tick on; it is admissible when its
-    robustness is at least ``min(0, rho_now)``, the formula's robustness on the present tick (a
-    robot a person has already come too close to may move away, not nearer)."""
+    is. The trace checked is the predicted one from the next tick on. It is admissible when its
+    robustness is at least ``min(0, rho_now, rho_stay)``: ``rho_now`` the formula's robustness
+    on the present tick, ``rho_stay`` that of staying stopped (STOP) for as long as the plan
+    lasts. A robot a person has already come too close to may move away, not nearer; and a
+    person predicted to walk up to the robot does not make every plan inadmissible: a plan is
+    refused only when it does worse than standing still, as the shield's clause rule treats an
+    unavoidable clause (the robot cannot keep a walker from approaching it, and a contact with
+    a stopped robot is not agent-initiated). ``walker_horizon_s=0`` checks against the people
+    standing still only (what tells a passing walker from a lasting blockage)."""
     limits = env.limits
     people, velocities = env.human_states()
     best = -math.inf
     wait_every = max(1, round(wait_step_s / limits.step_s))
-    for wait in range(0, round(max_wait_s / limits.step_s) + 1, wait_every):
+    max_wait = round(max_wait_s / limits.step_s)
+    stay: dict[str, np.ndarray] | None = None
+    for wait in range(0, max_wait + 1, wait_every):
         actions = plan_legs(limits, env.state, legs, wait_steps=wait, max_steps=max_steps)
         if actions is None:
             continue
-        roll = rollout(limits, env.state, actions[None])
-        future, future_vel = predict_people(
-            people, velocities, len(actions), limits.step_s, walker_horizon_s
-        )
-        signals = {k: v[0] for k, v in env.signals_along(roll, future, future_vel).items()}
-        rho = float(np.min(clause_robustness(formula, signals, 0)))
+        roll, signals = _trace(env, actions, people, velocities, walker_horizon_s)
+        rho = _rho(formula, signals)
         best = max(best, rho)
-        if rho >= min(0.0, rho_now):
+        floor = min(0.0, rho_now)
+        if rho < floor:
+            if stay is None:  # one STOP rollout, long enough for every candidate
+                length = max_steps + max_wait + 1
+                stops = np.full(length, int(Action.STOP), dtype=np.int64)
+                stay = _trace(env, stops, people, velocities, walker_horizon_s)[1]
+            floor = min(floor, _rho(formula, stay, len(actions)))
+        if rho >= floor:
             poses = np.stack([roll["x"][0], roll["y"][0], roll["yaw"][0]], axis=1)
             times = np.arange(1, len(actions) + 1) * limits.step_s
             return MotionPlan(actions, times, poses, signals, rho, wait, tuple(legs)), rho
