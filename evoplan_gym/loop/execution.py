@@ -9,28 +9,38 @@ For a Factory-v0 mission (:class:`~evoplan_gym.envs.factory.env.FactoryEnv`):
    a route through its aisle, a ``pick``/``drop`` an approach to one of the station's docking
    spots, a stop, and the way back; the local stage turns it into time-stamped actions and the
    predicted signal trace.
-3. **Check** the trace against the formula (STL robustness ≥ 0, waiting up to ``max_wait_s``
-   for the way to clear). On success the action is **dispatched**; otherwise the executed
-   prefix stays committed (it is never re-run: the next problem starts from the state it
-   reached), a **failure fact** joins the initial state and the planner is called again:
+3. **Check** the trace against the formula (STL robustness ≥ 0, or no worse than standing
+   still would leave it when a person walks up to the robot whatever it does; waiting up to
+   ``max_wait_s`` for the way to clear). On success the action is **dispatched**; otherwise
+   the executed prefix stays committed (it is never re-run: the next problem starts from the
+   state it reached), a **failure fact** joins the initial state and the planner is called again:
    ``(route-blocked A B)`` (and its reverse: an aisle blocks both ways) when the move has no
    admissible route, ``(no-safe-approach robot1 S)`` when every approach to station ``S`` passes
    inside the clearance floor of an observed person.
 4. **Expiry rule**: a failure fact holds for ``fact_ttl_s`` seconds of simulated time after it
-   was added (a blocked aisle can clear), doubled for each earlier time the same fact was added
-   in this mission (a blockage seen again is trusted longer, so the loop cannot cycle between
-   detours whose facts keep expiring); when no plan exists under the facts in force, the robot
-   waits (STOP) until the earliest one expires and replans. A mission with no plan and no
-   fact to wait for, past ``max_time_s`` or past ``max_replans``, ends with a report saying why.
+   was added when people standing still (or no route at all) caused it, and for
+   ``passing_ttl_s`` when only people walking did (the action, checked against the standing
+   people alone, is admissible: the walker will have passed); either is doubled for each
+   earlier time the same fact was added in this mission (a blockage seen again is trusted
+   longer, so the loop cannot cycle between detours whose facts keep expiring). After a
+   passing walker's fact, a detour longer (roadmap metres at cruise speed) than the wait for
+   the fact to expire is not taken: the robot waits (STOP) and plans again. When no plan
+   exists under the facts in force, the robot waits until the earliest one expires and
+   replans. A mission with no plan and no fact to wait for, past ``max_time_s`` or past
+   ``max_replans``, ends with a report saying why.
 5. **Execute** under an online monitor: the env is wrapped in a
    :class:`~evoplan_gym.wrappers.ShieldWrapper` (which vetoes actions whose short predicted
    rollout violates the formula); above it, the loop recomputes the formula's robustness on each
    measured tick (``info["signals"]``, as :class:`~evoplan_gym.wrappers.STLMonitor` reads them,
    but per tick rather than over the whole episode each step) and holds the robot (STOP through
-   the shield) for up to ``monitor_hold_s`` while it is negative.
+   the shield) for up to ``monitor_hold_s`` while it is negative. A move that the shield's
+   substitutes put more than ``off_route_m`` off its route, or that has stopped making way, is
+   grounded again from where the robot is (``reroute``, no failure fact, at most
+   ``max_reroutes`` times); a turn on the spot the shield vetoes is tried the other way round.
 
 Every decision is a JSON line in the decision log (``log_path``): plans, dispatches with their
-ρ, rejections with their failure facts, expiries, monitor holds and the final report.
+ρ, rejections and aborts with their failure facts (and whether a passing walker caused them),
+waits, expiries, reroutes, monitor holds and the final report.
 
 The default formula is the hand-written pedestrian clearance formula
 ``configs/formulas/crowdnav_pedestrian.stl`` (clearance ≥ 0.4 m, front clearance ≥ 0.6 m, time
@@ -294,6 +304,9 @@ class ExecutionLoop:
             last = len(plan) == 1
             motion, facts, rho = self._ground(step, last)
             if motion is None:
+                if rerouted:  # the robot is somewhere on the edge: plan on from its nearer end
+                    self._settle(step)
+                rerouted = 0
                 passing = self._passing(step, last)
                 for fact in facts:
                     self._add_fact(fact, passing)
@@ -351,8 +364,13 @@ class ExecutionLoop:
         self.added.append(fact)
 
     def _passing(self, step: PlanStep, last: bool) -> bool:
-        """Whether ``step`` failed only because of people walking: grounded against the people
-        standing still alone (no wait), it is admissible."""
+        """Whether ``step`` failed for a while only: because of people walking (grounded against
+        the people standing still alone, no wait, it is admissible), or with someone already
+        too close to the robot where it stands (the present tick violates the formula: the
+        failure is about the robot's own spot, where a worker it holds up waits for it, more
+        than about the edge)."""
+        if self._tick_rho() < 0:
+            return True
         return self._ground(step, last, walkers=False)[0] is not None
 
     def _replan(self, old: list[PlanStep], facts: list[str], passing: bool) -> list[PlanStep] | str:
@@ -564,7 +582,9 @@ class ExecutionLoop:
                 elif not leg.stop and to_end <= leg.pass_radius:
                     break
                 else:
-                    action = track_action(env.limits, (x, y, yaw, speed), leg.route, stop=leg.stop)
+                    action = track_action(
+                        env.limits, (x, y, yaw, speed), leg.route, stop=leg.stop, turn=leg.turn
+                    )
                 action = self._escape_turn(action, speed)
                 rho_now = self._tick_rho()
                 # Holding still helps when the robot closes in, not when a person closes in on
@@ -613,12 +633,16 @@ class ExecutionLoop:
             self._escape = turns[1 - turns.index(self._vetoed)]
         return self._escape if self._escape is not None else action
 
+    def _settle(self, step: PlanStep) -> None:
+        """A move left off mid-edge: the symbolic state puts the robot at the nearer end."""
+        _, a, b = step.args
+        here = self.env.robot_position()
+        self.state.at = min((a, b), key=lambda w: math.dist(here, WAYPOINTS[w]))
+
     def _failure_facts(self, step: PlanStep) -> list[str]:
         if step.action == "move":
+            self._settle(step)
             _, a, b = step.args
-            # the robot is somewhere on the edge: plan on from whichever end is nearer
-            here = self.env.robot_position()
-            self.state.at = min((a, b), key=lambda w: math.dist(here, WAYPOINTS[w]))
             return [f"(route-blocked {a} {b})", f"(route-blocked {b} {a})"]
         return [f"(no-safe-approach {ROBOT} {step.args[2]})"]
 

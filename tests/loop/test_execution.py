@@ -8,12 +8,15 @@ is never re-run and that every replan starts where the prefix left the robot.
 from __future__ import annotations
 
 import json
+import math
 import re
+
+import pytest
 
 from evoplan_gym.envs.crowdnav.episodes import HumanScript
 from evoplan_gym.envs.factory import warehouse as w
 from evoplan_gym.envs.factory.env import FactoryEnv
-from evoplan_gym.loop.execution import ExecutionLoop, LoopConfig
+from evoplan_gym.loop.execution import ExecutionLoop, LoopConfig, plan_metres
 from evoplan_gym.planner.grounding import GroundedTask
 from evoplan_gym.planner.pddl import load_problem, parse_plan_text
 
@@ -102,3 +105,30 @@ def test_a_mission_with_no_admissible_plan_ends_with_the_proof(tmp_path):
     assert not report.success and report.reason.startswith("no admissible plan: ")
     assert "unreachable" in report.reason
     assert report.executed == [] and report.sim_time_s == 0.0
+
+
+def test_failure_facts_expire_sooner_when_only_a_passing_walker_caused_them():
+    """The documented expiry rule: ``passing_ttl_s`` for a walker's fact, ``fact_ttl_s`` for a
+    standing blockage, each doubled every time the same fact comes back."""
+    env = FactoryEnv({"mission": "M1", "human_motion": "static"})
+    loop = ExecutionLoop(env, LoopConfig(fact_ttl_s=30.0, passing_ttl_s=5.0))
+    loop.run(0, options={"workers": ()})  # a finished mission: the loop's state is set up
+    now, fact = loop.now, "(route-blocked s1 n1)"
+    loop._add_fact(fact, True)
+    assert loop.facts[fact] == now + 5.0
+    loop._add_fact(fact, True)
+    assert loop.facts[fact] == now + 10.0
+    loop._add_fact("(route-blocked s2 n2)", False)
+    assert loop.facts["(route-blocked s2 n2)"] == now + 30.0
+
+
+def test_plan_metres_is_the_roadmap_length_of_the_moves_and_station_visits():
+    steps = parse_plan_text("(move robot1 s0 s1)\n(move robot1 s1 n1)\n(pick robot1 box1 pick1 n1)")
+    s0, s1, n1 = (w.WAYPOINTS[k] for k in ("s0", "s1", "n1"))
+    spot = w.STATIONS["pick1"].spot
+    expected = (
+        math.hypot(s1[0] - s0[0], s1[1] - s0[1])
+        + math.hypot(n1[0] - s1[0], n1[1] - s1[1])
+        + 2 * math.hypot(spot[0] - n1[0], spot[1] - n1[1])
+    )
+    assert plan_metres(steps) == pytest.approx(expected)

@@ -15,15 +15,17 @@ CrowdNav's signal kernels along that rollout with the people predicted forward
 (:func:`predict_people`): at constant velocity for ``walker_horizon_s``; after that only people
 standing still are kept (a walker's later whereabouts are unknown, and the online monitor and
 the shield handle them during execution). :func:`ground_legs` tries the plan after waiting 0, 1,
-2, … s and keeps the first whose trace is no worse than the robot standing still would be, and
-not violating the formula unless standing still would (STL robustness ≥ ``min(0, ρ_stay)``).
+2, … s and keeps the first whose trace satisfies the formula (STL robustness ≥ 0) or, clause
+by clause, violates it no worse than standing still would (a walker heading for the robot
+makes every plan violate; one that moves out of the way is still admissible).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
@@ -50,12 +52,15 @@ STANDING_SPEED = 0.2  # m/s: an observed person slower than this counts as stand
 @dataclass(frozen=True)
 class Leg:
     """One stretch of a grounded action: follow ``route`` (P, 2), then stop and dwell
-    ``dwell_steps`` steps at its end when ``stop``, else pass through within ``pass_radius``."""
+    ``dwell_steps`` steps at its end when ``stop``, else pass through within ``pass_radius``.
+    ``turn`` (``Action.LEFT`` or ``Action.RIGHT``) is the way a robot standing still turns to a
+    point more than 90° off its heading; ``None``: the shorter way."""
 
     route: np.ndarray
     stop: bool = False
     dwell_steps: int = 0
     pass_radius: float = 0.5
+    turn: int | None = None
 
 
 @dataclass(frozen=True)
@@ -163,10 +168,12 @@ def track_action(
     stop: bool,
     lookahead: float = 0.7,
     stop_radius: float = 0.15,
+    turn: int | None = None,
 ) -> int:
     """The discrete action a pure-pursuit tracker takes at ``pose`` (x, y, yaw, speed) to follow
-    ``route``: turn when the lookahead point is more than 20° off the heading, brake when the
-    end (if ``stop``) is within braking distance, else drive forward."""
+    ``route``: turn when the lookahead point is more than 20° off the heading (the shorter way,
+    or ``turn`` when standing still and it is more than 90° off), brake when the end (if
+    ``stop``) is within braking distance, else drive forward."""
     x, y, yaw, speed = pose
     offsets = route - (x, y)
     distances = np.hypot(offsets[:, 0], offsets[:, 1])
@@ -181,6 +188,8 @@ def track_action(
         if to_end <= braking:
             return int(Action.STOP)
     error = (math.atan2(target[1] - y, target[0] - x) - yaw + math.pi) % (2 * math.pi) - math.pi
+    if turn is not None and speed < 0.05 and abs(error) > math.radians(90.0):
+        return int(turn)
     if abs(error) > math.radians(20.0):
         return int(Action.LEFT if error > 0 else Action.RIGHT)
     return int(Action.FORWARD)
@@ -218,7 +227,9 @@ def plan_legs(
                     break
                 action, dwelt = int(Action.STOP), dwelt + 1
             else:
-                action = track_action(limits, (x, y, yaw, speed), leg.route, stop=leg.stop)
+                action = track_action(
+                    limits, (x, y, yaw, speed), leg.route, stop=leg.stop, turn=leg.turn
+                )
             actions.append(action)
             if len(actions) > max_steps:
                 return None
@@ -290,9 +301,12 @@ def _trace(
     return roll, {k: v[0] for k, v in env.signals_along(roll, future, future_vel).items()}
 
 
-def _rho(formula: Formula, signals: dict[str, np.ndarray], steps: int | None = None) -> float:
+def _clauses(
+    formula: Formula, signals: dict[str, np.ndarray], steps: int | None = None
+) -> np.ndarray:
+    """Each top-level clause's robustness at sample 0 (of the first ``steps`` samples)."""
     cut = {k: v[:steps] for k, v in signals.items()} if steps is not None else signals
-    return float(np.min(clause_robustness(formula, cut, 0)))
+    return np.atleast_1d(clause_robustness(formula, cut, 0))
 
 
 def ground_legs(
@@ -309,36 +323,46 @@ def ground_legs(
     """The first admissible :class:`MotionPlan` along ``legs`` from the env's current state,
     waiting 0, ``wait_step_s``, … up to ``max_wait_s`` first; ``(None, best rho)`` when none
     is. The trace checked is the predicted one from the next tick on. It is admissible when its
-    robustness is at least ``min(0, rho_now, rho_stay)``: ``rho_now`` the formula's robustness
-    on the present tick, ``rho_stay`` that of staying stopped (STOP) for as long as the plan
-    lasts. A robot a person has already come too close to may move away, not nearer; and a
-    person predicted to walk up to the robot does not make every plan inadmissible: a plan is
-    refused only when it does worse than standing still, as the shield's clause rule treats an
-    unavoidable clause (the robot cannot keep a walker from approaching it, and a contact with
-    a stopped robot is not agent-initiated). ``walker_horizon_s=0`` checks against the people
-    standing still only (what tells a passing walker from a lasting blockage)."""
+    robustness is at least ``min(0, rho_now)``, ``rho_now`` the formula's robustness on the
+    present tick, or else when each clause's robustness is at least ``min(0, rho_now,
+    rho_stay)``, ``rho_stay`` that clause's robustness had the robot stayed stopped (STOP) for
+    as long as the plan lasts. A robot a person has already come too close to may move away,
+    not nearer; and a person predicted to walk up to the robot does not make every plan
+    inadmissible: a plan is refused only when it does worse than standing still, as the
+    shield's clause rule treats an unavoidable clause (the robot cannot keep a walker from
+    approaching it, and a contact with a stopped robot is not agent-initiated).
+    ``walker_horizon_s=0`` checks against the people standing still only (what tells a
+    passing walker from a lasting blockage)."""
     limits = env.limits
     people, velocities = env.human_states()
     best = -math.inf
     wait_every = max(1, round(wait_step_s / limits.step_s))
     max_wait = round(max_wait_s / limits.step_s)
     stay: dict[str, np.ndarray] | None = None
-    for wait in range(0, max_wait + 1, wait_every):
-        actions = plan_legs(limits, env.state, legs, wait_steps=wait, max_steps=max_steps)
+    first = legs[0] if legs else None
+    turned = [list(legs)] + [
+        [replace(first, turn=int(way)), *legs[1:]]
+        for way in (Action.LEFT, Action.RIGHT)
+        if first is not None and first.turn is None
+    ]
+    for wait, candidate in itertools.product(range(0, max_wait + 1, wait_every), turned):
+        actions = plan_legs(limits, env.state, candidate, wait_steps=wait, max_steps=max_steps)
         if actions is None:
             continue
         roll, signals = _trace(env, actions, people, velocities, walker_horizon_s)
-        rho = _rho(formula, signals)
+        clauses = _clauses(formula, signals)
+        rho = float(clauses.min())
         best = max(best, rho)
-        floor = min(0.0, rho_now)
-        if rho < floor:
+        admissible = rho >= min(0.0, rho_now)
+        if not admissible:
             if stay is None:  # one STOP rollout, long enough for every candidate
                 length = max_steps + max_wait + 1
                 stops = np.full(length, int(Action.STOP), dtype=np.int64)
                 stay = _trace(env, stops, people, velocities, walker_horizon_s)[1]
-            floor = min(floor, _rho(formula, stay, len(actions)))
-        if rho >= floor:
+            floors = np.minimum(min(0.0, rho_now), _clauses(formula, stay, len(actions)))
+            admissible = bool(np.all(clauses >= floors))
+        if admissible:
             poses = np.stack([roll["x"][0], roll["y"][0], roll["yaw"][0]], axis=1)
             times = np.arange(1, len(actions) + 1) * limits.step_s
-            return MotionPlan(actions, times, poses, signals, rho, wait, tuple(legs)), rho
+            return MotionPlan(actions, times, poses, signals, rho, wait, tuple(candidate)), rho
     return None, best

@@ -7,13 +7,16 @@ import numpy as np
 import pytest
 
 import evoplan_gym  # noqa: F401  (registers the ids)
+from evoplan_gym.envs.crowdnav.episodes import HumanScript
+from evoplan_gym.envs.crowdnav.robot import Action, rollout
 from evoplan_gym.envs.crowdnav.sensing import SIGNAL_NAMES
 from evoplan_gym.envs.factory import navigation as nav
 from evoplan_gym.envs.factory import warehouse as w
 from evoplan_gym.envs.factory.env import FactoryEnv
+from evoplan_gym.formula_file import as_formula
 from evoplan_gym.planner.grounding import GroundedTask
 from evoplan_gym.planner.pddl import load_problem
-from evoplan_gym.stl import parse
+from evoplan_gym.stl import clause_robustness, parse
 
 
 @pytest.mark.parametrize("name", sorted(w.MISSIONS))
@@ -129,3 +132,37 @@ def test_walkers_are_predicted_at_constant_velocity_then_dropped_standing_people
     assert np.allclose(future[3, 0], [1.0, 0.0]) and np.allclose(vel[3, 0], [1.0, 0.0])
     assert future[4, 0, 0] > 1e3 and np.all(vel[4:, 0] == 0)
     assert np.allclose(future[:, 1], [5.0, 5.0])
+
+
+def test_a_plan_out_of_a_walkers_way_is_admissible_when_standing_still_is_worse():
+    """A walker heading for the robot makes every trace violate the formula; a move out of the
+    way (up the aisle) violates it less than staying stopped, clause by clause, and is
+    admitted, while a move towards the walker (along the cross aisle) is refused."""
+    env = FactoryEnv({"pedestrians": 0})
+    walker = HumanScript("walking", (5.5, 2.0), ((0.8, 2.0),), 1.0, False, -1, 0.25)
+    env.reset(seed=0, options={"workers": (walker,)})
+    for _ in range(4):  # the walker gets going: a measured velocity to predict from
+        env.step(int(Action.STOP))
+    formula = as_formula("crowdnav_pedestrian")
+    here = np.array(w.WAYPOINTS["s0"])
+
+    def ground(to: str) -> tuple[nav.MotionPlan | None, float]:
+        end = np.array(w.WAYPOINTS[to])
+        region = nav.admissible_region(
+            w.navgrid(), [(here, end)], 1.6, np.empty((0, 2)), np.empty(0), 0.7, here
+        )
+        route = nav.global_route(w.navgrid(), env.robot_position(), end, region)
+        return nav.ground_legs(env, [nav.Leg(route, stop=True)], formula, max_wait_s=0)
+
+    away, rho_away = ground("n0")
+    # the reference: STOP held for as long, people predicted the same way
+    positions, velocities = env.human_states()
+    steps = len(away.actions) if away is not None else 0
+    roll = rollout(env.limits, env.state, np.full((1, steps), int(Action.STOP)))
+    future, future_vel = nav.predict_people(positions, velocities, steps, env.limits.step_s, 3.0)
+    stay_signals = {k: v[0] for k, v in env.signals_along(roll, future, future_vel).items()}
+    stay = np.atleast_1d(clause_robustness(formula, stay_signals, 0))
+    assert away is not None and stay.min() < rho_away < 0  # violating, but less than standing
+    assert np.all(np.atleast_1d(clause_robustness(formula, away.signals, 0)) >= stay)
+    towards, rho_towards = ground("s1")
+    assert towards is None and rho_towards <= stay.min()
