@@ -1,10 +1,13 @@
 """Factory-v0 constrained execution loop: the mission table and the crowd-density sweep.
 
-Runs ``evoplan loop-sweep`` twice (resumable: an interrupted run picks up where it stopped):
+Runs ``evoplan loop-sweep`` three times (resumable: an interrupted run picks up where it stopped;
+delete a records file to rerun it from scratch):
 
-1. M1-M5 at 9-15 pedestrians (each seed draws its count from the range), seeds 0-4:
+1. M1-M5 at 9-15 pedestrians (each seed draws its count from the range), seeds 0-9:
    ``results/factory_missions.{jsonl,md}``;
-2. M1-M5 at 0, 10, 20, 30, 40, 50 pedestrians, seeds 0-1:
+2. the same runs with the shield's clause-aware rule instead of the loop's min-robustness rule:
+   ``results/factory_missions_clause.{jsonl,md}`` (why the loop keeps ``min``);
+3. M1-M5 at 0, 10, 20, 30, 40, 50 pedestrians, seeds 0-1:
    ``results/factory_density.{jsonl,md,png}`` (the four-panel figure).
 
 Each mission also runs pedestrian-free (the time reference). Real-time factors are measured in
@@ -20,16 +23,10 @@ import sys
 from evoplan_gym.cli import main
 
 if __name__ == "__main__":
-    status = main(
-        [
-            "loop-sweep",
-            "--pedestrians",
-            "9-15",
-            "--seeds",
-            "5",
-            "--out",
-            "results/factory_missions.jsonl",
-        ]
+    missions = ["loop-sweep", "--pedestrians", "9-15", "--seeds", "10"]
+    status = main([*missions, "--out", "results/factory_missions.jsonl"])
+    status |= main(
+        [*missions, "--shield-decision", "clause", "--out", "results/factory_missions_clause.jsonl"]
     )
     status |= main(
         [

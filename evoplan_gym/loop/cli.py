@@ -29,6 +29,10 @@ def _config(args: argparse.Namespace) -> Any:
         kwargs["formula"] = args.formula
     if args.fact_ttl is not None:
         kwargs["fact_ttl_s"] = args.fact_ttl
+    if args.passing_ttl is not None:
+        kwargs["passing_ttl_s"] = args.passing_ttl
+    if args.shield_decision is not None:
+        kwargs["shield_decision"] = args.shield_decision
     return LoopConfig(**kwargs)
 
 
@@ -203,4 +207,14 @@ def add_commands(groups: Any) -> None:
 def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--formula", help=_FORMULA_HELP)
     parser.add_argument("--fact-ttl", type=float, help="seconds a failure fact holds (30)")
+    parser.add_argument(
+        "--passing-ttl",
+        type=float,
+        help="seconds a failure fact that only people walking caused holds (6)",
+    )
+    parser.add_argument(
+        "--shield-decision",
+        choices=("clause", "min"),
+        help="the shield's rule under execution (default: the loop's, see LoopConfig)",
+    )
     parser.add_argument("--planner-seed", type=int, default=0, help="seeds the planner")

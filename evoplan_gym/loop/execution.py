@@ -117,8 +117,9 @@ class LoopConfig:
     max_replans: int = 40
     max_time_s: float = 600.0  # s of simulated time before the mission is given up
     shield_horizon: int = 8  # steps the shield looks ahead (2 s: braking takes 1.4 s)
-    # "min": the paper's rule; the clause-aware one stops deciding once a person is inside a
-    # clearance floor (a known limit of ShieldWrapper), which is when a worker walks into a robot
+    # "min": the paper's rule, kept over the project's default clause rule because that one
+    # measured an agent-initiated collision (M2 seed 0) and a slower M4 seed 2 on the mission
+    # table (results/factory_missions_clause.md); min: none
     shield_decision: Literal["clause", "min"] = "min"
     monitor_hold_s: float = 2.0  # s the online monitor may hold the robot at a time
     off_route_m: float = 1.0  # m off its route at which a move is grounded again from there

@@ -34,6 +34,10 @@ __all__ = [
 ]
 
 
+#: The issue's per-run bars: personal-zone share of ticks, and time over the pedestrian-free run.
+PERSONAL_BAR, TIME_BAR = 0.13, 1.5
+
+
 def parse_settings(text: str) -> list[tuple[int, int]]:
     """``"0,10,9-15"`` -> ``[(0, 0), (10, 10), (9, 15)]``, each within 0-50.
 
@@ -118,12 +122,15 @@ def _mean(values: Sequence[float]) -> float:
 def mission_table(records: Sequence[dict[str, Any]], setting: str) -> str:
     """The paper's per-mission table (Markdown) for the runs at ``setting`` (e.g. ``"9-15"``):
     success, route %, collisions (all / agent-initiated), path, time and its ratio to the
-    pedestrian-free run, Hall zone percentages, P_int, minimum clearance, real-time factor."""
+    pedestrian-free run, Hall zone percentages, P_int, minimum clearance, real-time factor, and
+    how many runs miss the issue's per-run bars (personal zone ≥ 13% of ticks, time > 1.5x the
+    pedestrian-free run)."""
     free = {r["mission"]: r["metrics"]["time"] for r in records if r["setting"] == "free"}
     lines = [
         "| Mission | Peds | Succ. | Route % | Coll. | Agent coll. | Path [m] | Time [s] | "
-        "Time / free | Intim % | Pers % | Social % | P_int | Min clr [m] | Replans | RTF |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "Time / free | Intim % | Pers % | Social % | P_int | Min clr [m] | Replans | RTF "
+        "| Runs pers ≥ 13% | Runs time > 1.5x |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for mission in sorted({r["mission"] for r in records}):
         runs = [r for r in records if r["mission"] == mission and r["setting"] == setting]
@@ -147,7 +154,9 @@ def mission_table(records: Sequence[dict[str, Any]], setting: str) -> str:
             f"| {_mean([x['min_clearance'] for x in m]):.2f} "
             f"(min {min(x['min_clearance'] for x in m):.2f}) "
             f"| {_mean([r['replans'] for r in runs]):.1f} "
-            f"| {_mean([r['real_time_factor'] for r in runs]):.0f} |"
+            f"| {_mean([r['real_time_factor'] for r in runs]):.0f} "
+            f"| {sum(x['personal_frac'] >= PERSONAL_BAR for x in m)} "
+            f"| {sum(q > TIME_BAR for q in ratio)} |"
         )
     return "\n".join(lines) + "\n"
 
