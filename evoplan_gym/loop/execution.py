@@ -591,12 +591,15 @@ class ExecutionLoop:
                 # Holding still helps when the robot closes in, not when a person closes in on
                 # a robot already stopped: then the tracker (and the shield) may move it away.
                 cornered = speed < 0.05 and rho_now < self._rho_before
-                if rho_now < 0 and held < hold_steps and not cornered:
+                # A move the shield has just refused while driving brakes to a stop: the
+                # shield's substitute may keep the robot going towards what it predicted.
+                braking = self._vetoed is not None and speed >= 0.05
+                if (rho_now < 0 or braking) and held < hold_steps and not cornered:
                     if held == 0:
                         self.holds += 1
                         self._record("monitor_hold", action=str(step), rho=rho_now)
                     action, held = int(Action.STOP), held + 1
-                elif rho_now >= 0:
+                elif rho_now >= 0 and not braking:
                     held = 0
                 self._step(action)
                 taken += 1
