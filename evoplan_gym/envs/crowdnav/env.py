@@ -68,6 +68,7 @@ from evoplan_gym.envs.crowdnav.robot import (
     Action,
     DiffDriveLimits,
     RobotState,
+    WallContact,
     rollout,
     step_profile,
 )
@@ -378,6 +379,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         space.on_collision(_ROBOT, _HUMAN, begin=self._on_robot_human)
         space.on_collision(_ROBOT, _WALL, begin=self._on_wall_begin, separate=self._on_wall_end)
         self.space = space
+        self._walls = WallContact.of(self.layout.segments, WALL_RADIUS, self.limits.radius, space)
         # Bulk rows follow insertion order (humans, then the robot), then the static body.
         self._buffer = pymunk.batch.Buffer()
         pymunk.batch.get_space_bodies(space, pymunk.batch.BodyFields.BODY_ID, self._buffer)
@@ -416,7 +418,10 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         self._wall_touched = True
 
     def _on_wall_end(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
-        self._touching_walls = max(0, self._touching_walls - 1)
+        # pymunk also calls `separate` when it frees a space: a previous episode's space, freed
+        # by the garbage collector at any later step, must not touch this episode's count.
+        if space is self.space:
+            self._touching_walls = max(0, self._touching_walls - 1)
 
     # ------------------------------------------------------------------ stepping
     def _read_bodies(self) -> None:
@@ -628,7 +633,8 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         """The robot's analytic rollout under each action sequence ``actions`` (N, K).
 
         Arrays (N, K) of the end state of each step: ``x``, ``y``, ``yaw``, ``speed``,
-        ``yaw_rate``, ``accel``, ``jerk``, ``cmd_yaw_rate`` (see :func:`~.robot.rollout`).
+        ``yaw_rate``, ``accel``, ``jerk``, ``cmd_yaw_rate`` (see :func:`~.robot.rollout`). The
+        robot slides along walls as pymunk's contact solver makes it (humans are not simulated).
         """
         if self.episode is None:
             raise RuntimeError("call reset() before predicting")
@@ -644,14 +650,14 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         start = RobotState(
             *(np.repeat(getattr(state, f), n) for f in RobotState.__dataclass_fields__)
         )
-        return rollout(self.limits, start, actions)
+        return rollout(self.limits, start, actions, self._walls, self._touching_walls > 0)
 
     def predict_signals(self, actions: np.ndarray) -> dict[str, np.ndarray]:
         """Every signal over the next K steps of each action sequence ``actions`` (N, K).
 
-        Constant-velocity humans and the robot's analytic kinematics; pymunk is not stepped and
-        no state or RNG of the env changes. Contacts are not simulated (a rollout may pass
-        through a wall; its clearances then go negative, which is what a shield needs to see).
+        Constant-velocity humans and the robot's analytic kinematics with the walls' contact
+        (the robot slides along a wall, as in the physics, never through it); pymunk is not
+        stepped and no state or RNG of the env changes. Contacts with humans are not simulated.
         """
         roll = self.predict_robot(actions)
         k = roll["x"].shape[1]

@@ -7,6 +7,11 @@ across steps. The sub-step integration is exactly the one pymunk applies to a bo
 is set before each `Space.step` (semi-implicit Euler: position += velocity · dt, angle += ω · dt,
 velocity along the heading at the start of the sub-step), which is why the analytic rollout used
 for prediction reproduces the physics bit for bit whenever nothing touches the robot.
+
+Against static walls the rollout can also do what pymunk's contact solver does (`WallContact`):
+frictionless, inelastic capsule walls that remove the approaching part of the velocity and push
+the robot back out of any penetration beyond the space's slop, so a predicted pose slides along a
+wall instead of passing through it.
 """
 
 from __future__ import annotations
@@ -14,11 +19,12 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numba as nb
 import numpy as np
 
-__all__ = ["Action", "DiffDriveLimits", "RobotState", "rollout", "step_profile"]
+__all__ = ["Action", "DiffDriveLimits", "RobotState", "WallContact", "rollout", "step_profile"]
 
 
 class Action(enum.IntEnum):
@@ -165,23 +171,188 @@ def step_profile(
     return out[0], out[1]
 
 
+@dataclass(frozen=True)
+class WallContact:
+    """The static walls a rollout must respect, with the pymunk contact constants it reproduces.
+
+    Build it with :meth:`of` from the wall segments and the `pymunk.Space` the env steps.
+    ``geometry`` rows ax, ay, dx, dy, length² of each capsule's axis, a column a segment;
+    ``reach`` robot plus wall radius; ``slop``, ``bias`` and ``iterations`` the space's
+    ``collision_slop``, ``collision_bias`` and solver iterations.
+    """
+
+    geometry: np.ndarray
+    reach: float
+    slop: float
+    bias: float
+    iterations: int
+
+    @classmethod
+    def of(
+        cls, segments: np.ndarray, wall_radius: float, robot_radius: float, space: Any
+    ) -> WallContact:
+        """Walls ``segments`` (S, 4) rows x1, y1, x2, y2, capsules of ``wall_radius``."""
+        segments = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+        geometry = np.empty((5, len(segments)))
+        geometry[:2] = segments[:, :2].T
+        geometry[2:4] = segments[:, 2:].T - geometry[:2]
+        geometry[4] = geometry[2] * geometry[2] + geometry[3] * geometry[3]
+        return cls(
+            geometry,
+            float(wall_radius + robot_radius),
+            float(space.collision_slop),
+            float(space.collision_bias),
+            int(space.iterations),
+        )
+
+
+@nb.njit(cache=True)
+def _contacts(
+    x: float, y: float, near: np.ndarray, count: int, seg: np.ndarray, reach: float, out: np.ndarray
+) -> int:
+    """Contacts of a disc at (x, y) with the ``count`` capsules ``near`` indexes, as pymunk's
+    circle-segment collision finds them: rows (nx, ny, penetration) into ``out``; their number."""
+    found = 0
+    for j in range(count):
+        s = near[j]
+        ax, ay, dx, dy, lsq = seg[0, s], seg[1, s], seg[2, s], seg[3, s], seg[4, s]
+        t = min(max((dx * (x - ax) + dy * (y - ay)) / lsq, 0.0), 1.0)
+        ex, ey = x - (ax + dx * t), y - (ay + dy * t)
+        distsq = ex * ex + ey * ey
+        if distsq < reach * reach:
+            dist = math.sqrt(distsq)
+            if dist > 0.0:
+                out[found, 0], out[found, 1] = ex / dist, ey / dist
+            else:
+                out[found, 0], out[found, 1] = 1.0, 0.0
+            out[found, 2] = reach - dist
+            found += 1
+    return found
+
+
+@nb.njit(cache=True)
+def _solve(
+    vx: float, vy: float, contacts: np.ndarray, found: int, target: np.ndarray, iterations: int
+) -> tuple[float, float]:
+    """Sequential impulses with accumulated clamping (pymunk's solver for a body of infinite
+    moment against static shapes): the velocity whose normal part reaches at least ``target``
+    at every contact, each impulse only pushing."""
+    acc = np.zeros(found)
+    for _ in range(iterations):
+        for c in range(found):
+            nx, ny = contacts[c, 0], contacts[c, 1]
+            j = target[c] - (vx * nx + vy * ny)
+            new = max(acc[c] + j, 0.0)
+            vx, vy = vx + nx * (new - acc[c]), vy + ny * (new - acc[c])
+            acc[c] = new
+    return vx, vy
+
+
+@nb.njit(cache=True)
+def _rollout_walls(
+    start: np.ndarray,
+    actions: np.ndarray,
+    limits: tuple[float, ...],
+    substeps: int,
+    seg: np.ndarray,
+    contact: tuple[float, float, float, int],
+    touching: bool,
+    out: np.ndarray,
+) -> None:
+    """`_rollout` with the walls' contact impulses of pymunk's step: positions move by the set
+    velocity plus the last solve's bias velocity (which pushes out penetration beyond the slop),
+    then contacts are found and solved; a touched wall reports the measured forward speed, as
+    the env's step does."""
+    reach, slop, bias_coef, iterations = contact
+    step_s, dt, cruise = limits[6], limits[5], limits[0]
+    profile = np.empty((2, substeps))
+    found_rows = np.empty((8, 3))
+    zero = np.zeros(8)
+    target = np.empty(8)
+    near = np.empty(seg.shape[1], dtype=np.int64)
+    # Only capsules the robot could reach within the horizon (plus any bias push) can touch it.
+    bound = reach + (cruise + 1.0) * step_s * actions.shape[1] + 0.5
+    for n in range(actions.shape[0]):
+        x, y, yaw, speed, yaw_rate, accel = start[:, n]
+        count = 0
+        for s in range(seg.shape[1]):
+            ax, ay, dx, dy, lsq = seg[0, s], seg[1, s], seg[2, s], seg[3, s], seg[4, s]
+            t = min(max((dx * (x - ax) + dy * (y - ay)) / lsq, 0.0), 1.0)
+            if math.hypot(x - (ax + dx * t), y - (ay + dy * t)) < bound:
+                near[count] = s
+                count += 1
+        # The bias the last real solve left on the body, from the contacts at the start pose.
+        found = _contacts(x, y, near, count, seg, reach, found_rows)
+        for c in range(found):
+            target[c] = bias_coef * max(0.0, found_rows[c, 2] - slop) / dt
+        bx, by = _solve(0.0, 0.0, found_rows, found, target, iterations)
+        in_contact = touching
+        for k in range(actions.shape[1]):
+            _profile(speed, yaw_rate, actions[n, k], limits, profile)
+            touched = in_contact
+            vx, vy = 0.0, 0.0
+            heading = yaw
+            for i in range(substeps):
+                heading = yaw
+                vx, vy = profile[0, i] * np.cos(yaw), profile[0, i] * np.sin(yaw)
+                x = x + (vx + bx) * dt
+                y = y + (vy + by) * dt
+                yaw = yaw + profile[1, i] * dt
+                found = _contacts(x, y, near, count, seg, reach, found_rows)
+                bx, by = 0.0, 0.0
+                if found:
+                    touched = True
+                    vx, vy = _solve(vx, vy, found_rows, found, zero, iterations)
+                    for c in range(found):
+                        target[c] = bias_coef * max(0.0, found_rows[c, 2] - slop) / dt
+                    bx, by = _solve(0.0, 0.0, found_rows, found, target, iterations)
+            in_contact = found > 0
+            new_speed = profile[0, substeps - 1]
+            if touched:  # as the env reports a blocked robot: the measured forward speed
+                measured = vx * math.cos(heading) + vy * math.sin(heading)
+                new_speed = min(new_speed, max(0.0, measured))
+            new_accel = (new_speed - speed) / step_s
+            out[0, n, k], out[1, n, k], out[2, n, k] = x, y, yaw
+            out[3, n, k], out[4, n, k] = new_speed, profile[1, substeps - 1]
+            out[5, n, k], out[6, n, k] = new_accel, (new_accel - accel) / step_s
+            speed, yaw_rate, accel = new_speed, profile[1, substeps - 1], new_accel
+
+
 _ROLLOUT_KEYS = ("x", "y", "yaw", "speed", "yaw_rate", "accel", "jerk")
 
 
 def rollout(
-    limits: DiffDriveLimits, state: RobotState, actions: np.ndarray
+    limits: DiffDriveLimits,
+    state: RobotState,
+    actions: np.ndarray,
+    walls: WallContact | None = None,
+    touching: bool = False,
 ) -> dict[str, np.ndarray]:
     """Analytic rollout of robot `i` of `state` under `actions[i]` (N, K): per-step end states.
 
     Returns arrays of shape (N, K): ``x``, ``y``, ``yaw``, ``speed``, ``yaw_rate``, ``accel``
     (signed, m/s²), ``jerk`` (signed, m/s³) and ``cmd_yaw_rate`` (the action's target). Positions
     are accumulated in the same order as pymunk does, sub-step by sub-step, so with nothing in
-    contact the env's stepped robot lands on exactly these numbers.
+    contact the env's stepped robot lands on exactly these numbers. With ``walls`` the robot
+    slides along them as pymunk's contact solver makes it (``touching``: the robot touched a
+    wall at the end of the last real step); without, it passes through them.
     """
     actions = np.asarray(actions, dtype=np.int64)
     start = np.stack([state.x, state.y, state.yaw, state.speed, state.yaw_rate, state.accel])
     out = np.empty((7, *actions.shape))
-    _rollout(start.astype(np.float64), actions, limits.kernel_limits, limits.substeps, out)
+    if walls is None:
+        _rollout(start.astype(np.float64), actions, limits.kernel_limits, limits.substeps, out)
+    else:
+        _rollout_walls(
+            start.astype(np.float64),
+            actions,
+            limits.kernel_limits,
+            limits.substeps,
+            walls.geometry,
+            (walls.reach, walls.slop, 1.0 - walls.bias**limits.dt, walls.iterations),
+            bool(touching),
+            out,
+        )
     result = dict(zip(_ROLLOUT_KEYS, out, strict=True))
     result["cmd_yaw_rate"] = limits.commands(actions)[1]
     return result

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import gc
 import pickle
 import warnings
 
@@ -129,6 +130,60 @@ def test_frozen_humans_one_step_prediction_equals_the_stepped_env() -> None:
             ), name
         checked += 1
     assert checked >= 10
+
+
+def test_predicted_poses_slide_along_walls_as_the_physics_does() -> None:
+    # Forward-biased plans with no humans run into walls again and again; each executed K-step
+    # plan must land where the physics puts the robot, contacts included (single-wall contacts:
+    # pymunk's solver is reproduced exactly; these seeds touch no corner).
+    env = make(split="val_unseen", num_humans=0)
+    touching, compared = 0, 0
+    for seed in range(3):
+        env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        for t in range(300):
+            if t % 5 == 0:
+                plan = rng.choice(4, size=5, p=[0.05, 0.8, 0.075, 0.075])
+                predicted = env.predict_signals(plan[None])
+                roll = env.predict_robot(plan[None])
+            _, _, terminated, truncated, info = env.step(int(plan[t % 5]))
+            k = t % 5
+            assert roll["x"][0, k] == pytest.approx(env.state.x[0], abs=1e-9)
+            assert roll["y"][0, k] == pytest.approx(env.state.y[0], abs=1e-9)
+            for name in ("speed", "accel", "jerk", "min_clearance", "front_obstacle_clearance"):
+                assert predicted[name][0, k] == pytest.approx(info["signals"][name], abs=1e-9)
+            touching += env._touching_walls > 0
+            compared += 1
+            if terminated or truncated:
+                break
+    assert touching > compared / 2  # the walls were in play most of the time
+    # Held against a wall, the prediction stays at the physics' contact depth instead of
+    # passing through the wall (the former predictor went below -0.7 m here).
+    assert env._touching_walls > 0
+    ahead = env.predict_signals(np.full((1, 5), int(Action.FORWARD)))
+    assert ahead["min_clearance"].min() > -0.2
+
+
+def test_a_freed_space_of_an_earlier_episode_leaves_the_wall_count_alone() -> None:
+    # pymunk calls `separate` when it frees a space; the garbage collector frees a finished
+    # episode's space at some later step, which must not change the episode now running.
+    env = make(split="val_unseen", num_humans=0)
+
+    def into_wall() -> None:
+        env.reset(seed=0)
+        for _ in range(200):
+            env.step(int(Action.FORWARD))
+            if env._touching_walls:
+                return
+        raise AssertionError("never reached a wall")
+
+    into_wall()
+    old = env.space
+    into_wall()
+    count = env._touching_walls
+    del old
+    gc.collect()
+    assert env._touching_walls == count
 
 
 def test_episode_metrics_at_truncation_have_exactly_the_keys() -> None:
