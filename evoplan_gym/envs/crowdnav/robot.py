@@ -271,21 +271,24 @@ def _rollout_walls(
     target = np.empty(8)
     near = np.empty(seg.shape[1], dtype=np.int64)
     # Only capsules the robot could reach within the horizon (plus any bias push) can touch it.
-    bound = reach + (cruise + 1.0) * step_s * actions.shape[1] + 0.5
+    bound = reach + cruise * step_s * actions.shape[1] + 0.25  # farther than the robot can get
+    # Every robot of one call starts from the same pose (the env's): the capsules near it and
+    # the bias the last real solve left on the body are the same for all of them.
+    x0, y0 = start[0, 0], start[1, 0]
+    count = 0
+    for s in range(seg.shape[1]):
+        ax, ay, dx, dy, lsq = seg[0, s], seg[1, s], seg[2, s], seg[3, s], seg[4, s]
+        t = min(max((dx * (x0 - ax) + dy * (y0 - ay)) / lsq, 0.0), 1.0)
+        if math.hypot(x0 - (ax + dx * t), y0 - (ay + dy * t)) < bound:
+            near[count] = s
+            count += 1
+    found = _contacts(x0, y0, near, count, seg, reach, found_rows)
+    for c in range(found):
+        target[c] = bias_coef * max(0.0, found_rows[c, 2] - slop) / dt
+    bx0, by0 = _solve(0.0, 0.0, found_rows, found, target, iterations)
     for n in range(actions.shape[0]):
         x, y, yaw, speed, yaw_rate, accel = start[:, n]
-        count = 0
-        for s in range(seg.shape[1]):
-            ax, ay, dx, dy, lsq = seg[0, s], seg[1, s], seg[2, s], seg[3, s], seg[4, s]
-            t = min(max((dx * (x - ax) + dy * (y - ay)) / lsq, 0.0), 1.0)
-            if math.hypot(x - (ax + dx * t), y - (ay + dy * t)) < bound:
-                near[count] = s
-                count += 1
-        # The bias the last real solve left on the body, from the contacts at the start pose.
-        found = _contacts(x, y, near, count, seg, reach, found_rows)
-        for c in range(found):
-            target[c] = bias_coef * max(0.0, found_rows[c, 2] - slop) / dt
-        bx, by = _solve(0.0, 0.0, found_rows, found, target, iterations)
+        bx, by = bx0, by0
         in_contact = touching
         for k in range(actions.shape[1]):
             _profile(speed, yaw_rate, actions[n, k], limits, profile)
@@ -335,7 +338,8 @@ def rollout(
     are accumulated in the same order as pymunk does, sub-step by sub-step, so with nothing in
     contact the env's stepped robot lands on exactly these numbers. With ``walls`` the robot
     slides along them as pymunk's contact solver makes it (``touching``: the robot touched a
-    wall at the end of the last real step); without, it passes through them.
+    wall at the end of the last real step); without, it passes through them. With ``walls``
+    every robot of ``state`` must start from the same pose (the env's, as in a prediction).
     """
     actions = np.asarray(actions, dtype=np.int64)
     start = np.stack([state.x, state.y, state.yaw, state.speed, state.yaw_rate, state.accel])
