@@ -122,6 +122,7 @@ class LoopConfig:
     # table (results/factory_missions_clause.md); min: none
     shield_decision: Literal["clause", "min"] = "min"
     monitor_hold_s: float = 2.0  # s the online monitor may hold the robot at a time
+    brake_margin: float = 0.3  # ρ now below which a move the shield refuses brakes to a stop
     off_route_m: float = 1.0  # m off its route at which a move is grounded again from there
     stuck_m: float = 0.1  # m a move must cover in stuck_s, else it is grounded again
     stuck_s: float = 8.0
@@ -591,9 +592,14 @@ class ExecutionLoop:
                 # Holding still helps when the robot closes in, not when a person closes in on
                 # a robot already stopped: then the tracker (and the shield) may move it away.
                 cornered = speed < 0.05 and rho_now < self._rho_before
-                # A move the shield has just refused while driving brakes to a stop: the
-                # shield's substitute may keep the robot going towards what it predicted.
-                braking = self._vetoed is not None and speed >= 0.05
+                # A move the shield has just refused while driving, with little margin left on
+                # the present tick, brakes to a stop: the shield's substitute may keep the
+                # robot going towards what it predicted.
+                braking = (
+                    self._vetoed is not None
+                    and speed >= 0.05
+                    and rho_now < config.brake_margin
+                )
                 if (rho_now < 0 or braking) and held < hold_steps and not cornered:
                     if held == 0:
                         self.holds += 1
