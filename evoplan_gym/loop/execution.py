@@ -33,7 +33,8 @@ For a Factory-v0 mission (:class:`~evoplan_gym.envs.factory.env.FactoryEnv`):
    rollout violates the formula); above it, the loop recomputes the formula's robustness on each
    measured tick (``info["signals"]``, as :class:`~evoplan_gym.wrappers.STLMonitor` reads them,
    but per tick rather than over the whole episode each step) and holds the robot (STOP through
-   the shield) for up to ``monitor_hold_s`` while it is negative. A move that the shield's
+   the shield) for up to ``monitor_hold_s`` while it is negative, or after the shield refused
+   a move while driving with under ``brake_margin`` of robustness left. A move that the shield's
    substitutes put more than ``off_route_m`` off its route, or that has stopped making way, is
    grounded again from where the robot is (``reroute``, no failure fact, at most
    ``max_reroutes`` times); a turn on the spot the shield vetoes is tried the other way round.
@@ -596,9 +597,7 @@ class ExecutionLoop:
                 # the present tick, brakes to a stop: the shield's substitute may keep the
                 # robot going towards what it predicted.
                 braking = (
-                    self._vetoed is not None
-                    and speed >= 0.05
-                    and rho_now < config.brake_margin
+                    self._vetoed is not None and speed >= 0.05 and rho_now < config.brake_margin
                 )
                 if (rho_now < 0 or braking) and held < hold_steps and not cornered:
                     if held == 0:
