@@ -118,10 +118,9 @@ class LoopConfig:
     max_replans: int = 40
     max_time_s: float = 600.0  # s of simulated time before the mission is given up
     shield_horizon: int = 8  # steps the shield looks ahead (2 s: braking takes 1.4 s)
-    # "min": the paper's rule, kept over the project's default clause rule because that one
-    # measured an agent-initiated collision (M2 seed 0) and a slower M4 seed 2 on the mission
-    # table (results/factory_missions_clause.md); min: none
-    shield_decision: Literal["clause", "min"] = "min"
+    # the project's clause-aware rule; "min" (the paper's) measured the same agent-initiated
+    # collisions on the mission table and more contacts (results/factory_missions_min.md)
+    shield_decision: Literal["clause", "min"] = "clause"
     monitor_hold_s: float = 2.0  # s the online monitor may hold the robot at a time
     brake_margin: float = 0.3  # ρ now below which a move the shield refuses brakes to a stop
     off_route_m: float = 1.0  # m off its route at which a move is grounded again from there
