@@ -5,8 +5,8 @@ delete a records file to rerun it from scratch):
 
 1. M1-M5 at 9-15 pedestrians (each seed draws its count from the range), seeds 0-9:
    ``results/factory_missions.{jsonl,md}``;
-2. the same runs with the shield's clause-aware rule instead of the loop's min-robustness rule:
-   ``results/factory_missions_clause.{jsonl,md}`` (why the loop keeps ``min``);
+2. the same runs with the paper's min-robustness shield rule instead of the loop's clause-aware
+   one: ``results/factory_missions_min.{jsonl,md}`` (the comparison behind the default);
 3. M1-M5 at 0, 10, 20, 30, 40, 50 pedestrians, seeds 0-1:
    ``results/factory_density.{jsonl,md,png}`` (the four-panel figure).
 
@@ -26,7 +26,7 @@ if __name__ == "__main__":
     missions = ["loop-sweep", "--pedestrians", "9-15", "--seeds", "10"]
     status = main([*missions, "--out", "results/factory_missions.jsonl"])
     status |= main(
-        [*missions, "--shield-decision", "clause", "--out", "results/factory_missions_clause.jsonl"]
+        [*missions, "--shield-decision", "min", "--out", "results/factory_missions_min.jsonl"]
     )
     status |= main(
         [

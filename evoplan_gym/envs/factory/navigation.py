@@ -345,19 +345,20 @@ def ground_legs(
         for way in (Action.LEFT, Action.RIGHT)
         if first is not None and first.turn is None
     ]
+    seen: set[bytes] = set()  # a turn that changes nothing gives the same actions: skip it
     for wait, candidate in itertools.product(range(0, max_wait + 1, wait_every), turned):
         actions = plan_legs(limits, env.state, candidate, wait_steps=wait, max_steps=max_steps)
-        if actions is None:
+        if actions is None or actions.tobytes() in seen:
             continue
+        seen.add(actions.tobytes())
         roll, signals = _trace(env, actions, people, velocities, walker_horizon_s)
         clauses = _clauses(formula, signals)
         rho = float(clauses.min())
         best = max(best, rho)
         admissible = rho >= min(0.0, rho_now)
         if not admissible:
-            if stay is None:  # one STOP rollout, long enough for every candidate
-                length = max_steps + max_wait + 1
-                stops = np.full(length, int(Action.STOP), dtype=np.int64)
+            if stay is None or len(stay["speed"]) < len(actions):  # STOP held as long
+                stops = np.full(len(actions) + max_wait, int(Action.STOP), dtype=np.int64)
                 stay = _trace(env, stops, people, velocities, walker_horizon_s)[1]
             floors = np.minimum(min(0.0, rho_now), _clauses(formula, stay, len(actions)))
             admissible = bool(np.all(clauses >= floors))
