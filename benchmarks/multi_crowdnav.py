@@ -45,7 +45,7 @@ from evoplan_gym.eval.records import read_records
 from evoplan_gym.eval.stats import pair_records
 
 SHIELD = "configs/shield/multi_crowdnav.yaml"
-LABELS = ("off", "independent", "priority", "priority_cautious")
+LABELS = ("off", "independent", "priority", "priority_cautious", "priority_rotating")
 ENV_CONFIG = {"num_humans": 20}
 
 
@@ -56,6 +56,9 @@ def conditions(num_robots: int, policy: str, labels: Sequence[str]) -> dict[str,
         "priority": MultiCondition(num_robots, ENV_CONFIG, policy, SHIELD, "priority"),
         "priority_cautious": MultiCondition(
             num_robots, ENV_CONFIG, policy, SHIELD, "priority", cautious=True
+        ),
+        "priority_rotating": MultiCondition(
+            num_robots, ENV_CONFIG, policy, SHIELD, "priority", order="rotating"
         ),
     }
     return {label: known[label] for label in labels}
@@ -76,18 +79,15 @@ def table(runs: Path, command: str) -> dict[str, Any]:
         "episodes": len(shared),
         "layouts": len({r["stratum"] for r in off}),
         "summary": {label: multi_summary(rs) for label, rs in common.items()},
-        "deltas": {
-            "independent_vs_off": multi_deltas(common["independent"], off),
-            "priority_vs_off": multi_deltas(common["priority"], off),
-            "priority_vs_independent": multi_deltas(common["priority"], common["independent"]),
-        },
+        "deltas": {},
     }
-    if "priority_cautious" in common:
-        cautious = common["priority_cautious"]
-        out["deltas"]["priority_cautious_vs_off"] = multi_deltas(cautious, off)
-        out["deltas"]["priority_cautious_vs_independent"] = multi_deltas(
-            cautious, common["independent"]
-        )
+    for label in common:  # every shield against none, every priority shield against independent
+        if label != "off":
+            out["deltas"][f"{label}_vs_off"] = multi_deltas(common[label], off)
+        if label.startswith("priority"):
+            out["deltas"][f"{label}_vs_independent"] = multi_deltas(
+                common[label], common["independent"]
+            )
     t, c = pair_records(common["priority"], off)
     out["paired_ids_match"] = [r["episode_id"] for r in t] == [r["episode_id"] for r in c]
     return out

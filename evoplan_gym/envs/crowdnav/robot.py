@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-__all__ = ["Action", "DiffDriveLimits", "RobotState", "rollout", "step_profile"]
+__all__ = ["Action", "DiffDriveLimits", "RobotState", "rollout", "step_profile", "step_profiles"]
 
 
 class Action(enum.IntEnum):
@@ -96,8 +96,15 @@ class RobotState:
     def at_rest(cls, poses: np.ndarray) -> RobotState:
         """Robots standing still at `poses` (N, 3) rows [x, y, yaw]."""
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
-        zeros = np.zeros(len(poses))
-        return cls(poses[:, 0].copy(), poses[:, 1].copy(), poses[:, 2].copy(), zeros, zeros, zeros)
+        n = len(poses)
+        return cls(
+            poses[:, 0].copy(),
+            poses[:, 1].copy(),
+            poses[:, 2].copy(),
+            np.zeros(n),
+            np.zeros(n),
+            np.zeros(n),
+        )  # every field its own array: the multi-robot env writes them in place
 
     def copy(self) -> RobotState:
         return RobotState(
@@ -124,6 +131,19 @@ def _profile(
         out[1, i] = yaw_rate + min(
             max(target_yaw_rate - yaw_rate, -yaw_accel * ramp), yaw_accel * ramp
         )
+
+
+@nb.njit(cache=True)
+def _profiles(
+    speed: np.ndarray,
+    yaw_rate: np.ndarray,
+    actions: np.ndarray,
+    limits: tuple[float, ...],
+    out: np.ndarray,
+) -> None:
+    """`_profile` of each robot into `out` (N, 2, substeps)."""
+    for n in range(actions.shape[0]):
+        _profile(speed[n], yaw_rate[n], actions[n], limits, out[n])
 
 
 @nb.njit(cache=True)
@@ -163,6 +183,21 @@ def step_profile(
     out = np.empty((2, limits.substeps))
     _profile(float(speed), float(yaw_rate), int(action), limits.kernel_limits, out)
     return out[0], out[1]
+
+
+def step_profiles(
+    limits: DiffDriveLimits, speed: np.ndarray, yaw_rate: np.ndarray, actions: np.ndarray
+) -> np.ndarray:
+    """:func:`step_profile` of N robots at once, (N, 2, substeps): rows speed and yaw rate."""
+    out = np.empty((len(actions), 2, limits.substeps))
+    _profiles(
+        np.asarray(speed, np.float64),
+        np.asarray(yaw_rate, np.float64),
+        np.asarray(actions, np.int64),
+        limits.kernel_limits,
+        out,
+    )
+    return out
 
 
 _ROLLOUT_KEYS = ("x", "y", "yaw", "speed", "yaw_rate", "accel", "jerk")

@@ -53,6 +53,7 @@ _WORLD_SIGNALS = SIGNAL_NAMES[len(KINEMATIC_SIGNALS) :]
 _F1 = nb.types.Array(nb.float64, 1, "A", readonly=True)
 _F2 = nb.types.Array(nb.float64, 2, "A", readonly=True)
 _F3 = nb.types.Array(nb.float64, 3, "A", readonly=True)
+_I1 = nb.types.Array(nb.int64, 1, "A", readonly=True)
 
 
 @nb.njit(cache=True)
@@ -198,25 +199,18 @@ def _world_signals(pos, yaw, speed, humans_pos, humans_vel, humans_radius, geome
     return out
 
 
-@nb.njit((_F1, nb.float64, _F2, _F1, _F2, _F1, _F1), cache=True)
-def _range_rays(pos, yaw, humans_pos, humans_radius, geometry, ray_angles, constants):
-    """Rows (walls, humans) of readings (2, R); see `StaticScene.rays`.
+@nb.njit(cache=True)
+def _pose_rays(out, px, py, yaw, humans_pos, humans_radius, own, geometry, ray_angles, constants):
+    """Readings (walls, humans) of one pose into `out` (2, R), skipping disc `own` (-1: none).
 
     Segments and humans that cannot come within range of the robot's surface are skipped.
     """
-    if not (
-        pos.shape == (2,)
-        and humans_pos.shape[1] == 2
-        and humans_radius.shape == (humans_pos.shape[0],)
-    ):
-        raise ValueError("rays needs pos (2,), humans_pos (H, 2) and humans_radius (H,)")
     robot_radius, wall_radius, offset, cap, _, _ = constants
-    px, py = pos[0], pos[1]
     n = ray_angles.shape[0]
     ux, uy = np.empty(n), np.empty(n)
     for r in range(n):
         ux[r], uy[r] = math.cos(yaw + ray_angles[r]), math.sin(yaw + ray_angles[r])
-    out = np.full((2, n), np.inf)
+    out[:] = np.inf
     far2 = (cap + offset) ** 2
     for s in range(geometry.shape[1]):
         rx, ry, dx, dy = geometry[0, s] - px, geometry[1, s] - py, geometry[2, s], geometry[3, s]
@@ -232,6 +226,8 @@ def _range_rays(pos, yaw, humans_pos, humans_radius, geometry, ray_angles, const
                 if hit >= 0.0 and 0.0 <= u <= 1.0:
                     out[0, r] = min(out[0, r], hit)
     for h in range(humans_pos.shape[0]):
+        if h == own:
+            continue
         hx, hy = humans_pos[h, 0] - px, humans_pos[h, 1] - py
         centre2, radius = hx * hx + hy * hy, humans_radius[h]
         if centre2 >= (cap + robot_radius + radius) ** 2:
@@ -244,6 +240,59 @@ def _range_rays(pos, yaw, humans_pos, humans_radius, geometry, ray_angles, const
     for r in range(n):
         out[0, r] = min(max(out[0, r] - wall_radius - robot_radius, 0.0), cap)
         out[1, r] = min(max(out[1, r] - robot_radius, 0.0), cap)
+
+
+@nb.njit((_F1, nb.float64, _F2, _F1, _F2, _F1, _F1), cache=True)
+def _range_rays(pos, yaw, humans_pos, humans_radius, geometry, ray_angles, constants):
+    """Rows (walls, humans) of readings (2, R); see `StaticScene.rays`."""
+    if not (
+        pos.shape == (2,)
+        and humans_pos.shape[1] == 2
+        and humans_radius.shape == (humans_pos.shape[0],)
+    ):
+        raise ValueError("rays needs pos (2,), humans_pos (H, 2) and humans_radius (H,)")
+    out = np.empty((2, ray_angles.shape[0]))
+    _pose_rays(out, pos[0], pos[1], yaw, humans_pos, humans_radius, -1, geometry, ray_angles,
+               constants)  # fmt: skip
+    return out
+
+
+@nb.njit((_F2, _F1, _F1, _F1, _F2, _F2, _F1, _I1, _F2, _F1, _F1, _F1), cache=True)
+def _observation_vectors(
+    pos, yaw, speed, yaw_rate, goals, discs_pos, discs_radius, own, geometry, ray_angles,
+    constants, scales,
+):  # fmt: skip
+    """CrowdNav-v0's vector (M, 5 + 2R) of M poses; see `StaticScene.observation_vectors`."""
+    m_count, n = pos.shape[0], ray_angles.shape[0]
+    if not (
+        pos.shape[1] == 2
+        and goals.shape == pos.shape
+        and yaw.shape == speed.shape == yaw_rate.shape == own.shape == (m_count,)
+        and discs_pos.shape[1] == 2
+        and discs_radius.shape == (discs_pos.shape[0],)
+        and scales.shape == (3,)
+    ):
+        raise ValueError(
+            "observation_vectors needs pos and goals (M, 2), yaw, speed, yaw_rate and own (M,),"
+            " discs_pos (D, 2) and discs_radius (D,)"
+        )
+    goal_scale, cruise_speed, turn_rate = scales
+    cap = np.float32(constants[3])
+    out = np.empty((m_count, 5 + 2 * n), dtype=np.float32)
+    rays = np.empty((2, n))
+    for m in range(m_count):
+        _pose_rays(rays, pos[m, 0], pos[m, 1], yaw[m], discs_pos, discs_radius, own[m],
+                   geometry, ray_angles, constants)  # fmt: skip
+        dx, dy = goals[m, 0] - pos[m, 0], goals[m, 1] - pos[m, 1]
+        bearing = math.atan2(dy, dx) - yaw[m]
+        out[m, 0] = min(np.hypot(dx, dy) / goal_scale, 1.0)
+        out[m, 1] = math.cos(bearing)
+        out[m, 2] = math.sin(bearing)
+        out[m, 3] = min(speed[m] / cruise_speed, 1.0)
+        out[m, 4] = min(max(yaw_rate[m] / turn_rate, -1.0), 1.0)
+        for r in range(n):  # readings rounded to float32, then scaled in float32
+            out[m, 5 + r] = np.float32(rays[0, r]) / cap
+            out[m, 5 + n + r] = np.float32(rays[1, r]) / cap
     return out
 
 
@@ -368,3 +417,39 @@ class StaticScene:
             pos, yaw, humans_pos, humans_radius, self._geometry, self.ray_angles, self._constants
         )
         return walls, humans
+
+    def observation_vectors(
+        self,
+        pos: np.ndarray,
+        yaw: np.ndarray,
+        speed: np.ndarray,
+        yaw_rate: np.ndarray,
+        goals: np.ndarray,
+        discs_pos: np.ndarray,
+        discs_radius: np.ndarray,
+        own: np.ndarray,
+        *,
+        goal_scale: float,
+        cruise_speed: float,
+        turn_rate: float,
+    ) -> np.ndarray:
+        """CrowdNav-v0's ``"vector"`` observation of M robots (M, 5 + 2 num_rays), float32:
+        goal distance / ``goal_scale`` (clipped to 1), cos and sin of the goal's bearing, speed
+        / ``cruise_speed`` (clipped to 1), yaw rate / ``turn_rate`` (clipped to ±1), then the
+        wall and disc rays of each pose (:meth:`rays`, blind to its own disc ``own[m]``, -1:
+        none) / sensor range. One compiled call for every
+        robot: the single-robot env's observation is the row of its one pose."""
+        return _observation_vectors(
+            pos,
+            yaw,
+            speed,
+            yaw_rate,
+            goals,
+            discs_pos,
+            discs_radius,
+            np.asarray(own, dtype=np.int64),
+            self._geometry,
+            self.ray_angles,
+            self._constants,
+            np.array([goal_scale, cruise_speed, turn_rate], dtype=np.float64),
+        )

@@ -65,7 +65,7 @@ from evoplan_gym.envs.crowdnav.env import (
 )
 from evoplan_gym.envs.crowdnav.episodes import EpisodeSet, load_split, world
 from evoplan_gym.envs.crowdnav.layout import WALL_RADIUS
-from evoplan_gym.envs.crowdnav.robot import Action, RobotState, rollout, step_profile
+from evoplan_gym.envs.crowdnav.robot import Action, RobotState, rollout, step_profiles
 from evoplan_gym.envs.crowdnav.sensing import SIGNAL_NAMES, StaticScene, kinematic_signals
 from evoplan_gym.envs.multi_crowdnav.episodes import MultiEpisode, multi_episode
 from evoplan_gym.extras import require
@@ -276,14 +276,14 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         )
         self._build_world(humans)
         n = self.num_robots
-        # copied: at_rest shares one zeros array between speed, yaw_rate and accel
-        self.state = RobotState.at_rest(np.array(self.episode.starts)).copy()
+        self.state = RobotState.at_rest(np.array(self.episode.starts))  # written in place
         self.agents = list(self.possible_agents)
         self.live = np.ones(n, dtype=bool)
         self.steps = 0
         self._contact: list[tuple[str, float] | None] = [None] * n
         self._touching_walls = np.zeros(n, dtype=np.int64)
         self._new_wall_contacts = np.zeros(n, dtype=np.int64)
+        self._wall_touched = np.zeros(n, dtype=bool)  # touched a wall during this step
         self._metrics = [_Tally() for _ in range(n)]
         positions = self._positions()
         self._geodesic = np.array(
@@ -336,6 +336,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         self._h = len(humans)
         self.bodies = self._bulk[: self._h + self.num_robots]  # humans' rows, then the robots'
         self._velocities = np.zeros((len(ids), 2))
+        self._seen: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._write_buffer = pymunk.batch.Buffer()
         self._read_bodies()
 
@@ -354,6 +355,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
 
     def _on_wall_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
         i = next(self._robot_of[s] for s in arbiter.shapes if s in self._robot_of)
+        self._wall_touched[i] = True
         if self._touching_walls[i] == 0:
             self._metrics[i].wall_contacts += 1
             self._new_wall_contacts[i] += 1
@@ -407,10 +409,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         live = np.array([self._index[a] for a in self.agents])
         chosen = np.array([self._action(a, actions) for a in self.agents])
         limits, state = self.limits, self.state
-        profiles = [
-            step_profile(limits, state.speed[i], state.yaw_rate[i], int(a))
-            for i, a in zip(live.tolist(), chosen.tolist(), strict=True)
-        ]
+        profiles = step_profiles(limits, state.speed[live], state.yaw_rate[live], chosen)
         h = self._h
         bodies = self.bodies
         robot_rows = bodies[h + live]
@@ -431,53 +430,47 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         pymunk.batch.set_space_bodies(
             self.space, pymunk.batch.BodyFields.VELOCITY, self._write_buffer
         )
-        touched = self._touching_walls[live] > 0
+        self._wall_touched[:] = self._touching_walls > 0
         self._new_wall_contacts[:] = 0
         indices = live.tolist()
-        starts = [self.robots[i].position for i in indices]
+        robots = [self.robots[i] for i in indices]
+        starts = [robot.position for robot in robots]
         headings = [0.0] * len(indices)
-        speeds = [profile[0].tolist() for profile in profiles]
-        turns = [profile[1].tolist() for profile in profiles]
+        speeds, turns = zip(*profiles.tolist(), strict=True)
         contact = self._contact
         dt = limits.dt
         for sub in range(limits.substeps):
-            # Each robot's wheel command along its heading at the sub-step's start, written in
-            # one bulk call with what pymunk holds for every other body (contacts change it).
-            self._buffer.clear()
-            pymunk.batch.get_space_bodies(self.space, _MOTION_FIELDS, self._buffer)
-            motion = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 4)
-            command = motion[:, 1:].copy()
-            for k, i in enumerate(indices):
-                row = h + i
-                if contact[i] is not None:
-                    command[row] = 0.0
+            # Each robot's wheel command along its heading at the sub-step's start (a robot in
+            # contact stands still); pymunk keeps what contacts did to every other body.
+            for k, robot in enumerate(robots):
+                if contact[indices[k]] is not None:
+                    robot.velocity, robot.angular_velocity = (0.0, 0.0), 0.0
                     continue
-                headings[k] = heading = float(motion[row, 0])
+                headings[k] = heading = robot.angle
                 speed = speeds[k][sub]
-                command[row] = (speed * math.cos(heading), speed * math.sin(heading), turns[k][sub])
-            self._write_buffer.set_float_buf(command)
-            pymunk.batch.set_space_bodies(self.space, _COMMAND_FIELDS, self._write_buffer)
+                robot.velocity = (speed * math.cos(heading), speed * math.sin(heading))
+                robot.angular_velocity = turns[k][sub]
             self.space.step(dt)
-            touched |= self._touching_walls[live] > 0
         self._read_bodies()
 
         n = len(live)
         accel, jerk = np.empty(n), np.empty(n)
-        for k, i in enumerate(live.tolist()):
-            robot = self.robots[i]
-            end_speed = float(profiles[k][0][-1])
+        ends = self.bodies[h + live].tolist()  # x, y, vx, vy of each robot after the step
+        touched = self._wall_touched[live].tolist()
+        for k, i in enumerate(indices):
+            x, y, vx, vy = ends[k]
+            end_speed = speeds[k][-1]
             if touched[k]:  # blocked: what the robot really did, not its wheel command
                 heading = headings[k]
-                measured = robot.velocity.x * math.cos(heading) + robot.velocity.y * math.sin(
-                    heading
-                )
+                measured = vx * math.cos(heading) + vy * math.sin(heading)
                 end_speed = min(end_speed, max(0.0, measured))
             accel[k] = (end_speed - float(state.speed[i])) / limits.step_s
             jerk[k] = (accel[k] - float(state.accel[i])) / limits.step_s
-            state.x[i], state.y[i] = robot.position.x, robot.position.y
-            state.yaw[i], state.speed[i] = robot.angle, end_speed
-            state.yaw_rate[i], state.accel[i] = float(profiles[k][1][-1]), accel[k]
-            self._metrics[i].path_length += float(abs(robot.position - starts[k]))
+            state.x[i], state.y[i] = x, y
+            state.yaw[i], state.speed[i] = robots[k].angle, end_speed
+            state.yaw_rate[i], state.accel[i] = turns[k][-1], accel[k]
+            start = starts[k]
+            self._metrics[i].path_length += math.sqrt((x - start[0]) ** 2 + (y - start[1]) ** 2)
         self.steps += 1
         _, cmd_yaw_rate = limits.commands(chosen)
         signals = self._signals(live, accel, jerk, cmd_yaw_rate)
@@ -573,64 +566,62 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         self, robots: np.ndarray, accel: np.ndarray, jerk: np.ndarray, cmd_yaw_rate: np.ndarray
     ) -> list[dict[str, float]]:
         """Every signal of each robot in ``robots`` (the measured state)."""
-        state, h = self.state, self._h
-        humans = self.bodies[:h]
-        m = len(robots)
-        pos = np.stack([state.x[robots], state.y[robots]], axis=1)
+        state, h, m = self.state, self._h, len(robots)
+        pos = np.empty((m, 2))
+        pos[:, 0], pos[:, 1] = state.x[robots], state.y[robots]
         yaw, speed = state.yaw[robots], state.speed[robots]
-        world = self.scene.signals(
-            pos,
-            yaw,
-            speed,
-            np.broadcast_to(humans[None, :, :2], (m, h, 2)),
-            np.broadcast_to(humans[None, :, 2:], (m, h, 2)),
-            self.humans_radius,
-        )
+        world = self.scene.signals(pos, yaw, speed, *self._humans_seen(m), self.humans_radius)
         own = kinematic_signals(
             self.limits, speed, state.yaw_rate[robots], accel, jerk, cmd_yaw_rate
         )
-        vel = speed[:, None] * np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
-        rows = self.bodies[h + robots]
-        others = _other_columns(m)
-        pair = robot_signals(
+        vel = np.empty((m, 2))
+        vel[:, 0], vel[:, 1] = speed * np.cos(yaw), speed * np.sin(yaw)
+        others = self.bodies[(h + robots)[_other_columns(m)]]  # (m, m - 1, 4)
+        sensing = self.config.sensing
+        pair = _robot_signals(
             pos,
             vel,
-            rows[others, :2],
-            rows[others, 2:],
+            others[..., :2],
+            others[..., 2:],
             self.limits.radius,
-            self.config.sensing.sensor_range,
-            self.config.sensing.ttc_cap,
+            sensing.sensor_range,
+            sensing.ttc_cap,
         )
-        merged = {**own, **world, **pair}
-        table = np.stack([merged[name] for name in SIGNAL_NAMES_MULTI], axis=1).tolist()
+        merged = {**own, **world, **dict(zip(ROBOT_SIGNALS, pair, strict=True))}
+        table = np.array([merged[name] for name in SIGNAL_NAMES_MULTI]).T.tolist()
         return [dict(zip(SIGNAL_NAMES_MULTI, row, strict=True)) for row in table]
 
+    def _humans_seen(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """The humans' positions and velocities (m, H, 2) as m robots see them: read-only
+        views of the body buffer (refreshed in place each step), made once per episode."""
+        views = self._seen.get(m)
+        if views is None:
+            humans = self.bodies[None, : self._h]
+            shape = (m, self._h, 2)
+            views = np.broadcast_to(humans[..., :2], shape), np.broadcast_to(humans[..., 2:], shape)
+            self._seen[m] = views
+        return views
+
     def _observations(self, robots: np.ndarray) -> dict[str, np.ndarray]:
-        state, cfg, h = self.state, self.config, self._h
+        """Each robot's CrowdNav-v0 vector, all from one kernel call, each robot seeing the
+        humans and the other robots ``robots`` (not its own disc)."""
+        state, h, m = self.state, self._h, len(robots)
         discs = np.concatenate([self.bodies[:h, :2], self.bodies[h + robots, :2]])
-        radii = np.concatenate([self.humans_radius, np.full(len(robots), self.limits.radius)])
-        keep = np.ones(len(discs), dtype=bool)
-        out = {}
-        for k, i in enumerate(robots.tolist()):
-            keep[h + k] = False  # every disc but the robot's own
-            pos = np.array([state.x[i], state.y[i]])
-            yaw = float(state.yaw[i])
-            to_goal = self.goals[i] - pos
-            bearing = math.atan2(to_goal[1], to_goal[0]) - yaw
-            walls, peds = self.scene.rays(pos, yaw, discs[keep], radii[keep])
-            keep[h + k] = True
-            rays = len(walls)
-            vector = np.empty(5 + 2 * rays, dtype=np.float32)
-            vector[0] = min(float(np.hypot(*to_goal)) / cfg.goal_distance_scale, 1.0)
-            vector[1] = math.cos(bearing)
-            vector[2] = math.sin(bearing)
-            vector[3] = min(state.speed[i] / self.limits.cruise_speed, 1.0)
-            vector[4] = min(max(state.yaw_rate[i] / self.limits.turn_rate, -1.0), 1.0)
-            vector[5 : 5 + rays] = walls
-            vector[5 + rays :] = peds
-            vector[5:] /= cfg.sensing.sensor_range
-            out[self.possible_agents[i]] = vector
-        return out
+        radii = np.concatenate([self.humans_radius, np.full(m, self.limits.radius)])
+        vectors = self.scene.observation_vectors(
+            np.stack([state.x[robots], state.y[robots]], axis=1),
+            state.yaw[robots],
+            state.speed[robots],
+            state.yaw_rate[robots],
+            self.goals[robots],
+            discs,
+            radii,
+            h + np.arange(m),
+            goal_scale=self.config.goal_distance_scale,
+            cruise_speed=self.limits.cruise_speed,
+            turn_rate=self.limits.turn_rate,
+        )
+        return {self.possible_agents[i]: vectors[k] for k, i in enumerate(robots.tolist())}
 
     # ------------------------------------------------------------------ the predictive model
     def _rollout(self, robots: np.ndarray, actions: np.ndarray) -> dict[str, np.ndarray]:
