@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 from collections.abc import Sequence
@@ -172,7 +173,12 @@ def evaluate(args: argparse.Namespace, command: str) -> None:
 
 
 def step_cost(args: argparse.Namespace, command: str) -> None:
-    """ms per step of the N-robot env and of CrowdNav-v0, same episodes, random actions."""
+    """ms per step of the N-robot env and of CrowdNav-v0, same episodes, random actions.
+
+    Both envs step in turn, episode by episode, for ``--cost-rounds`` rounds, so both see the
+    same machine load; each step is timed by the wall clock and by this thread's CPU clock (the
+    CPU time leaves out the waits of a loaded machine). The ratio of medians is the figure.
+    """
     import gymnasium as gym
 
     import evoplan_gym  # noqa: F401  (registers the env ids)
@@ -182,57 +188,86 @@ def step_cost(args: argparse.Namespace, command: str) -> None:
     single = gym.make("evoplan/CrowdNav-v0", config=config).unwrapped
     multi = multi_crowdnav_v0.parallel_env(args.num_robots, config)
     episodes = multi.episode_ids[:: max(1, len(multi.episode_ids) // args.cost_episodes)]
-    rng = np.random.default_rng(0)
-    timings: dict[str, list[float]] = {"single": [], "multi": []}
+    episodes = episodes[: args.cost_episodes]
+    clocks = {"wall": time.perf_counter, "cpu": time.thread_time}
+    timings: dict[str, dict[str, list[float]]] = {}
 
-    def run_single(episode_id: str) -> None:
+    def timed(env: str, step: Any) -> Any:
+        wall, cpu = time.perf_counter(), time.thread_time()
+        out = step()
+        timings[env]["cpu"].append(time.thread_time() - cpu)
+        timings[env]["wall"].append(time.perf_counter() - wall)
+        return out
+
+    def run_single(episode_id: str, rng: np.random.Generator) -> None:
         single.reset(seed=0, options={"episode_id": episode_id})
         for _ in range(args.cost_steps):
-            began = time.perf_counter()
-            _, _, terminated, truncated, _ = single.step(int(rng.integers(4)))
-            timings["single"].append(time.perf_counter() - began)
+            action = int(rng.integers(4))
+            _, _, terminated, truncated, _ = timed("single", lambda: single.step(action))
             if terminated or truncated:
                 single.reset(seed=0, options={"episode_id": episode_id})
 
-    def run_multi(episode_id: str) -> None:
+    def run_multi(episode_id: str, rng: np.random.Generator) -> None:
         multi.reset(seed=0, options={"episode_id": episode_id})
         for _ in range(args.cost_steps):
             actions = {a: int(rng.integers(4)) for a in multi.agents}
-            began = time.perf_counter()
-            multi.step(actions)
-            timings["multi"].append(time.perf_counter() - began)
+            timed("multi", lambda: multi.step(actions))
             if not multi.agents:
                 multi.reset(seed=0, options={"episode_id": episode_id})
 
-    run_single(episodes[0])  # compile and warm the caches
-    run_multi(episodes[0])
-    timings = {"single": [], "multi": []}
-    for episode_id in episodes[: args.cost_episodes]:  # interleaved: the same machine load
-        run_single(episode_id)
-        run_multi(episode_id)
-    single_ms = 1e3 * float(np.median(timings["single"]))
-    multi_ms = 1e3 * float(np.median(timings["multi"]))
+    def fresh() -> dict[str, dict[str, list[float]]]:
+        return {env: {clock: [] for clock in clocks} for env in ("single", "multi")}
+
+    timings = fresh()
+    run_single(episodes[0], np.random.default_rng(0))  # compile and warm the caches
+    run_multi(episodes[0], np.random.default_rng(0))
+    rounds = []
+    everything = fresh()
+    for _ in range(args.cost_rounds):
+        timings = fresh()
+        for n, episode_id in enumerate(episodes):  # interleaved: the same machine load
+            run_single(episode_id, np.random.default_rng(n))
+            run_multi(episode_id, np.random.default_rng(n))
+        rounds.append(
+            {
+                clock: float(np.median(timings["multi"][clock]) / np.median(timings["single"][clock]))
+                for clock in clocks
+            }
+        )
+        for env, by_clock in timings.items():
+            for clock, values in by_clock.items():
+                everything[env][clock] += values
+    ms = {
+        env: {clock: 1e3 * float(np.median(v)) for clock, v in by_clock.items()}
+        for env, by_clock in everything.items()
+    }
     result = {
         "command": command,
         "machine": platform.processor() or platform.machine(),
+        "load_average_1min": os.getloadavg()[0],
         "num_robots": args.num_robots,
         "num_humans": ENV_CONFIG["num_humans"],
-        "episodes": len(episodes[: args.cost_episodes]),
-        "steps_each": len(timings["single"]),
-        "single_ms_median": single_ms,
-        "multi_ms_median": multi_ms,
-        "single_ms_mean": 1e3 * float(np.mean(timings["single"])),
-        "multi_ms_mean": 1e3 * float(np.mean(timings["multi"])),
-        "ratio_median": multi_ms / single_ms,
+        "episodes": len(episodes),
+        "rounds": args.cost_rounds,
+        "steps_each": len(everything["single"]["wall"]),
+        "single_ms_median": ms["single"]["wall"],
+        "multi_ms_median": ms["multi"]["wall"],
+        "ratio_median": ms["multi"]["wall"] / ms["single"]["wall"],
+        "single_cpu_ms_median": ms["single"]["cpu"],
+        "multi_cpu_ms_median": ms["multi"]["cpu"],
+        "ratio_cpu_median": ms["multi"]["cpu"] / ms["single"]["cpu"],
+        "ratio_per_round": rounds,
         "bar": "multi <= 2x single",
     }
     atomic_write(
         Path(args.out) / "multi_crowdnav_step_cost.json", json.dumps(result, indent=2) + "\n"
     )
-    print(
-        f"CrowdNav-v0: {single_ms:.3f} ms/step; {args.num_robots} robots: {multi_ms:.3f} ms/step "
-        f"(x{multi_ms / single_ms:.2f})"
-    )
+    for clock, label in (("wall", "wall"), ("cpu", "CPU")):
+        print(
+            f"{label}: CrowdNav-v0 {ms['single'][clock]:.3f} ms/step; {args.num_robots} robots "
+            f"{ms['multi'][clock]:.3f} ms/step (x{ms['multi'][clock] / ms['single'][clock]:.2f}); "
+            "per round " + ", ".join(f"x{r[clock]:.2f}" for r in rounds)
+        )
 
 
 def main() -> None:
@@ -254,6 +289,7 @@ def main() -> None:
     parser.add_argument("--step-cost", action="store_true", help="measure the step cost only")
     parser.add_argument("--cost-episodes", type=int, default=20)
     parser.add_argument("--cost-steps", type=int, default=100)
+    parser.add_argument("--cost-rounds", type=int, default=3, help="interleaved rounds")
     args = parser.parse_args()
     import sys
 

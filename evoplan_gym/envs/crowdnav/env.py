@@ -85,6 +85,7 @@ MAX_HUMANS = 50
 COLLISION_CAUSES = ("avoidable", "trajectory_crossing", "human_into_static")
 _WALL, _ROBOT, _HUMAN = 1, 2, 3
 _HALL_ZONES = (0.45, 1.2, 3.6)  # m, Hall's intimate / personal / social distances
+_NO_OWN_DISC = np.array([-1])  # the one robot of the vector observation sees every human
 _STANDING_RETURN_SPEED = 0.4  # m/s, how fast a pushed standing human walks back to its spot
 
 
@@ -591,21 +592,19 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
     def _observation(self) -> Any:
         state, cfg = self.state, self.config
         bodies = self._bulk[: self._robot_row + 1]
-        pos = self.robot_position()
-        to_goal = self.goal - pos
-        distance = float(np.hypot(*to_goal))
-        bearing = math.atan2(to_goal[1], to_goal[0]) - state.yaw[0]
-        walls, peds = self.scene.rays(pos, float(state.yaw[0]), bodies[:-1, :2], self.humans_radius)
-        rays = len(walls)
-        vector = np.empty(5 + 2 * rays, dtype=np.float32)
-        vector[0] = min(distance / cfg.goal_distance_scale, 1.0)
-        vector[1] = math.cos(bearing)
-        vector[2] = math.sin(bearing)
-        vector[3] = min(state.speed[0] / self.limits.cruise_speed, 1.0)
-        vector[4] = min(max(state.yaw_rate[0] / self.limits.turn_rate, -1.0), 1.0)
-        vector[5 : 5 + rays] = walls
-        vector[5 + rays :] = peds
-        vector[5:] /= cfg.sensing.sensor_range
+        vector = self.scene.observation_vectors(
+            self.robot_position()[None],
+            state.yaw,
+            state.speed,
+            state.yaw_rate,
+            self.goal[None],
+            bodies[:-1, :2],
+            self.humans_radius,
+            _NO_OWN_DISC,
+            goal_scale=cfg.goal_distance_scale,
+            cruise_speed=self.limits.cruise_speed,
+            turn_rate=self.limits.turn_rate,
+        )[0]
         if cfg.observation == "vector":
             return vector
         count = len(self.humans_radius)

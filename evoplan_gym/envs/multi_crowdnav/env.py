@@ -80,9 +80,11 @@ ROBOT_SIGNALS = ("robot_clearance", "robot_ttc")
 #: Every signal of ``infos[agent]["signals"]``, in order.
 SIGNAL_NAMES_MULTI = (*SIGNAL_NAMES, *ROBOT_SIGNALS)
 _OFF_FLOOR = pymunk.ShapeFilter(categories=0, mask=0)  # a finished robot collides with nothing
-_FIELDS = pymunk.batch.BodyFields
-_MOTION_FIELDS = _FIELDS.ANGLE | _FIELDS.VELOCITY | _FIELDS.ANGULAR_VELOCITY
-_COMMAND_FIELDS = _FIELDS.VELOCITY | _FIELDS.ANGULAR_VELOCITY
+# The Body properties called directly in the sub-step loop: pymunk routes every attribute set
+# through a Python-level __setattr__ (a typing helper) that doubles the cost of a set.
+_get_angle = pymunk.Body.angle.fget
+_set_velocity = pymunk.Body.velocity.fset
+_set_angular_velocity = pymunk.Body.angular_velocity.fset
 
 
 _F2 = nb.types.Array(nb.float64, 2, "A", readonly=True)
@@ -197,6 +199,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         self.possible_agents = [f"robot_{i}" for i in range(num_robots)]
         self.agents: list[str] = []
         self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
+        self._cmd_yaw_rates = self.limits.commands(np.arange(4))[1]  # of each action
         rays = self.config.sensing.num_rays
         low = np.concatenate([[0.0, -1.0, -1.0, 0.0, -1.0], np.zeros(2 * rays)]).astype(np.float32)
         self.observation_spaces = {
@@ -286,9 +289,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         self._wall_touched = np.zeros(n, dtype=bool)  # touched a wall during this step
         self._metrics = [_Tally() for _ in range(n)]
         positions = self._positions()
-        self._geodesic = np.array(
-            [float(self.fields[i].distance_at(positions[i])) for i in range(n)]
-        )
+        self._geodesic = [float(self.fields[i].distance_at(positions[i])) for i in range(n)]
         zeros = np.zeros(n)
         signals = self._signals(np.arange(n), zeros, zeros, zeros)
         infos = {}
@@ -434,7 +435,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         self._new_wall_contacts[:] = 0
         indices = live.tolist()
         robots = [self.robots[i] for i in indices]
-        starts = [robot.position for robot in robots]
+        starts = robot_rows[:, :2].tolist()
         headings = [0.0] * len(indices)
         speeds, turns = zip(*profiles.tolist(), strict=True)
         contact = self._contact
@@ -444,12 +445,13 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
             # contact stands still); pymunk keeps what contacts did to every other body.
             for k, robot in enumerate(robots):
                 if contact[indices[k]] is not None:
-                    robot.velocity, robot.angular_velocity = (0.0, 0.0), 0.0
+                    _set_velocity(robot, (0.0, 0.0))
+                    _set_angular_velocity(robot, 0.0)
                     continue
-                headings[k] = heading = robot.angle
+                headings[k] = heading = _get_angle(robot)
                 speed = speeds[k][sub]
-                robot.velocity = (speed * math.cos(heading), speed * math.sin(heading))
-                robot.angular_velocity = turns[k][sub]
+                _set_velocity(robot, (speed * math.cos(heading), speed * math.sin(heading)))
+                _set_angular_velocity(robot, turns[k][sub])
             self.space.step(dt)
         self._read_bodies()
 
@@ -472,8 +474,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
             start = starts[k]
             self._metrics[i].path_length += math.sqrt((x - start[0]) ** 2 + (y - start[1]) ** 2)
         self.steps += 1
-        _, cmd_yaw_rate = limits.commands(chosen)
-        signals = self._signals(live, accel, jerk, cmd_yaw_rate)
+        signals = self._signals(live, accel, jerk, self._cmd_yaw_rates[chosen])
 
         weights = self.config.reward
         rewards: dict[str, float] = {}
@@ -481,15 +482,17 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         truncations: dict[str, bool] = {}
         infos: dict[str, dict[str, Any]] = {}
         done = []
-        for k, i in enumerate(live.tolist()):
+        goals = self.goals[live].tolist()
+        new_wall_contacts = self._new_wall_contacts[live].tolist()
+        for k, i in enumerate(indices):
             agent = self.possible_agents[i]
             self._account_tick(i, signals[k])
-            position = (state.x[i], state.y[i])
-            geodesic = float(self.fields[i].distance_at(np.array(position)))
+            x, y = ends[k][:2]
+            geodesic = float(self.fields[i].distance_at(self.bodies[h + i, :2]))
             progress = self._geodesic[i] - geodesic if math.isfinite(geodesic) else 0.0
             if math.isfinite(geodesic):
                 self._geodesic[i] = geodesic
-            to_goal = math.hypot(position[0] - self.goals[i, 0], position[1] - self.goals[i, 1])
+            to_goal = math.hypot(x - goals[k][0], y - goals[k][1])
             reached = to_goal <= self.config.goal_radius
             contact = self._contact[i]
             collided = contact is not None
@@ -497,7 +500,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
                 "progress": weights.progress * progress,
                 "success": weights.success * reached,
                 "collision": weights.collision * collided,
-                "wall_contact": weights.wall_contact * int(self._new_wall_contacts[i]),
+                "wall_contact": weights.wall_contact * new_wall_contacts[k],
                 "step": weights.step,
             }
             terminated = bool(reached or collided)
@@ -587,9 +590,9 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
             sensing.sensor_range,
             sensing.ttc_cap,
         )
-        merged = {**own, **world, **dict(zip(ROBOT_SIGNALS, pair, strict=True))}
-        table = np.array([merged[name] for name in SIGNAL_NAMES_MULTI]).T.tolist()
-        return [dict(zip(SIGNAL_NAMES_MULTI, row, strict=True)) for row in table]
+        names = (*own, *world, *ROBOT_SIGNALS)  # SIGNAL_NAMES_MULTI's order
+        table = np.array([*own.values(), *world.values(), *pair]).T.tolist()
+        return [dict(zip(names, row, strict=True)) for row in table]
 
     def _humans_seen(self, m: int) -> tuple[np.ndarray, np.ndarray]:
         """The humans' positions and velocities (m, H, 2) as m robots see them: read-only
