@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-__all__ = ["Action", "DiffDriveLimits", "RobotState", "rollout", "step_profile", "step_profiles"]
+__all__ = ["Action", "DiffDriveLimits", "RobotState", "rollout", "step_profile"]
 
 
 class Action(enum.IntEnum):
@@ -146,6 +146,21 @@ def _profiles(
         _profile(speed[n], yaw_rate[n], actions[n], limits, out[n])
 
 
+def step_profiles(
+    limits: DiffDriveLimits, speed: np.ndarray, yaw_rate: np.ndarray, actions: np.ndarray
+) -> np.ndarray:
+    """:func:`step_profile` of N robots at once, (N, 2, substeps): rows speed and yaw rate."""
+    out = np.empty((len(actions), 2, limits.substeps))
+    _profiles(
+        np.asarray(speed, np.float64),
+        np.asarray(yaw_rate, np.float64),
+        np.asarray(actions, np.int64),
+        limits.kernel_limits,
+        out,
+    )
+    return out
+
+
 @nb.njit(cache=True)
 def _rollout(
     start: np.ndarray,
@@ -183,21 +198,6 @@ def step_profile(
     out = np.empty((2, limits.substeps))
     _profile(float(speed), float(yaw_rate), int(action), limits.kernel_limits, out)
     return out[0], out[1]
-
-
-def step_profiles(
-    limits: DiffDriveLimits, speed: np.ndarray, yaw_rate: np.ndarray, actions: np.ndarray
-) -> np.ndarray:
-    """:func:`step_profile` of N robots at once, (N, 2, substeps): rows speed and yaw rate."""
-    out = np.empty((len(actions), 2, limits.substeps))
-    _profiles(
-        np.asarray(speed, np.float64),
-        np.asarray(yaw_rate, np.float64),
-        np.asarray(actions, np.int64),
-        limits.kernel_limits,
-        out,
-    )
-    return out
 
 
 _ROLLOUT_KEYS = ("x", "y", "yaw", "speed", "yaw_rate", "accel", "jerk")
