@@ -46,7 +46,14 @@ from evoplan_gym.eval.records import read_records
 from evoplan_gym.eval.stats import pair_records
 
 SHIELD = "configs/shield/multi_crowdnav.yaml"
-LABELS = ("off", "independent", "priority", "priority_cautious", "priority_rotating")
+LABELS = (
+    "off",
+    "independent",
+    "priority",
+    "priority_cautious",
+    "priority_rotating",
+    "priority_rounds2",
+)
 ENV_CONFIG = {"num_humans": 20}
 
 
@@ -60,6 +67,9 @@ def conditions(num_robots: int, policy: str, labels: Sequence[str]) -> dict[str,
         ),
         "priority_rotating": MultiCondition(
             num_robots, ENV_CONFIG, policy, SHIELD, "priority", order="rotating"
+        ),
+        "priority_rounds2": MultiCondition(
+            num_robots, ENV_CONFIG, policy, SHIELD, "priority", rounds=2
         ),
     }
     return {label: known[label] for label in labels}
@@ -192,9 +202,9 @@ def step_cost(args: argparse.Namespace, command: str) -> None:
     clocks = {"wall": time.perf_counter, "cpu": time.thread_time}
     timings: dict[str, dict[str, list[float]]] = {}
 
-    def timed(env: str, step: Any) -> Any:
+    def timed(env: str, step: Any, action: Any) -> Any:
         wall, cpu = time.perf_counter(), time.thread_time()
-        out = step()
+        out = step(action)
         timings[env]["cpu"].append(time.thread_time() - cpu)
         timings[env]["wall"].append(time.perf_counter() - wall)
         return out
@@ -203,7 +213,7 @@ def step_cost(args: argparse.Namespace, command: str) -> None:
         single.reset(seed=0, options={"episode_id": episode_id})
         for _ in range(args.cost_steps):
             action = int(rng.integers(4))
-            _, _, terminated, truncated, _ = timed("single", lambda: single.step(action))
+            _, _, terminated, truncated, _ = timed("single", single.step, action)
             if terminated or truncated:
                 single.reset(seed=0, options={"episode_id": episode_id})
 
@@ -211,7 +221,7 @@ def step_cost(args: argparse.Namespace, command: str) -> None:
         multi.reset(seed=0, options={"episode_id": episode_id})
         for _ in range(args.cost_steps):
             actions = {a: int(rng.integers(4)) for a in multi.agents}
-            timed("multi", lambda: multi.step(actions))
+            timed("multi", multi.step, actions)
             if not multi.agents:
                 multi.reset(seed=0, options={"episode_id": episode_id})
 
@@ -228,12 +238,8 @@ def step_cost(args: argparse.Namespace, command: str) -> None:
         for n, episode_id in enumerate(episodes):  # interleaved: the same machine load
             run_single(episode_id, np.random.default_rng(n))
             run_multi(episode_id, np.random.default_rng(n))
-        rounds.append(
-            {
-                clock: float(np.median(timings["multi"][clock]) / np.median(timings["single"][clock]))
-                for clock in clocks
-            }
-        )
+        multi_ms, single_ms = timings["multi"], timings["single"]
+        rounds.append({c: float(np.median(multi_ms[c]) / np.median(single_ms[c])) for c in clocks})
         for env, by_clock in timings.items():
             for clock, values in by_clock.items():
                 everything[env][clock] += values

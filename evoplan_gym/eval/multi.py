@@ -37,9 +37,10 @@ import numpy as np
 import evoplan_gym
 from evoplan_gym.eval.episodes import Catalogue, EpisodeRef, select
 from evoplan_gym.eval.records import (
-    SCHEMA,
     RecordWriter,
     canonical_sha256,
+    check_condition,
+    episode_record,
     file_sha256,
 )
 from evoplan_gym.eval.stats import mcnemar_delta, pair_records, paired_bootstrap
@@ -79,6 +80,7 @@ class MultiCondition:
     :param profile: the shield file's gate profile.
     :param seed: base seed; an episode's seed is this plus its index in the split.
     :param cautious: the priority shield's ``cautious`` setting.
+    :param rounds: the priority shield's decisions per robot each step.
     """
 
     num_robots: int = 4
@@ -90,6 +92,7 @@ class MultiCondition:
     profile: str = "default"
     seed: int = 0
     cautious: bool = False
+    rounds: int = 1
 
     def config(self) -> dict[str, Any]:
         return {"split": "val_unseen", **dict(self.env_config)}
@@ -107,7 +110,12 @@ class MultiCondition:
             raise ValueError(f"mode must be 'independent' or 'priority', got {self.mode!r}")
         kind = PriorityShield if self.mode == "priority" else IndependentShields
         return kind.from_config(
-            env, self.shield, profile=self.profile, order=self.order, cautious=self.cautious
+            env,
+            self.shield,
+            profile=self.profile,
+            order=self.order,
+            cautious=self.cautious,
+            rounds=self.rounds,
         )
 
     def described(self) -> dict[str, Any]:
@@ -123,6 +131,8 @@ class MultiCondition:
             }
             if self.cautious:  # only then: records of the default keep their hash
                 shield["cautious"] = True
+            if self.rounds != 1:
+                shield["rounds"] = self.rounds
         return {
             "env_id": "multi_crowdnav_v0",
             "num_robots": self.num_robots,
@@ -280,8 +290,6 @@ def run_multi_eval(
     """
     from tqdm import tqdm
 
-    from evoplan_gym.eval.runner import _check_condition
-
     env = condition.make_env()
     episode_list = catalogue(env)
     if episode_ids is not None:
@@ -297,7 +305,7 @@ def run_multi_eval(
     }
     out = Path(out)
     with RecordWriter.open(out) as writer:
-        _check_condition(out, writer.records, described, sha)
+        check_condition(out, writer.records, described, sha)
         todo = [ref for ref in refs if ref.episode_id not in writer.episode_ids]
         wanted = {ref.episode_id for ref in refs}
         chosen = [r for r in writer.records if r["episode_id"] in wanted]
@@ -305,16 +313,15 @@ def run_multi_eval(
         bar = tqdm(total=len(refs), initial=resumed, disable=not progress, unit="ep", desc=out.name)
         for ref in todo:
             seed = condition.seed + ref.index
-            record = {
-                "schema": SCHEMA,
-                "episode_id": ref.episode_id,
-                "seed": seed,
-                "stratum": ref.stratum,
-                "condition_sha256": sha,
-                "condition": described,
-                "provenance": provenance,
-                **_run_episode(env, policy, ref, seed),
-            }
+            record = episode_record(
+                episode_id=ref.episode_id,
+                seed=seed,
+                stratum=ref.stratum,
+                condition=described,
+                condition_sha256=sha,
+                provenance=provenance,
+                result=_run_episode(env, policy, ref, seed),
+            )
             writer.append(record)
             chosen.append(record)
             bar.update()

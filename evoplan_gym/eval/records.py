@@ -22,7 +22,7 @@ import hashlib
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -34,6 +34,8 @@ __all__ = [
     "RecordFileError",
     "RecordWriter",
     "canonical_sha256",
+    "check_condition",
+    "episode_record",
     "file_sha256",
     "plain",
     "read_records",
@@ -80,6 +82,46 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
         for block in iter(lambda: handle.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+def episode_record(
+    *,
+    episode_id: str,
+    seed: int,
+    stratum: str,
+    condition: Mapping[str, Any],
+    condition_sha256: str,
+    provenance: Mapping[str, Any],
+    result: Mapping[str, Any],
+) -> dict[str, Any]:
+    """One record of schema :data:`SCHEMA`: the episode, its condition and provenance, and
+    ``result``, what the episode decided (``metrics``, ``shield``, timings), in that order."""
+    return {
+        "schema": SCHEMA,
+        "episode_id": episode_id,
+        "seed": seed,
+        "stratum": stratum,
+        "condition_sha256": condition_sha256,
+        "condition": condition,
+        "provenance": provenance,
+        **result,
+    }
+
+
+def check_condition(
+    path: Path, records: Sequence[Mapping[str, Any]], current: Mapping[str, Any], sha: str
+) -> None:
+    """Refuse to resume ``path`` when its ``records`` hold another condition than ``current``
+    (whose hash is ``sha``), naming the fields that differ."""
+    for record in records:
+        if record.get("condition_sha256") != sha:
+            theirs = record.get("condition", {})
+            keys = sorted(k for k in current if theirs.get(k) != current[k]) or ["(schema)"]
+            raise RecordFileError(
+                f"{path} holds episodes of another condition (differs in {', '.join(keys)}; "
+                f"episode {record['episode_id']!r}): write to another --out, or delete the file "
+                "to start over"
+            )
 
 
 def _parse(path: Path) -> tuple[list[dict[str, Any]], int]:

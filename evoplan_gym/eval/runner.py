@@ -34,10 +34,10 @@ from evoplan_gym.data import shipped_names
 from evoplan_gym.eval.episodes import EpisodeRef, catalogue, select
 from evoplan_gym.eval.policy import resolve_policy
 from evoplan_gym.eval.records import (
-    SCHEMA,
-    RecordFileError,
     RecordWriter,
     canonical_sha256,
+    check_condition,
+    episode_record,
     file_sha256,
 )
 from evoplan_gym.eval.shield import ShieldSpec, shield_spec, wrap_shield
@@ -274,21 +274,6 @@ def _condition_record(
     }
 
 
-def _check_condition(
-    path: Path, records: Sequence[Mapping[str, Any]], current: Mapping[str, Any], sha: str
-) -> None:
-    """Refuse to resume a file holding records of another condition."""
-    for record in records:
-        if record.get("condition_sha256") != sha:
-            theirs = record.get("condition", {})
-            keys = sorted(k for k in current if theirs.get(k) != current[k]) or ["(schema)"]
-            raise RecordFileError(
-                f"{path} holds episodes of another condition (differs in {', '.join(keys)}; "
-                f"episode {record['episode_id']!r}): write to another --out, or delete the file "
-                "to start over"
-            )
-
-
 def _tasks(todo: Sequence[EpisodeRef], seed: int) -> list[tuple[EpisodeRef, int]]:
     return [(ref, seed + ref.index) for ref in todo]
 
@@ -378,7 +363,7 @@ def run_eval(
     from tqdm import tqdm
 
     with RecordWriter.open(out) as writer:
-        _check_condition(out, writer.records, described, sha)
+        check_condition(out, writer.records, described, sha)
         todo = [ref for ref in refs if ref.episode_id not in writer.episode_ids]
         resumed = len(refs) - len(todo)
         selected_ids = {ref.episode_id for ref in refs}
@@ -406,16 +391,15 @@ def run_eval(
                 )
                 results = pool.imap(_work, tasks, chunksize=1)
             for (ref, seed), result in zip(tasks, results, strict=False):
-                record = {
-                    "schema": SCHEMA,
-                    "episode_id": ref.episode_id,
-                    "seed": seed,
-                    "stratum": ref.stratum,
-                    "condition_sha256": sha,
-                    "condition": described,
-                    "provenance": provenance,
-                    **result,
-                }
+                record = episode_record(
+                    episode_id=ref.episode_id,
+                    seed=seed,
+                    stratum=ref.stratum,
+                    condition=described,
+                    condition_sha256=sha,
+                    provenance=provenance,
+                    result=result,
+                )
                 writer.append(record)
                 chosen.append(record)
                 ran += 1

@@ -6,8 +6,10 @@ priority order (``order="fixed"``: ``robot_0`` first; ``"rotating"``: the first 
 by one robot every step, so no robot always yields). Each robot's proposed action is filtered
 against the formula with the higher-priority robots predicted under the plans already chosen
 for them (the plan ``info["shield"]["plan"]`` of their decision), and the lower-priority ones at
-constant velocity. :class:`IndependentShields` is the baseline: every robot's decision predicts
-every other robot at constant velocity.
+constant velocity; with ``rounds=2`` every robot then decides once more in the same order,
+knowing every other robot's latest plan (so a higher-priority robot also plans around where the
+lower ones chose to go, e.g. one that stops in its path). :class:`IndependentShields` is the
+baseline: every robot's decision predicts every other robot at constant velocity.
 
 Every decision is :meth:`~evoplan_gym.wrappers.shield.ShieldWrapper.decide` of one
 :class:`~evoplan_gym.wrappers.shield.ShieldWrapper` per robot, built on a single-agent view of
@@ -97,6 +99,9 @@ class MultiShield(BaseParallelWrapper):  # type: ignore[valid-type, misc]
     :param cautious: the priority shield predicts each higher-priority robot both under its
         plan and at constant velocity and takes the worse robot-robot signals (its plan is only
         this step's commitment: it decides again next step).
+    :param rounds: decisions per robot each step (the priority shield's): round 1 knows the
+        plans chosen before it this step, each later round every other robot's latest plan;
+        the last round's decision is executed.
     :param shield_kwargs: :class:`ShieldWrapper`'s keyword arguments (``horizon``,
         ``imminence``, ``beam_width``, ``decision``, ``scales``, ``margin``, ``on_fault``, ...).
     """
@@ -111,19 +116,27 @@ class MultiShield(BaseParallelWrapper):  # type: ignore[valid-type, misc]
         *,
         order: Order = "fixed",
         cautious: bool = False,
+        rounds: int = 1,
         **shield_kwargs: Any,
     ) -> None:
-        self._setup(env, order, cautious)
+        self._setup(env, order, cautious, rounds)
         self.shields = {
             agent: ShieldWrapper(view, formula, **shield_kwargs)
             for agent, view in self._views.items()
         }
 
-    def _setup(self, env: Any, order: Order, cautious: bool) -> None:
+    def _setup(self, env: Any, order: Order, cautious: bool, rounds: int) -> None:
         BaseParallelWrapper.__init__(self, env)
         if order not in ("fixed", "rotating"):
             raise ValueError(f"order must be 'fixed' or 'rotating', got {order!r}")
+        if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 1:
+            raise ValueError(f"rounds must be an int >= 1, got {rounds!r}")
+        if rounds > 1 and not self.joint:
+            raise ValueError(
+                "rounds > 1 needs the priority shield (independent shields ignore plans)"
+            )
         self.order: Order = order
+        self.rounds = rounds
         self.base = _multi_env(env)
         self._views = {agent: _AgentView(self.base, agent) for agent in self.base.possible_agents}
         for view in self._views.values():
@@ -140,12 +153,13 @@ class MultiShield(BaseParallelWrapper):  # type: ignore[valid-type, misc]
         profile: str = "default",
         order: Order = "fixed",
         cautious: bool = False,
+        rounds: int = 1,
         **overrides: Any,
     ) -> MultiShield:
         """The shields a ``configs/shield/*.yaml`` file describes (as
         :meth:`ShieldWrapper.from_config` reads it), with gate ``profile``."""
         shield = cls.__new__(cls)
-        shield._setup(env, order, cautious)
+        shield._setup(env, order, cautious, rounds)
         shield.shields = {
             agent: ShieldWrapper.from_config(view, path, profile=profile, **overrides)
             for agent, view in shield._views.items()
@@ -165,16 +179,19 @@ class MultiShield(BaseParallelWrapper):  # type: ignore[valid-type, misc]
 
         Pure, as :meth:`ShieldWrapper.decide`: nothing of the env changes.
         """
+        order = self.priority()
+        missing = [agent for agent in order if agent not in actions]
+        if missing:
+            raise ValueError(f"step: no action for live agent {missing[0]!r}")
         plans: dict[str, Sequence[int]] = {}
         decisions = {}
-        for agent in self.priority():
-            if agent not in actions:
-                raise ValueError(f"step: no action for live agent {agent!r}")
-            view = self._views[agent]
-            view.plans = dict(plans) if self.joint else {}
-            decision = self.shields[agent].decide(actions[agent])
-            decisions[agent] = decision
-            plans[agent] = decision.plan
+        for _ in range(self.rounds):
+            for agent in order:
+                view = self._views[agent]
+                view.plans = {a: p for a, p in plans.items() if a != agent} if self.joint else {}
+                decision = self.shields[agent].decide(actions[agent])
+                decisions[agent] = decision
+                plans[agent] = decision.plan
         return decisions
 
     def reset(
