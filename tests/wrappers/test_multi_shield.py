@@ -117,3 +117,25 @@ def test_cautious_priority_takes_the_worse_of_plan_and_constant_velocity():
         env.reset(options={"episode": crossing()})
         rho[name] = env.decide(actions)["robot_1"].rho_proposed
     assert rho["cautious"] == min(rho["priority"], rho["independent"])
+
+
+def test_a_second_round_decides_knowing_every_other_robots_latest_plan():
+    """rounds=2: round 1 is the priority shield's; in round 2 robot 0 decides knowing robot 1's
+    round-1 plan, then robot 1 knowing robot 0's round-2 plan (ShieldWrapper on each view)."""
+    actions = {"robot_0": 1, "robot_1": 1}
+    once = PriorityShield(_env(), ROBOTS)
+    once.reset(options={"episode": crossing()})
+    first = once.decide(actions)
+    twice = PriorityShield(_env(), ROBOTS, rounds=2)
+    twice.reset(options={"episode": crossing()})
+    got = twice.decide(actions)
+    views = twice._views
+    views["robot_0"].plans = {"robot_1": first["robot_1"].plan}
+    robot_0 = ShieldWrapper(views["robot_0"], ROBOTS).decide(1)
+    views["robot_1"].plans = {"robot_0": robot_0.plan}
+    assert got == {"robot_0": robot_0, "robot_1": ShieldWrapper(views["robot_1"], ROBOTS).decide(1)}
+    assert got["robot_1"].vetoed  # still kept out of robot 0's way
+    with pytest.raises(ValueError, match="rounds must be an int >= 1"):
+        PriorityShield(_env(), ROBOTS, rounds=0)
+    with pytest.raises(ValueError, match="rounds > 1 needs the priority shield"):
+        IndependentShields(_env(), ROBOTS, rounds=2)

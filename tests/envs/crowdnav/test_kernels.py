@@ -186,3 +186,49 @@ def test_scene_and_crowd_pickle() -> None:
     crowd = pickle.loads(pickle.dumps(crowd_pair(rng, 4)[0]))
     crowd.step(0.25, [[1.0, 1.0]], [[0.5, 0.0]])
     assert np.isfinite(crowd.positions).all()
+
+
+def test_observation_vectors_of_many_poses_equal_the_reference_rays_and_header() -> None:
+    """Each row: the goal header, then the numpy reference's rays of that pose among every disc
+    but its own, / range, in float32; the single-pose rays() give the same readings."""
+    rng = np.random.default_rng(11)
+    blinded = 0
+    for _ in range(10):
+        segments, pos, yaw, speed, humans, _, radius = random_world(rng, 5, 12)
+        sc, ref = scenes(segments, SensorConfig(num_rays=16))
+        discs = np.concatenate([humans[0], pos])  # 12 humans, then the 5 robots' own discs
+        radii = np.concatenate([radius, np.full(5, 0.25)])
+        goals = rng.uniform(0.0, 12.0, (5, 2))
+        yaw_rate = rng.uniform(-2.0, 2.0, 5)
+        own = 12 + np.arange(5)
+        own[0] = 0  # pose 0 is blind to human 0, which stands close to it
+        got = sc.observation_vectors(
+            pos, yaw, speed, yaw_rate, goals, discs, radii, own,
+            goal_scale=20.0, cruise_speed=1.0, turn_rate=1.5,
+        )  # fmt: skip
+        assert got.shape == (5, 5 + 32) and got.dtype == np.float32
+        for m in range(5):
+            keep = np.arange(len(discs)) != own[m]
+            walls, peds = ref.rays(pos[m], float(yaw[m]), discs[keep], radii[keep])
+            to_goal = goals[m] - pos[m]
+            bearing = np.arctan2(to_goal[1], to_goal[0]) - yaw[m]
+            header = [
+                min(np.hypot(*to_goal) / 20.0, 1.0),
+                np.cos(bearing),
+                np.sin(bearing),
+                min(speed[m] / 1.0, 1.0),
+                np.clip(yaw_rate[m] / 1.5, -1.0, 1.0),
+            ]
+            np.testing.assert_allclose(got[m, :5], header, rtol=1e-6, atol=1e-7)
+            np.testing.assert_allclose(got[m, 5:21], walls / 5.0, rtol=1e-6, atol=1e-7)
+            np.testing.assert_allclose(got[m, 21:], peds / 5.0, rtol=1e-6, atol=1e-7)
+            one = sc.rays(pos[m], float(yaw[m]), discs[keep], radii[keep])
+            assert (got[m, 5:] == (np.concatenate(one).astype(np.float32) / 5.0)).all()
+        seeing = sc.rays(pos[0], float(yaw[0]), discs, radii)[1].astype(np.float32) / 5.0
+        blinded += bool((got[0, 21:] != seeing).any())
+    assert blinded  # human 0 was in some ray's way: the skipped disc is not seen
+    with pytest.raises(ValueError, match="observation_vectors needs"):
+        sc.observation_vectors(
+            pos, yaw, speed, yaw_rate, goals[:-1], discs, radii, own,
+            goal_scale=20.0, cruise_speed=1.0, turn_rate=1.5,
+        )  # fmt: skip

@@ -181,3 +181,24 @@ def test_bad_actions_and_options_name_the_fix():
         env.reset(options={"episode": crossing().__class__(crossing().episode, (), ())})
     with pytest.raises(ValueError, match="observation: 'vector' only"):
         multi_crowdnav_v0.parallel_env(2, {"observation": "dict"})
+
+
+def test_step_profiles_are_each_robots_step_profile_and_at_rest_fields_are_separate():
+    from evoplan_gym.envs.crowdnav.robot import (
+        DiffDriveLimits,
+        RobotState,
+        step_profile,
+        step_profiles,
+    )
+
+    limits = DiffDriveLimits()
+    rng = np.random.default_rng(3)
+    speed, yaw_rate = rng.uniform(0.0, 1.2, 6), rng.uniform(-1.5, 1.5, 6)
+    actions = np.array([0, 1, 2, 3, 1, 2])
+    got = step_profiles(limits, speed, yaw_rate, actions)
+    for n in range(6):
+        want = np.stack(step_profile(limits, speed[n], yaw_rate[n], int(actions[n])))
+        assert (got[n] == want).all()
+    state = RobotState.at_rest(np.zeros((3, 3)))
+    state.speed[0] = 1.0
+    assert state.yaw_rate[0] == 0.0 and state.accel[0] == 0.0
