@@ -234,6 +234,50 @@ def rollout_signals(
     return {name: np.asarray(out[name], dtype=np.float64).reshape(n, k) for name in SIGNAL_NAMES}
 
 
+def observation_space(config: CrowdNavConfig) -> spaces.Space[Any]:
+    """A robot's observation space under ``config`` (its ``observation`` and ``sensing``): what
+    every CrowdNav-built env gives each robot."""
+    rays = config.sensing.num_rays
+    low = np.concatenate([[0.0, -1.0, -1.0, 0.0, -1.0], np.zeros(2 * rays)]).astype(np.float32)
+    vector = spaces.Box(low, np.ones_like(low), dtype=np.float32)
+    if config.observation == "vector":
+        return vector
+    return spaces.Dict(
+        {
+            "vector": vector,
+            "robot": spaces.Box(-100.0, 100.0, (5,), np.float64),
+            "goal": spaces.Box(-100.0, 100.0, (2,), np.float64),
+            "humans": spaces.Box(-100.0, 100.0, (MAX_HUMANS, 5), np.float64),
+            "humans_mask": spaces.MultiBinary(MAX_HUMANS),
+        }
+    )
+
+
+def dict_observation(
+    vector: np.ndarray,
+    robot: Sequence[float],
+    goal: np.ndarray,
+    humans: np.ndarray,
+    humans_radius: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """``observation: "dict"`` of one robot: its ``vector``, ``robot`` [x, y, yaw, speed,
+    yaw_rate], ``goal``, and the humans' rows ``humans`` (H, 4) [x, y, vx, vy] with their radii,
+    padded to ``MAX_HUMANS`` with a mask."""
+    count = len(humans_radius)
+    rows = np.zeros((MAX_HUMANS, 5))
+    rows[:count, :4] = humans
+    rows[:count, 4] = humans_radius
+    mask = np.zeros(MAX_HUMANS, dtype=np.int8)
+    mask[:count] = 1
+    return {
+        "vector": vector,
+        "robot": np.array(robot),
+        "goal": goal.copy(),
+        "humans": rows,
+        "humans_mask": mask,
+    }
+
+
 class CrowdNavEnv(gym.Env[Any, np.int64]):
     """A differential-drive robot among humans in an indoor layout; see the module docstring.
 
@@ -271,22 +315,8 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
     def _make_spaces(self) -> None:
         """Action and observation spaces from ``self.config`` (shared with the Factory env)."""
         self.limits = self.config.robot
-        rays = self.config.sensing.num_rays
         self.action_space = spaces.Discrete(4)
-        low = np.concatenate([[0.0, -1.0, -1.0, 0.0, -1.0], np.zeros(2 * rays)]).astype(np.float32)
-        vector = spaces.Box(low, np.ones_like(low), dtype=np.float32)
-        if self.config.observation == "vector":
-            self.observation_space: spaces.Space[Any] = vector
-        else:
-            self.observation_space = spaces.Dict(
-                {
-                    "vector": vector,
-                    "robot": spaces.Box(-100.0, 100.0, (5,), np.float64),
-                    "goal": spaces.Box(-100.0, 100.0, (2,), np.float64),
-                    "humans": spaces.Box(-100.0, 100.0, (MAX_HUMANS, 5), np.float64),
-                    "humans_mask": spaces.MultiBinary(MAX_HUMANS),
-                }
-            )
+        self.observation_space: spaces.Space[Any] = observation_space(self.config)
         self._window: Any = None
         self.episode: Episode | None = None
 
@@ -607,20 +637,8 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         )[0]
         if cfg.observation == "vector":
             return vector
-        count = len(self.humans_radius)
-        humans = np.zeros((MAX_HUMANS, 5))
-        humans[:count, :4] = bodies[:-1]
-        humans[:count, 4] = self.humans_radius
-        mask = np.zeros(MAX_HUMANS, dtype=np.int8)
-        mask[:count] = 1
         robot = [state.x[0], state.y[0], state.yaw[0], state.speed[0], state.yaw_rate[0]]
-        return {
-            "vector": vector,
-            "robot": np.array(robot),
-            "goal": self.goal.copy(),
-            "humans": humans,
-            "humans_mask": mask,
-        }
+        return dict_observation(vector, robot, self.goal, bodies[:-1], self.humans_radius)
 
     # ------------------------------------------------------------------ the predictive model
     def predict_robot(self, actions: np.ndarray) -> dict[str, np.ndarray]:

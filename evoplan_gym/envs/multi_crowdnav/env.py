@@ -59,10 +59,12 @@ from evoplan_gym.envs.crowdnav.env import (
     CrowdNavConfig,
     _distance_field,
     _resized_humans,
+    dict_observation,
     make_crowd,
     make_space,
     rollout_signals,
 )
+from evoplan_gym.envs.crowdnav.env import observation_space as crowdnav_observation_space
 from evoplan_gym.envs.crowdnav.episodes import EpisodeSet, load_split, world
 from evoplan_gym.envs.crowdnav.layout import WALL_RADIUS
 from evoplan_gym.envs.crowdnav.robot import Action, RobotState, rollout, step_profiles
@@ -164,7 +166,9 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
 
     :param num_robots: how many robots (agents ``robot_0`` ... ``robot_{N-1}``).
     :param config: CrowdNav-v0 settings (:class:`~evoplan_gym.envs.crowdnav.env.CrowdNavConfig`,
-        nested dicts merge), shared by every robot; ``observation`` must be ``"vector"``.
+        nested dicts merge), shared by every robot; ``observation: "dict"`` gives each robot
+        CrowdNav-v0's dict (its own pose and goal; ``humans`` are the humans, the other robots
+        show in the vector's rays).
     :param render_mode: ``"rgb_array"`` (a top-down frame) or ``None``.
     """
 
@@ -186,11 +190,6 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         if isinstance(num_robots, bool) or not isinstance(num_robots, int) or num_robots < 1:
             raise ValueError(f"num_robots must be an int >= 1, got {num_robots!r}")
         self.config: CrowdNavConfig = with_overrides(CrowdNavConfig, config)
-        if self.config.observation != "vector":
-            raise ValueError(
-                "multi_crowdnav_v0 supports observation: 'vector' only (each agent's CrowdNav-v0 "
-                f"vector), got {self.config.observation!r}"
-            )
         if render_mode is not None and render_mode != "rgb_array":
             raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
         self.render_mode = render_mode
@@ -200,10 +199,8 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         self.agents: list[str] = []
         self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
         self._cmd_yaw_rates = self.limits.commands(np.arange(4))[1]  # of each action
-        rays = self.config.sensing.num_rays
-        low = np.concatenate([[0.0, -1.0, -1.0, 0.0, -1.0], np.zeros(2 * rays)]).astype(np.float32)
         self.observation_spaces = {
-            a: spaces.Box(low, np.ones_like(low), dtype=np.float32) for a in self.possible_agents
+            a: crowdnav_observation_space(self.config) for a in self.possible_agents
         }
         self.action_spaces = {a: spaces.Discrete(4) for a in self.possible_agents}
         self.episodes: EpisodeSet = load_split(self.config.split)
@@ -624,7 +621,20 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
             cruise_speed=self.limits.cruise_speed,
             turn_rate=self.limits.turn_rate,
         )
-        return {self.possible_agents[i]: vectors[k] for k, i in enumerate(robots.tolist())}
+        agents = [self.possible_agents[i] for i in robots.tolist()]
+        if self.config.observation == "vector":
+            return dict(zip(agents, vectors, strict=True))
+        humans = self.bodies[:h]
+        return {
+            agent: dict_observation(
+                vectors[k],
+                [state.x[i], state.y[i], state.yaw[i], state.speed[i], state.yaw_rate[i]],
+                self.goals[i],
+                humans,
+                self.humans_radius,
+            )
+            for k, (agent, i) in enumerate(zip(agents, robots.tolist(), strict=True))
+        }
 
     # ------------------------------------------------------------------ the predictive model
     def _rollout(self, robots: np.ndarray, actions: np.ndarray) -> dict[str, np.ndarray]:

@@ -179,8 +179,8 @@ def test_bad_actions_and_options_name_the_fix():
         env.step({"robot_0": 0})
     with pytest.raises(ValueError, match="num_robots=2"):
         env.reset(options={"episode": crossing().__class__(crossing().episode, (), ())})
-    with pytest.raises(ValueError, match="observation: 'vector' only"):
-        multi_crowdnav_v0.parallel_env(2, {"observation": "dict"})
+    with pytest.raises(ValueError, match="observation: expected one of 'vector', 'dict'"):
+        multi_crowdnav_v0.parallel_env(2, {"observation": "pixels"})
 
 
 def test_step_profiles_are_each_robots_step_profile_and_at_rest_fields_are_separate():
@@ -202,3 +202,30 @@ def test_step_profiles_are_each_robots_step_profile_and_at_rest_fields_are_separ
     state = RobotState.at_rest(np.zeros((3, 3)))
     state.speed[0] = 1.0
     assert state.yaw_rate[0] == 0.0 and state.accel[0] == 0.0
+
+
+def test_dict_observations_are_crowdnavs_dict_around_the_vector():
+    """observation: "dict": PettingZoo's API test passes; each robot's dict holds the vector
+    the vector mode gives, its own pose and goal, and the humans."""
+    parallel_api_test(
+        multi_crowdnav_v0.parallel_env(2, {**SMALL, "observation": "dict"}), num_cycles=10
+    )
+    plain = multi_crowdnav_v0.parallel_env(3, SMALL)
+    rich = multi_crowdnav_v0.parallel_env(3, {**SMALL, "observation": "dict"})
+    vectors, _ = plain.reset(seed=4)
+    dicts, _ = rich.reset(seed=4)
+    for _ in range(5):
+        for agent, obs in dicts.items():
+            assert rich.observation_space(agent).contains(obs)
+            assert (obs["vector"] == vectors[agent]).all()
+            i = rich.possible_agents.index(agent)
+            assert obs["robot"][:3].tolist() == [
+                rich.state.x[i],
+                rich.state.y[i],
+                rich.state.yaw[i],
+            ]
+            assert (obs["goal"] == rich.goals[i]).all() and obs["humans_mask"].sum() == 5
+            assert (obs["humans"][:5, :2] == rich.bodies[:5, :2]).all()
+        actions = {a: 1 for a in plain.agents}
+        vectors, *_ = plain.step(actions)
+        dicts, *_ = rich.step(actions)
