@@ -26,6 +26,7 @@ import json
 import os
 import platform
 import time
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -75,6 +76,43 @@ def conditions(num_robots: int, policy: str, labels: Sequence[str]) -> dict[str,
     return {label: known[label] for label in labels}
 
 
+def outcome(metrics: dict[str, Any]) -> str:
+    """One robot's end: success, robot (collision), human (collision) or timeout."""
+    if metrics["success"]:
+        return "success"
+    if metrics["robot_collision"]:
+        return "robot"
+    return "human" if metrics["human_collision"] else "timeout"
+
+
+def discordance(treated: list[dict[str, Any]], control: list[dict[str, Any]]) -> dict[str, Any]:
+    """Where two runs differ, robot by robot on the same episodes: how many episodes and robots
+    end otherwise, the moves (control's end -> treated's), and each robot's net change in
+    successes and human collisions (treated minus control)."""
+    t, c = pair_records(treated, control)
+    moves: Counter[str] = Counter()
+    per_robot: dict[str, Counter[str]] = {}
+    episodes = 0
+    for after, before in zip(t, c, strict=True):
+        changed = False
+        for agent, was in sorted(before["metrics"]["agents"].items()):
+            now = after["metrics"]["agents"][agent]
+            tally = per_robot.setdefault(agent, Counter())
+            tally["successes"] += int(now["success"]) - int(was["success"])
+            tally["human_collisions"] += int(now["human_collision"]) - int(was["human_collision"])
+            if outcome(now) != outcome(was):
+                changed = True
+                moves[f"{outcome(was)} -> {outcome(now)}"] += 1
+        episodes += changed
+    return {
+        "episodes": len(t),
+        "episodes_differing": episodes,
+        "robots_differing": sum(moves.values()),
+        "moves": dict(moves.most_common()),
+        "per_robot": {agent: dict(tally) for agent, tally in per_robot.items()},
+    }
+
+
 def table(runs: Path, command: str) -> dict[str, Any]:
     """Summaries and paired deltas on the episodes all three runs hold."""
     records = {
@@ -99,6 +137,9 @@ def table(runs: Path, command: str) -> dict[str, Any]:
             out["deltas"][f"{label}_vs_independent"] = multi_deltas(
                 common[label], common["independent"]
             )
+            out.setdefault("discordance", {})[f"{label}_vs_independent"] = discordance(
+                common[label], common["independent"]
+            )
     t, c = pair_records(common["priority"], off)
     out["paired_ids_match"] = [r["episode_id"] for r in t] == [r["episode_id"] for r in c]
     return out
@@ -108,7 +149,10 @@ def markdown(result: dict[str, Any]) -> str:
     lines = [
         f"Made by `{result['command']}` ({result['episodes']} paired episodes over "
         f"{result['layouts']} layouts; 4 robots x crowdnav-ppo, 20 humans, val_unseen; "
-        "priority: fixed order).",
+        "priority: fixed order, robot_0 first; priority_rotating: the first place moves on by "
+        "one robot each step; priority_rounds2: every robot decides twice, the second time "
+        "knowing every other robot's latest plan; priority_cautious: the worse of a "
+        "higher-priority robot's plan and constant velocity).",
         "",
         "| run | collision ep% | robot-robot ep% | robot-human ep% | SR robot% | CT robot% "
         "| robot-robot robot% | robot-human robot% | veto% |",
@@ -146,6 +190,27 @@ def markdown(result: dict[str, Any]) -> str:
             ns = "" if x["significant"] else " ns"
             cells.append(f"{x['delta']:+.1f} [{x['ci_low']:+.1f}, {x['ci_high']:+.1f}]{ns}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "Where a priority shield and the independent shields differ, robot by robot on the same "
+        "episodes: episodes and robots that end otherwise, the moves (independent's end -> "
+        "priority's; ends: success, human or robot collision, timeout), and each robot's net "
+        "change in successes / human collisions.",
+        "",
+        "| comparison | episodes differing | robots differing | moves | per robot (successes / "
+        "human collisions) |",
+        "|---|---|---|---|---|",
+    ]
+    for name, d in result.get("discordance", {}).items():
+        moves = ", ".join(f"{move} {n}" for move, n in d["moves"].items())
+        robots = ", ".join(
+            f"{agent} {t['successes']:+d} / {t['human_collisions']:+d}"
+            for agent, t in d["per_robot"].items()
+        )
+        lines.append(
+            f"| {name} | {d['episodes_differing']} of {d['episodes']} | "
+            f"{d['robots_differing']} | {moves} | {robots} |"
+        )
     return "\n".join(lines) + "\n"
 
 
