@@ -113,34 +113,58 @@ def discordance(treated: list[dict[str, Any]], control: list[dict[str, Any]]) ->
     }
 
 
+def compare(common: dict[str, list[dict[str, Any]]], label: str, out: dict[str, Any]) -> None:
+    """Into ``out``: ``label`` against none and, for a priority shield, against independent."""
+    out["deltas"][f"{label}_vs_off"] = multi_deltas(common[label], common["off"])
+    if label.startswith("priority"):
+        out["deltas"][f"{label}_vs_independent"] = multi_deltas(
+            common[label], common["independent"]
+        )
+        out["discordance"][f"{label}_vs_independent"] = discordance(
+            common[label], common["independent"]
+        )
+
+
 def table(runs: Path, command: str) -> dict[str, Any]:
-    """Summaries and paired deltas on the episodes all three runs hold."""
+    """Summaries and paired deltas on the episodes every complete run holds (those with the
+    most episodes); a run with fewer (stopped early) is compared on its own episodes."""
     records = {
         label: read_records(path)
         for label in LABELS
         if (path := runs / f"multi_crowdnav_ppo_{label}.jsonl").is_file()
     }
-    shared = set.intersection(*({r["episode_id"] for r in rs} for rs in records.values()))
-    common = {k: [r for r in v if r["episode_id"] in shared] for k, v in records.items()}
-    off = common["off"]
+    most = max(len(rs) for rs in records.values())
+    full = {k: v for k, v in records.items() if len(v) == most}
+    shared = set.intersection(*({r["episode_id"] for r in rs} for rs in full.values()))
+    common = {k: [r for r in v if r["episode_id"] in shared] for k, v in full.items()}
     out: dict[str, Any] = {
         "command": command,
         "episodes": len(shared),
-        "layouts": len({r["stratum"] for r in off}),
+        "layouts": len({r["stratum"] for r in common["off"]}),
         "summary": {label: multi_summary(rs) for label, rs in common.items()},
         "deltas": {},
+        "discordance": {},
+        "partial": {},
     }
-    for label in common:  # every shield against none, every priority shield against independent
+    for label in common:
         if label != "off":
-            out["deltas"][f"{label}_vs_off"] = multi_deltas(common[label], off)
-        if label.startswith("priority"):
-            out["deltas"][f"{label}_vs_independent"] = multi_deltas(
-                common[label], common["independent"]
-            )
-            out.setdefault("discordance", {})[f"{label}_vs_independent"] = discordance(
-                common[label], common["independent"]
-            )
-    t, c = pair_records(common["priority"], off)
+            compare(common, label, out)
+    for label, rs in records.items():
+        if label in full:
+            continue
+        mine = {r["episode_id"] for r in rs}
+        part = {k: [r for r in records[k] if r["episode_id"] in mine] for k in full}
+        part[label] = rs
+        entry: dict[str, Any] = {
+            "episodes": len(rs),
+            "layouts": len({r["stratum"] for r in rs}),
+            "summary": {k: multi_summary(v) for k, v in part.items()},
+            "deltas": {},
+            "discordance": {},
+        }
+        compare(part, label, entry)
+        out["partial"][label] = entry
+    t, c = pair_records(common["priority"], common["off"])
     out["paired_ids_match"] = [r["episode_id"] for r in t] == [r["episode_id"] for r in c]
     return out
 
@@ -154,6 +178,22 @@ def markdown(result: dict[str, Any]) -> str:
         "knowing every other robot's latest plan; priority_cautious: the worse of a "
         "higher-priority robot's plan and constant velocity).",
         "",
+        *blocks(result),
+    ]
+    for label, entry in result["partial"].items():
+        lines += [
+            "",
+            f"## {label}: stopped early, on its own {entry['episodes']} episodes "
+            f"({entry['layouts']} layouts)",
+            "",
+            *blocks(entry),
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def blocks(result: dict[str, Any]) -> list[str]:
+    """The rates, the paired differences and the discordance of one set of runs."""
+    lines = [
         "| run | collision ep% | robot-robot ep% | robot-human ep% | SR robot% | CT robot% "
         "| robot-robot robot% | robot-human robot% | veto% |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -201,7 +241,7 @@ def markdown(result: dict[str, Any]) -> str:
         "human collisions) |",
         "|---|---|---|---|---|",
     ]
-    for name, d in result.get("discordance", {}).items():
+    for name, d in result["discordance"].items():
         moves = ", ".join(f"{move} {n}" for move, n in d["moves"].items())
         robots = ", ".join(
             f"{agent} {t['successes']:+d} / {t['human_collisions']:+d}"
@@ -211,7 +251,7 @@ def markdown(result: dict[str, Any]) -> str:
             f"| {name} | {d['episodes_differing']} of {d['episodes']} | "
             f"{d['robots_differing']} | {moves} | {robots} |"
         )
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def evaluate(args: argparse.Namespace, command: str) -> None:
@@ -225,7 +265,14 @@ def evaluate(args: argparse.Namespace, command: str) -> None:
 
     first = next(iter(conds.values()))
     refs = stratified(catalogue(first.make_env()).episodes, args.episodes, seed=0)
-    ids = [ref.episode_id for ref in refs]
+    # Layout by layout in turn (one episode of each, then the next of each, ...): the episodes
+    # every run holds at any time are spread over the layouts, not the first layouts' only.
+    rank: Counter[str] = Counter()
+    order = []
+    for ref in refs:
+        order.append((rank[ref.stratum], ref.index, ref.episode_id))
+        rank[ref.stratum] += 1
+    ids = [episode_id for _, _, episode_id in sorted(order)]
     for start in range(0, len(ids), args.chunk):
         chunk = ids[start : start + args.chunk]
         for label, condition in conds.items():
