@@ -39,7 +39,7 @@ import functools
 import math
 import operator
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -84,9 +84,10 @@ SIGNAL_NAMES_MULTI = (*SIGNAL_NAMES, *ROBOT_SIGNALS)
 _OFF_FLOOR = pymunk.ShapeFilter(categories=0, mask=0)  # a finished robot collides with nothing
 # The Body properties called directly in the sub-step loop: pymunk routes every attribute set
 # through a Python-level __setattr__ (a typing helper) that doubles the cost of a set.
-_get_angle = pymunk.Body.angle.fget
-_set_velocity = pymunk.Body.velocity.fset
-_set_angular_velocity = pymunk.Body.angular_velocity.fset
+_BODY = vars(pymunk.Body)
+_get_angle: Callable[[pymunk.Body], float] = _BODY["angle"].fget
+_set_velocity: Callable[[pymunk.Body, tuple[float, float]], None] = _BODY["velocity"].fset
+_set_angular_velocity: Callable[[pymunk.Body, float], None] = _BODY["angular_velocity"].fset
 
 
 _F2 = nb.types.Array(nb.float64, 2, "A", readonly=True)
@@ -226,7 +227,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
     # ------------------------------------------------------------------ episode set-up
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+    ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
         """Start an episode: ``options["episode_id"]`` of the split, or ``options["episode"]``
         (a :class:`~.episodes.MultiEpisode` with one start per robot, e.g. a scripted scenario;
         its episode's humans as they are), else one drawn by the seed."""
@@ -393,7 +394,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
     def step(
         self, actions: dict[str, Any]
     ) -> tuple[
-        dict[str, np.ndarray],
+        dict[str, Any],
         dict[str, float],
         dict[str, bool],
         dict[str, bool],
@@ -602,7 +603,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
             self._seen[m] = views
         return views
 
-    def _observations(self, robots: np.ndarray) -> dict[str, np.ndarray]:
+    def _observations(self, robots: np.ndarray) -> dict[str, Any]:
         """Each robot's CrowdNav-v0 vector, all from one kernel call, each robot seeing the
         humans and the other robots ``robots`` (not its own disc)."""
         state, h, m = self.state, self._h, len(robots)
