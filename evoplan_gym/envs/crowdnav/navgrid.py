@@ -19,6 +19,7 @@ distance and a direction back into free space.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numba as nb
@@ -27,7 +28,7 @@ import numpy.typing as npt
 
 from evoplan_gym.envs.crowdnav.layout import WALL_RADIUS, Layout
 
-__all__ = ["DistanceField", "NavGrid", "segment_distances"]
+__all__ = ["DistanceField", "DistanceFields", "NavGrid", "segment_distances"]
 
 _SQRT2 = math.sqrt(2.0)
 # (dy, dx, length in cells) of the 8 neighbour steps.
@@ -332,6 +333,15 @@ def _bilinear(
         out[p] = total / weight if weight > 1e-12 else math.inf
 
 
+@nb.njit(cache=True)
+def _bilinear_each(
+    stack: np.ndarray, resolution: float, which: np.ndarray, points: np.ndarray, out: np.ndarray
+) -> None:
+    """`_bilinear` of field `which[n]` of `stack` (F, ny, nx) at `points[n]`, for each n."""
+    for n in range(points.shape[0]):
+        _bilinear(stack[which[n]], resolution, points[n : n + 1], out[n : n + 1])
+
+
 @dataclass(frozen=True, eq=False)
 class DistanceField:
     """Geodesic distance to ``goal`` over a :class:`NavGrid`, from :meth:`NavGrid.distance_field`.
@@ -410,3 +420,27 @@ class DistanceField:
         while self._parent[cells[-1]] != cells[-1]:
             cells.append(int(self._parent[cells[-1]]))
         return self.grid.cell_centres(*self._unpad(np.array(cells, dtype=np.intp)))
+
+
+@dataclass(frozen=True, eq=False)
+class DistanceFields:
+    """Several goals' :class:`DistanceField` on one grid, stacked, so that each of several
+    robots (one goal each) gets its own field's distance in one compiled call."""
+
+    resolution: float
+    stack: np.ndarray  # (F, ny, nx): each field's `distances`
+
+    @classmethod
+    def of(cls, fields: Sequence[DistanceField]) -> DistanceFields:
+        """The fields, all of one grid (the same layout), in order."""
+        if len({(f.grid.shape, f.grid.resolution) for f in fields}) != 1:
+            raise ValueError("DistanceFields needs one or more fields on the same grid")
+        return cls(float(fields[0].grid.resolution), np.stack([f.distances for f in fields]))
+
+    def distance_at(self, which: npt.ArrayLike, points: npt.ArrayLike) -> np.ndarray:
+        """Field ``which[n]``'s :meth:`DistanceField.distance_at` of ``points[n]`` (N, 2): (N,)."""
+        which = np.asarray(which, dtype=np.int64)
+        flat = np.ascontiguousarray(points, dtype=np.float64).reshape(len(which), 2)
+        out = np.empty(len(which))
+        _bilinear_each(self.stack, self.resolution, which, flat, out)
+        return out

@@ -67,6 +67,7 @@ from evoplan_gym.envs.crowdnav.env import (
 from evoplan_gym.envs.crowdnav.env import observation_space as crowdnav_observation_space
 from evoplan_gym.envs.crowdnav.episodes import EpisodeSet, load_split, world
 from evoplan_gym.envs.crowdnav.layout import WALL_RADIUS
+from evoplan_gym.envs.crowdnav.navgrid import DistanceFields
 from evoplan_gym.envs.crowdnav.robot import Action, RobotState, rollout, step_profiles
 from evoplan_gym.envs.crowdnav.sensing import SIGNAL_NAMES, StaticScene, kinematic_signals
 from evoplan_gym.envs.multi_crowdnav.episodes import MultiEpisode, multi_episode
@@ -269,6 +270,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
             _distance_field(base.layout_id, base.layout_seed, (g[0], g[1]))
             for g in self.episode.goals
         ]
+        self._fields = DistanceFields.of(self.fields)  # every robot's progress in one call
         self.scene = StaticScene(
             self.layout.segments,
             wall_radius=WALL_RADIUS,
@@ -455,7 +457,9 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
 
         n = len(live)
         accel, jerk = np.empty(n), np.empty(n)
-        ends = self.bodies[h + live].tolist()  # x, y, vx, vy of each robot after the step
+        end_rows = self.bodies[h + live]
+        ends = end_rows.tolist()  # x, y, vx, vy of each robot after the step
+        geodesics = self._fields.distance_at(live, end_rows[:, :2]).tolist()
         touched = self._wall_touched[live].tolist()
         for k, i in enumerate(indices):
             x, y, vx, vy = ends[k]
@@ -486,7 +490,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
             agent = self.possible_agents[i]
             self._account_tick(i, signals[k])
             x, y = ends[k][:2]
-            geodesic = float(self.fields[i].distance_at(self.bodies[h + i, :2]))
+            geodesic = geodesics[k]
             progress = self._geodesic[i] - geodesic if math.isfinite(geodesic) else 0.0
             if math.isfinite(geodesic):
                 self._geodesic[i] = geodesic

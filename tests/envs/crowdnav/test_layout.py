@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from evoplan_gym.envs.crowdnav.layout import SEGMENT_BUDGET, WALL_RADIUS, Layout, generate_layout
-from evoplan_gym.envs.crowdnav.navgrid import NavGrid, segment_distances
+from evoplan_gym.envs.crowdnav.navgrid import DistanceFields, NavGrid, segment_distances
 
 SEEDS = range(40)
 CLEARANCE = 0.3
@@ -172,3 +172,20 @@ def test_distance_field_is_fast(grids: list[NavGrid]) -> None:
         grid.distance_field(goal)
         timings.append(time.perf_counter() - begin)
     assert min(timings) < 0.06  # ~10 ms on a laptop core; generous for loaded CI machines
+
+
+def test_stacked_fields_give_each_fields_own_distance(grids: list[NavGrid]) -> None:
+    """DistanceFields: field which[n] at points[n], as that DistanceField says, inf included."""
+    grid = grids[2]
+    free = np.argwhere(grid.free)
+    rng = np.random.default_rng(0)
+    goals = [grid.cell_centres(*free[i]) for i in rng.choice(len(free), 3, replace=False)]
+    fields = [grid.distance_field(goal) for goal in goals]
+    stacked = DistanceFields.of(fields)
+    points = rng.uniform(-1.0, max(grid.shape) * grid.resolution + 1.0, (40, 2))  # some outside
+    which = rng.integers(0, 3, 40)
+    want = [float(fields[w].distance_at(point)) for w, point in zip(which, points, strict=True)]
+    assert stacked.distance_at(which, points).tolist() == want
+    assert not np.isfinite(want).all()  # points off the grid read inf on both paths
+    with pytest.raises(ValueError, match="one or more fields on the same grid"):
+        DistanceFields.of([])
