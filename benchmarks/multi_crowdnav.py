@@ -2,21 +2,28 @@
 
 Four robots, each driven by ``crowdnav-ppo`` (shared weights, a memory per robot), among 20
 humans on val_unseen episodes drawn evenly over all 60 layouts; the same episodes and seeds for
-each condition (paired). Conditions run chunk by chunk (10 episodes of each in turn), so every
-run file holds the same episodes whenever the run stops; rerunning the command resumes, and the
-table is rewritten after each chunk from the episodes all three runs hold:
+each condition (paired). Conditions run chunk by chunk (10 episodes of each in turn, the
+episodes taken layout by layout), so every run file holds the same episodes whenever the run
+stops; rerunning the command resumes, and the table is rewritten after each chunk from the
+episodes every complete run holds (a run with fewer is tabulated on its own episodes):
 
-- ``results/multi_crowdnav_runs/multi_crowdnav_ppo_{off,independent,priority}.jsonl``: the
-  per-episode records (apart from ``results/runs/``, whose single-robot leaderboard reads all);
-- ``results/multi_crowdnav.json`` and ``.md``: rates, and each paired difference with its 95% CI
-  (McNemar on per-episode outcomes, paired bootstrap over episodes for per-robot rates);
+- ``results/multi_crowdnav_runs/multi_crowdnav_ppo_<condition>.jsonl``: the per-episode records
+  (apart from ``results/runs/``, whose single-robot leaderboard reads all); conditions ``off``,
+  ``independent``, ``priority`` (fixed order), ``priority_cautious``, ``priority_rotating``,
+  ``priority_rounds2`` (see ``conditions``);
+- ``results/multi_crowdnav.json`` and ``.md``: rates, each paired difference with its 95% CI
+  (McNemar on per-episode outcomes, paired bootstrap over episodes for per-robot rates), and
+  where each priority shield's robots end otherwise than the independent shields' robots;
 - ``results/multi_crowdnav_step_cost.json`` (``--step-cost``): ms per ``step`` of the 4-robot
-  env against CrowdNav-v0's, both with 20 humans, the same seeded random actions, no policy.
+  env against CrowdNav-v0's, both with 20 humans, the same seeded random actions, no policy,
+  interleaved, by the wall clock and by the thread's CPU clock.
 
 Usage::
 
     nice -n 10 python benchmarks/multi_crowdnav.py --step-cost
     nice -n 10 python benchmarks/multi_crowdnav.py --episodes 200
+    nice -n 10 python benchmarks/multi_crowdnav.py --episodes 200 --conditions priority_rotating
+    python benchmarks/multi_crowdnav.py --table-only   # the tables from the run files present
 """
 
 from __future__ import annotations
@@ -405,6 +412,9 @@ def main() -> None:
         "run file present",
     )
     parser.add_argument("--step-cost", action="store_true", help="measure the step cost only")
+    parser.add_argument(
+        "--table-only", action="store_true", help="rewrite the tables from the run files; run none"
+    )
     parser.add_argument("--cost-episodes", type=int, default=20)
     parser.add_argument("--cost-steps", type=int, default=100)
     parser.add_argument("--cost-rounds", type=int, default=3, help="interleaved rounds")
@@ -414,6 +424,11 @@ def main() -> None:
     command = " ".join(["python benchmarks/multi_crowdnav.py", *sys.argv[1:]])
     if args.step_cost:
         step_cost(args, command)
+    elif args.table_only:
+        result = table(Path(args.runs), command)
+        atomic_write(Path(args.out) / "multi_crowdnav.json", json.dumps(result, indent=2) + "\n")
+        atomic_write(Path(args.out) / "multi_crowdnav.md", markdown(result))
+        print(markdown(result))
     else:
         evaluate(args, command)
 
