@@ -69,3 +69,22 @@ def test_multi_flags_are_refused_for_other_envs(tmp_path: Path, capsys: pytest.C
     argv = ["eval", "--env", "crowdnav", "--policy", "random", "--out", str(tmp_path / "x")]
     assert main([*argv, "--num-robots", "3"]) == EXIT_BAD_INPUT
     assert "--num-robots is for --env multi_crowdnav only" in capsys.readouterr().err
+
+
+def test_shield_settings_enter_the_condition_hash_only_when_set():
+    """Records of the default shield keep their hash; cautious and rounds change it."""
+    from evoplan_gym.eval.multi import MultiCondition
+    from evoplan_gym.eval.records import canonical_sha256
+
+    shield = str(ROOT / "configs/shield/multi_crowdnav.yaml")
+    base = MultiCondition(2, {"num_humans": 4}, "random", shield, "priority")
+    plain = base.described()["shield"]
+    assert "rounds" not in plain and "cautious" not in plain
+    hashes = {
+        canonical_sha256(MultiCondition(2, {"num_humans": 4}, "random", shield, **kw).described())
+        for kw in ({}, {"rounds": 2}, {"cautious": True}, {"order": "rotating"})
+    }
+    assert len(hashes) == 4
+    assert MultiCondition(2, {}, "random", shield, rounds=2).described()["shield"]["rounds"] == 2
+    env = MultiCondition(2, {"num_humans": 4}, "random", shield, rounds=2).make_env()
+    assert env.rounds == 2 and env.joint
