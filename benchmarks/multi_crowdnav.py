@@ -2,29 +2,38 @@
 
 Four robots, each driven by ``crowdnav-ppo`` (shared weights, a memory per robot), among 20
 humans on val_unseen episodes drawn evenly over all 60 layouts; the same episodes and seeds for
-each condition (paired). Conditions run chunk by chunk (10 episodes of each in turn), so every
-run file holds the same episodes whenever the run stops; rerunning the command resumes, and the
-table is rewritten after each chunk from the episodes all three runs hold:
+each condition (paired). Conditions run chunk by chunk (10 episodes of each in turn, the
+episodes taken layout by layout), so every run file holds the same episodes whenever the run
+stops; rerunning the command resumes, and the table is rewritten after each chunk from the
+episodes every complete run holds (a run with fewer is tabulated on its own episodes):
 
-- ``results/multi_crowdnav_runs/multi_crowdnav_ppo_{off,independent,priority}.jsonl``: the
-  per-episode records (apart from ``results/runs/``, whose single-robot leaderboard reads all);
-- ``results/multi_crowdnav.json`` and ``.md``: rates, and each paired difference with its 95% CI
-  (McNemar on per-episode outcomes, paired bootstrap over episodes for per-robot rates);
+- ``results/multi_crowdnav_runs/multi_crowdnav_ppo_<condition>.jsonl``: the per-episode records
+  (apart from ``results/runs/``, whose single-robot leaderboard reads all); conditions ``off``,
+  ``independent``, ``priority`` (fixed order), ``priority_cautious``, ``priority_rotating``,
+  ``priority_rounds2`` (see ``conditions``);
+- ``results/multi_crowdnav.json`` and ``.md``: rates, each paired difference with its 95% CI
+  (McNemar on per-episode outcomes, paired bootstrap over episodes for per-robot rates), and
+  where each priority shield's robots end otherwise than the independent shields' robots;
 - ``results/multi_crowdnav_step_cost.json`` (``--step-cost``): ms per ``step`` of the 4-robot
-  env against CrowdNav-v0's, both with 20 humans, the same seeded random actions, no policy.
+  env against CrowdNav-v0's, both with 20 humans, the same seeded random actions, no policy,
+  interleaved, by the wall clock and by the thread's CPU clock.
 
 Usage::
 
     nice -n 10 python benchmarks/multi_crowdnav.py --step-cost
     nice -n 10 python benchmarks/multi_crowdnav.py --episodes 200
+    nice -n 10 python benchmarks/multi_crowdnav.py --episodes 200 --conditions priority_rotating
+    python benchmarks/multi_crowdnav.py --table-only   # the tables from the run files present
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -45,7 +54,14 @@ from evoplan_gym.eval.records import read_records
 from evoplan_gym.eval.stats import pair_records
 
 SHIELD = "configs/shield/multi_crowdnav.yaml"
-LABELS = ("off", "independent", "priority", "priority_cautious")
+LABELS = (
+    "off",
+    "independent",
+    "priority",
+    "priority_cautious",
+    "priority_rotating",
+    "priority_rounds2",
+)
 ENV_CONFIG = {"num_humans": 20}
 
 
@@ -57,38 +73,105 @@ def conditions(num_robots: int, policy: str, labels: Sequence[str]) -> dict[str,
         "priority_cautious": MultiCondition(
             num_robots, ENV_CONFIG, policy, SHIELD, "priority", cautious=True
         ),
+        "priority_rotating": MultiCondition(
+            num_robots, ENV_CONFIG, policy, SHIELD, "priority", order="rotating"
+        ),
+        "priority_rounds2": MultiCondition(
+            num_robots, ENV_CONFIG, policy, SHIELD, "priority", rounds=2
+        ),
     }
     return {label: known[label] for label in labels}
 
 
+def outcome(metrics: dict[str, Any]) -> str:
+    """One robot's end: success, robot (collision), human (collision) or timeout."""
+    if metrics["success"]:
+        return "success"
+    if metrics["robot_collision"]:
+        return "robot"
+    return "human" if metrics["human_collision"] else "timeout"
+
+
+def discordance(treated: list[dict[str, Any]], control: list[dict[str, Any]]) -> dict[str, Any]:
+    """Where two runs differ, robot by robot on the same episodes: how many episodes and robots
+    end otherwise, the moves (control's end -> treated's), and each robot's net change in
+    successes and human collisions (treated minus control)."""
+    t, c = pair_records(treated, control)
+    moves: Counter[str] = Counter()
+    per_robot: dict[str, Counter[str]] = {}
+    episodes = 0
+    for after, before in zip(t, c, strict=True):
+        changed = False
+        for agent, was in sorted(before["metrics"]["agents"].items()):
+            now = after["metrics"]["agents"][agent]
+            tally = per_robot.setdefault(agent, Counter())
+            tally["successes"] += int(now["success"]) - int(was["success"])
+            tally["human_collisions"] += int(now["human_collision"]) - int(was["human_collision"])
+            if outcome(now) != outcome(was):
+                changed = True
+                moves[f"{outcome(was)} -> {outcome(now)}"] += 1
+        episodes += changed
+    return {
+        "episodes": len(t),
+        "episodes_differing": episodes,
+        "robots_differing": sum(moves.values()),
+        "moves": dict(moves.most_common()),
+        "per_robot": {agent: dict(tally) for agent, tally in per_robot.items()},
+    }
+
+
+def compare(common: dict[str, list[dict[str, Any]]], label: str, out: dict[str, Any]) -> None:
+    """Into ``out``: ``label`` against none and, for a priority shield, against independent."""
+    out["deltas"][f"{label}_vs_off"] = multi_deltas(common[label], common["off"])
+    if label.startswith("priority"):
+        out["deltas"][f"{label}_vs_independent"] = multi_deltas(
+            common[label], common["independent"]
+        )
+        out["discordance"][f"{label}_vs_independent"] = discordance(
+            common[label], common["independent"]
+        )
+
+
 def table(runs: Path, command: str) -> dict[str, Any]:
-    """Summaries and paired deltas on the episodes all three runs hold."""
+    """Summaries and paired deltas on the episodes every complete run holds (those with the
+    most episodes); a run with fewer (stopped early) is compared on its own episodes."""
     records = {
         label: read_records(path)
         for label in LABELS
         if (path := runs / f"multi_crowdnav_ppo_{label}.jsonl").is_file()
     }
-    shared = set.intersection(*({r["episode_id"] for r in rs} for rs in records.values()))
-    common = {k: [r for r in v if r["episode_id"] in shared] for k, v in records.items()}
-    off = common["off"]
+    most = max(len(rs) for rs in records.values())
+    full = {k: v for k, v in records.items() if len(v) == most}
+    shared = set.intersection(*({r["episode_id"] for r in rs} for rs in full.values()))
+    common = {k: [r for r in v if r["episode_id"] in shared] for k, v in full.items()}
     out: dict[str, Any] = {
         "command": command,
         "episodes": len(shared),
-        "layouts": len({r["stratum"] for r in off}),
+        "layouts": len({r["stratum"] for r in common["off"]}),
         "summary": {label: multi_summary(rs) for label, rs in common.items()},
-        "deltas": {
-            "independent_vs_off": multi_deltas(common["independent"], off),
-            "priority_vs_off": multi_deltas(common["priority"], off),
-            "priority_vs_independent": multi_deltas(common["priority"], common["independent"]),
-        },
+        "deltas": {},
+        "discordance": {},
+        "partial": {},
     }
-    if "priority_cautious" in common:
-        cautious = common["priority_cautious"]
-        out["deltas"]["priority_cautious_vs_off"] = multi_deltas(cautious, off)
-        out["deltas"]["priority_cautious_vs_independent"] = multi_deltas(
-            cautious, common["independent"]
-        )
-    t, c = pair_records(common["priority"], off)
+    for label in common:
+        if label != "off":
+            compare(common, label, out)
+    for label, rs in records.items():
+        if label in full:
+            continue
+        mine = {r["episode_id"] for r in rs}
+        part = {k: [r for r in records[k] if r["episode_id"] in mine] for k in full}
+        part[label] = rs
+        entry: dict[str, Any] = {
+            "episodes": len(rs),
+            "layouts": len({r["stratum"] for r in rs}),
+            "summary": {k: multi_summary(v) for k, v in part.items()},
+            "deltas": {},
+            "discordance": {},
+        }
+        compare(part, label, entry)
+        out["partial"][label] = entry
+    t, c = pair_records(common["priority"], common["off"])
     out["paired_ids_match"] = [r["episode_id"] for r in t] == [r["episode_id"] for r in c]
     return out
 
@@ -97,8 +180,27 @@ def markdown(result: dict[str, Any]) -> str:
     lines = [
         f"Made by `{result['command']}` ({result['episodes']} paired episodes over "
         f"{result['layouts']} layouts; 4 robots x crowdnav-ppo, 20 humans, val_unseen; "
-        "priority: fixed order).",
+        "priority: fixed order, robot_0 first; priority_rotating: the first place moves on by "
+        "one robot each step; priority_rounds2: every robot decides twice, the second time "
+        "knowing every other robot's latest plan; priority_cautious: the worse of a "
+        "higher-priority robot's plan and constant velocity).",
         "",
+        *blocks(result),
+    ]
+    for label, entry in result["partial"].items():
+        lines += [
+            "",
+            f"## {label}: stopped early, on its own {entry['episodes']} episodes "
+            f"({entry['layouts']} layouts)",
+            "",
+            *blocks(entry),
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def blocks(result: dict[str, Any]) -> list[str]:
+    """The rates, the paired differences and the discordance of one set of runs."""
+    lines = [
         "| run | collision ep% | robot-robot ep% | robot-human ep% | SR robot% | CT robot% "
         "| robot-robot robot% | robot-human robot% | veto% |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -135,7 +237,28 @@ def markdown(result: dict[str, Any]) -> str:
             ns = "" if x["significant"] else " ns"
             cells.append(f"{x['delta']:+.1f} [{x['ci_low']:+.1f}, {x['ci_high']:+.1f}]{ns}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+    lines += [
+        "",
+        "Where a priority shield and the independent shields differ, robot by robot on the same "
+        "episodes: episodes and robots that end otherwise, the moves (independent's end -> "
+        "priority's; ends: success, human or robot collision, timeout), and each robot's net "
+        "change in successes / human collisions.",
+        "",
+        "| comparison | episodes differing | robots differing | moves | per robot (successes / "
+        "human collisions) |",
+        "|---|---|---|---|---|",
+    ]
+    for name, d in result["discordance"].items():
+        moves = ", ".join(f"{move} {n}" for move, n in d["moves"].items())
+        robots = ", ".join(
+            f"{agent} {t['successes']:+d} / {t['human_collisions']:+d}"
+            for agent, t in d["per_robot"].items()
+        )
+        lines.append(
+            f"| {name} | {d['episodes_differing']} of {d['episodes']} | "
+            f"{d['robots_differing']} | {moves} | {robots} |"
+        )
+    return lines
 
 
 def evaluate(args: argparse.Namespace, command: str) -> None:
@@ -149,7 +272,14 @@ def evaluate(args: argparse.Namespace, command: str) -> None:
 
     first = next(iter(conds.values()))
     refs = stratified(catalogue(first.make_env()).episodes, args.episodes, seed=0)
-    ids = [ref.episode_id for ref in refs]
+    # Layout by layout in turn (one episode of each, then the next of each, ...): the episodes
+    # every run holds at any time are spread over the layouts, not the first layouts' only.
+    rank: Counter[str] = Counter()
+    order = []
+    for ref in refs:
+        order.append((rank[ref.stratum], ref.index, ref.episode_id))
+        rank[ref.stratum] += 1
+    ids = [episode_id for _, _, episode_id in sorted(order)]
     for start in range(0, len(ids), args.chunk):
         chunk = ids[start : start + args.chunk]
         for label, condition in conds.items():
@@ -172,7 +302,12 @@ def evaluate(args: argparse.Namespace, command: str) -> None:
 
 
 def step_cost(args: argparse.Namespace, command: str) -> None:
-    """ms per step of the N-robot env and of CrowdNav-v0, same episodes, random actions."""
+    """ms per step of the N-robot env and of CrowdNav-v0, same episodes, random actions.
+
+    Both envs step in turn, episode by episode, for ``--cost-rounds`` rounds, so both see the
+    same machine load; each step is timed by the wall clock and by this thread's CPU clock (the
+    CPU time leaves out the waits of a loaded machine). The ratio of medians is the figure.
+    """
     import gymnasium as gym
 
     import evoplan_gym  # noqa: F401  (registers the env ids)
@@ -182,57 +317,82 @@ def step_cost(args: argparse.Namespace, command: str) -> None:
     single = gym.make("evoplan/CrowdNav-v0", config=config).unwrapped
     multi = multi_crowdnav_v0.parallel_env(args.num_robots, config)
     episodes = multi.episode_ids[:: max(1, len(multi.episode_ids) // args.cost_episodes)]
-    rng = np.random.default_rng(0)
-    timings: dict[str, list[float]] = {"single": [], "multi": []}
+    episodes = episodes[: args.cost_episodes]
+    clocks = {"wall": time.perf_counter, "cpu": time.thread_time}
+    timings: dict[str, dict[str, list[float]]] = {}
 
-    def run_single(episode_id: str) -> None:
+    def timed(env: str, step: Any, action: Any) -> Any:
+        wall, cpu = time.perf_counter(), time.thread_time()
+        out = step(action)
+        timings[env]["cpu"].append(time.thread_time() - cpu)
+        timings[env]["wall"].append(time.perf_counter() - wall)
+        return out
+
+    def run_single(episode_id: str, rng: np.random.Generator) -> None:
         single.reset(seed=0, options={"episode_id": episode_id})
         for _ in range(args.cost_steps):
-            began = time.perf_counter()
-            _, _, terminated, truncated, _ = single.step(int(rng.integers(4)))
-            timings["single"].append(time.perf_counter() - began)
+            action = int(rng.integers(4))
+            _, _, terminated, truncated, _ = timed("single", single.step, action)
             if terminated or truncated:
                 single.reset(seed=0, options={"episode_id": episode_id})
 
-    def run_multi(episode_id: str) -> None:
+    def run_multi(episode_id: str, rng: np.random.Generator) -> None:
         multi.reset(seed=0, options={"episode_id": episode_id})
         for _ in range(args.cost_steps):
             actions = {a: int(rng.integers(4)) for a in multi.agents}
-            began = time.perf_counter()
-            multi.step(actions)
-            timings["multi"].append(time.perf_counter() - began)
+            timed("multi", multi.step, actions)
             if not multi.agents:
                 multi.reset(seed=0, options={"episode_id": episode_id})
 
-    run_single(episodes[0])  # compile and warm the caches
-    run_multi(episodes[0])
-    timings = {"single": [], "multi": []}
-    for episode_id in episodes[: args.cost_episodes]:  # interleaved: the same machine load
-        run_single(episode_id)
-        run_multi(episode_id)
-    single_ms = 1e3 * float(np.median(timings["single"]))
-    multi_ms = 1e3 * float(np.median(timings["multi"]))
+    def fresh() -> dict[str, dict[str, list[float]]]:
+        return {env: {clock: [] for clock in clocks} for env in ("single", "multi")}
+
+    timings = fresh()
+    run_single(episodes[0], np.random.default_rng(0))  # compile and warm the caches
+    run_multi(episodes[0], np.random.default_rng(0))
+    rounds = []
+    everything = fresh()
+    for _ in range(args.cost_rounds):
+        timings = fresh()
+        for n, episode_id in enumerate(episodes):  # interleaved: the same machine load
+            run_single(episode_id, np.random.default_rng(n))
+            run_multi(episode_id, np.random.default_rng(n))
+        multi_ms, single_ms = timings["multi"], timings["single"]
+        rounds.append({c: float(np.median(multi_ms[c]) / np.median(single_ms[c])) for c in clocks})
+        for env, by_clock in timings.items():
+            for clock, values in by_clock.items():
+                everything[env][clock] += values
+    ms = {
+        env: {clock: 1e3 * float(np.median(v)) for clock, v in by_clock.items()}
+        for env, by_clock in everything.items()
+    }
     result = {
         "command": command,
         "machine": platform.processor() or platform.machine(),
+        "load_average_1min": os.getloadavg()[0],
         "num_robots": args.num_robots,
         "num_humans": ENV_CONFIG["num_humans"],
-        "episodes": len(episodes[: args.cost_episodes]),
-        "steps_each": len(timings["single"]),
-        "single_ms_median": single_ms,
-        "multi_ms_median": multi_ms,
-        "single_ms_mean": 1e3 * float(np.mean(timings["single"])),
-        "multi_ms_mean": 1e3 * float(np.mean(timings["multi"])),
-        "ratio_median": multi_ms / single_ms,
+        "episodes": len(episodes),
+        "rounds": args.cost_rounds,
+        "steps_each": len(everything["single"]["wall"]),
+        "single_ms_median": ms["single"]["wall"],
+        "multi_ms_median": ms["multi"]["wall"],
+        "ratio_median": ms["multi"]["wall"] / ms["single"]["wall"],
+        "single_cpu_ms_median": ms["single"]["cpu"],
+        "multi_cpu_ms_median": ms["multi"]["cpu"],
+        "ratio_cpu_median": ms["multi"]["cpu"] / ms["single"]["cpu"],
+        "ratio_per_round": rounds,
         "bar": "multi <= 2x single",
     }
     atomic_write(
         Path(args.out) / "multi_crowdnav_step_cost.json", json.dumps(result, indent=2) + "\n"
     )
-    print(
-        f"CrowdNav-v0: {single_ms:.3f} ms/step; {args.num_robots} robots: {multi_ms:.3f} ms/step "
-        f"(x{multi_ms / single_ms:.2f})"
-    )
+    for clock, label in (("wall", "wall"), ("cpu", "CPU")):
+        print(
+            f"{label}: CrowdNav-v0 {ms['single'][clock]:.3f} ms/step; {args.num_robots} robots "
+            f"{ms['multi'][clock]:.3f} ms/step (x{ms['multi'][clock] / ms['single'][clock]:.2f}); "
+            "per round " + ", ".join(f"x{r[clock]:.2f}" for r in rounds)
+        )
 
 
 def main() -> None:
@@ -252,14 +412,23 @@ def main() -> None:
         "run file present",
     )
     parser.add_argument("--step-cost", action="store_true", help="measure the step cost only")
+    parser.add_argument(
+        "--table-only", action="store_true", help="rewrite the tables from the run files; run none"
+    )
     parser.add_argument("--cost-episodes", type=int, default=20)
     parser.add_argument("--cost-steps", type=int, default=100)
+    parser.add_argument("--cost-rounds", type=int, default=3, help="interleaved rounds")
     args = parser.parse_args()
     import sys
 
     command = " ".join(["python benchmarks/multi_crowdnav.py", *sys.argv[1:]])
     if args.step_cost:
         step_cost(args, command)
+    elif args.table_only:
+        result = table(Path(args.runs), command)
+        atomic_write(Path(args.out) / "multi_crowdnav.json", json.dumps(result, indent=2) + "\n")
+        atomic_write(Path(args.out) / "multi_crowdnav.md", markdown(result))
+        print(markdown(result))
     else:
         evaluate(args, command)
 

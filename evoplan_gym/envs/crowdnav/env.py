@@ -86,6 +86,7 @@ MAX_HUMANS = 50
 COLLISION_CAUSES = ("avoidable", "trajectory_crossing", "human_into_static")
 _WALL, _ROBOT, _HUMAN = 1, 2, 3
 _HALL_ZONES = (0.45, 1.2, 3.6)  # m, Hall's intimate / personal / social distances
+_NO_OWN_DISC = np.array([-1])  # the one robot of the vector observation sees every human
 _STANDING_RETURN_SPEED = 0.4  # m/s, how fast a pushed standing human walks back to its spot
 
 
@@ -234,6 +235,50 @@ def rollout_signals(
     return {name: np.asarray(out[name], dtype=np.float64).reshape(n, k) for name in SIGNAL_NAMES}
 
 
+def observation_space(config: CrowdNavConfig) -> spaces.Space[Any]:
+    """A robot's observation space under ``config`` (its ``observation`` and ``sensing``): what
+    every CrowdNav-built env gives each robot."""
+    rays = config.sensing.num_rays
+    low = np.concatenate([[0.0, -1.0, -1.0, 0.0, -1.0], np.zeros(2 * rays)]).astype(np.float32)
+    vector = spaces.Box(low, np.ones_like(low), dtype=np.float32)
+    if config.observation == "vector":
+        return vector
+    return spaces.Dict(
+        {
+            "vector": vector,
+            "robot": spaces.Box(-100.0, 100.0, (5,), np.float64),
+            "goal": spaces.Box(-100.0, 100.0, (2,), np.float64),
+            "humans": spaces.Box(-100.0, 100.0, (MAX_HUMANS, 5), np.float64),
+            "humans_mask": spaces.MultiBinary(MAX_HUMANS),
+        }
+    )
+
+
+def dict_observation(
+    vector: np.ndarray,
+    robot: Sequence[float],
+    goal: np.ndarray,
+    humans: np.ndarray,
+    humans_radius: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """``observation: "dict"`` of one robot: its ``vector``, ``robot`` [x, y, yaw, speed,
+    yaw_rate], ``goal``, and the humans' rows ``humans`` (H, 4) [x, y, vx, vy] with their radii,
+    padded to ``MAX_HUMANS`` with a mask."""
+    count = len(humans_radius)
+    rows = np.zeros((MAX_HUMANS, 5))
+    rows[:count, :4] = humans
+    rows[:count, 4] = humans_radius
+    mask = np.zeros(MAX_HUMANS, dtype=np.int8)
+    mask[:count] = 1
+    return {
+        "vector": vector,
+        "robot": np.array(robot),
+        "goal": goal.copy(),
+        "humans": rows,
+        "humans_mask": mask,
+    }
+
+
 class CrowdNavEnv(gym.Env[Any, np.int64]):
     """A differential-drive robot among humans in an indoor layout; see the module docstring.
 
@@ -271,22 +316,8 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
     def _make_spaces(self) -> None:
         """Action and observation spaces from ``self.config`` (shared with the Factory env)."""
         self.limits = self.config.robot
-        rays = self.config.sensing.num_rays
         self.action_space = spaces.Discrete(4)
-        low = np.concatenate([[0.0, -1.0, -1.0, 0.0, -1.0], np.zeros(2 * rays)]).astype(np.float32)
-        vector = spaces.Box(low, np.ones_like(low), dtype=np.float32)
-        if self.config.observation == "vector":
-            self.observation_space: spaces.Space[Any] = vector
-        else:
-            self.observation_space = spaces.Dict(
-                {
-                    "vector": vector,
-                    "robot": spaces.Box(-100.0, 100.0, (5,), np.float64),
-                    "goal": spaces.Box(-100.0, 100.0, (2,), np.float64),
-                    "humans": spaces.Box(-100.0, 100.0, (MAX_HUMANS, 5), np.float64),
-                    "humans_mask": spaces.MultiBinary(MAX_HUMANS),
-                }
-            )
+        self.observation_space: spaces.Space[Any] = observation_space(self.config)
         self._window: Any = None
         self.episode: Episode | None = None
 
@@ -596,37 +627,23 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
     def _observation(self) -> Any:
         state, cfg = self.state, self.config
         bodies = self._bulk[: self._robot_row + 1]
-        pos = self.robot_position()
-        to_goal = self.goal - pos
-        distance = float(np.hypot(*to_goal))
-        bearing = math.atan2(to_goal[1], to_goal[0]) - state.yaw[0]
-        walls, peds = self.scene.rays(pos, float(state.yaw[0]), bodies[:-1, :2], self.humans_radius)
-        rays = len(walls)
-        vector = np.empty(5 + 2 * rays, dtype=np.float32)
-        vector[0] = min(distance / cfg.goal_distance_scale, 1.0)
-        vector[1] = math.cos(bearing)
-        vector[2] = math.sin(bearing)
-        vector[3] = min(state.speed[0] / self.limits.cruise_speed, 1.0)
-        vector[4] = min(max(state.yaw_rate[0] / self.limits.turn_rate, -1.0), 1.0)
-        vector[5 : 5 + rays] = walls
-        vector[5 + rays :] = peds
-        vector[5:] /= cfg.sensing.sensor_range
+        vector = self.scene.observation_vectors(
+            self.robot_position()[None],
+            state.yaw,
+            state.speed,
+            state.yaw_rate,
+            self.goal[None],
+            bodies[:-1, :2],
+            self.humans_radius,
+            _NO_OWN_DISC,
+            goal_scale=cfg.goal_distance_scale,
+            cruise_speed=self.limits.cruise_speed,
+            turn_rate=self.limits.turn_rate,
+        )[0]
         if cfg.observation == "vector":
             return vector
-        count = len(self.humans_radius)
-        humans = np.zeros((MAX_HUMANS, 5))
-        humans[:count, :4] = bodies[:-1]
-        humans[:count, 4] = self.humans_radius
-        mask = np.zeros(MAX_HUMANS, dtype=np.int8)
-        mask[:count] = 1
         robot = [state.x[0], state.y[0], state.yaw[0], state.speed[0], state.yaw_rate[0]]
-        return {
-            "vector": vector,
-            "robot": np.array(robot),
-            "goal": self.goal.copy(),
-            "humans": humans,
-            "humans_mask": mask,
-        }
+        return dict_observation(vector, robot, self.goal, bodies[:-1], self.humans_radius)
 
     # ------------------------------------------------------------------ the predictive model
     def predict_robot(self, actions: np.ndarray) -> dict[str, np.ndarray]:

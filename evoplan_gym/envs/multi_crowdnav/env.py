@@ -39,7 +39,7 @@ import functools
 import math
 import operator
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -59,13 +59,16 @@ from evoplan_gym.envs.crowdnav.env import (
     CrowdNavConfig,
     _distance_field,
     _resized_humans,
+    dict_observation,
     make_crowd,
     make_space,
     rollout_signals,
 )
+from evoplan_gym.envs.crowdnav.env import observation_space as crowdnav_observation_space
 from evoplan_gym.envs.crowdnav.episodes import EpisodeSet, load_split, world
 from evoplan_gym.envs.crowdnav.layout import WALL_RADIUS
-from evoplan_gym.envs.crowdnav.robot import Action, RobotState, rollout, step_profile
+from evoplan_gym.envs.crowdnav.navgrid import DistanceFields
+from evoplan_gym.envs.crowdnav.robot import Action, RobotState, rollout, step_profiles
 from evoplan_gym.envs.crowdnav.sensing import SIGNAL_NAMES, StaticScene, kinematic_signals
 from evoplan_gym.envs.multi_crowdnav.episodes import MultiEpisode, multi_episode
 from evoplan_gym.extras import require
@@ -80,9 +83,12 @@ ROBOT_SIGNALS = ("robot_clearance", "robot_ttc")
 #: Every signal of ``infos[agent]["signals"]``, in order.
 SIGNAL_NAMES_MULTI = (*SIGNAL_NAMES, *ROBOT_SIGNALS)
 _OFF_FLOOR = pymunk.ShapeFilter(categories=0, mask=0)  # a finished robot collides with nothing
-_FIELDS = pymunk.batch.BodyFields
-_MOTION_FIELDS = _FIELDS.ANGLE | _FIELDS.VELOCITY | _FIELDS.ANGULAR_VELOCITY
-_COMMAND_FIELDS = _FIELDS.VELOCITY | _FIELDS.ANGULAR_VELOCITY
+# The Body properties called directly in the sub-step loop: pymunk routes every attribute set
+# through a Python-level __setattr__ (a typing helper) that doubles the cost of a set.
+_BODY = vars(pymunk.Body)
+_get_angle: Callable[[pymunk.Body], float] = _BODY["angle"].fget
+_set_velocity: Callable[[pymunk.Body, tuple[float, float]], None] = _BODY["velocity"].fset
+_set_angular_velocity: Callable[[pymunk.Body, float], None] = _BODY["angular_velocity"].fset
 
 
 _F2 = nb.types.Array(nb.float64, 2, "A", readonly=True)
@@ -162,7 +168,9 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
 
     :param num_robots: how many robots (agents ``robot_0`` ... ``robot_{N-1}``).
     :param config: CrowdNav-v0 settings (:class:`~evoplan_gym.envs.crowdnav.env.CrowdNavConfig`,
-        nested dicts merge), shared by every robot; ``observation`` must be ``"vector"``.
+        nested dicts merge), shared by every robot; ``observation: "dict"`` gives each robot
+        CrowdNav-v0's dict (its own pose and goal; ``humans`` are the humans, the other robots
+        show in the vector's rays).
     :param render_mode: ``"rgb_array"`` (a top-down frame) or ``None``.
     """
 
@@ -184,11 +192,6 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         if isinstance(num_robots, bool) or not isinstance(num_robots, int) or num_robots < 1:
             raise ValueError(f"num_robots must be an int >= 1, got {num_robots!r}")
         self.config: CrowdNavConfig = with_overrides(CrowdNavConfig, config)
-        if self.config.observation != "vector":
-            raise ValueError(
-                "multi_crowdnav_v0 supports observation: 'vector' only (each agent's CrowdNav-v0 "
-                f"vector), got {self.config.observation!r}"
-            )
         if render_mode is not None and render_mode != "rgb_array":
             raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
         self.render_mode = render_mode
@@ -197,10 +200,9 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         self.possible_agents = [f"robot_{i}" for i in range(num_robots)]
         self.agents: list[str] = []
         self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
-        rays = self.config.sensing.num_rays
-        low = np.concatenate([[0.0, -1.0, -1.0, 0.0, -1.0], np.zeros(2 * rays)]).astype(np.float32)
+        self._cmd_yaw_rates = self.limits.commands(np.arange(4))[1]  # of each action
         self.observation_spaces = {
-            a: spaces.Box(low, np.ones_like(low), dtype=np.float32) for a in self.possible_agents
+            a: crowdnav_observation_space(self.config) for a in self.possible_agents
         }
         self.action_spaces = {a: spaces.Discrete(4) for a in self.possible_agents}
         self.episodes: EpisodeSet = load_split(self.config.split)
@@ -226,7 +228,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
     # ------------------------------------------------------------------ episode set-up
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+    ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
         """Start an episode: ``options["episode_id"]`` of the split, or ``options["episode"]``
         (a :class:`~.episodes.MultiEpisode` with one start per robot, e.g. a scripted scenario;
         its episode's humans as they are), else one drawn by the seed."""
@@ -268,6 +270,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
             _distance_field(base.layout_id, base.layout_seed, (g[0], g[1]))
             for g in self.episode.goals
         ]
+        self._fields = DistanceFields.of(self.fields)  # every robot's progress in one call
         self.scene = StaticScene(
             self.layout.segments,
             wall_radius=WALL_RADIUS,
@@ -276,19 +279,17 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         )
         self._build_world(humans)
         n = self.num_robots
-        # copied: at_rest shares one zeros array between speed, yaw_rate and accel
-        self.state = RobotState.at_rest(np.array(self.episode.starts)).copy()
+        self.state = RobotState.at_rest(np.array(self.episode.starts))  # written in place
         self.agents = list(self.possible_agents)
         self.live = np.ones(n, dtype=bool)
         self.steps = 0
         self._contact: list[tuple[str, float] | None] = [None] * n
         self._touching_walls = np.zeros(n, dtype=np.int64)
         self._new_wall_contacts = np.zeros(n, dtype=np.int64)
+        self._wall_touched = np.zeros(n, dtype=bool)  # touched a wall during this step
         self._metrics = [_Tally() for _ in range(n)]
         positions = self._positions()
-        self._geodesic = np.array(
-            [float(self.fields[i].distance_at(positions[i])) for i in range(n)]
-        )
+        self._geodesic = [float(self.fields[i].distance_at(positions[i])) for i in range(n)]
         zeros = np.zeros(n)
         signals = self._signals(np.arange(n), zeros, zeros, zeros)
         infos = {}
@@ -336,6 +337,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         self._h = len(humans)
         self.bodies = self._bulk[: self._h + self.num_robots]  # humans' rows, then the robots'
         self._velocities = np.zeros((len(ids), 2))
+        self._seen: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._write_buffer = pymunk.batch.Buffer()
         self._read_bodies()
 
@@ -354,6 +356,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
 
     def _on_wall_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
         i = next(self._robot_of[s] for s in arbiter.shapes if s in self._robot_of)
+        self._wall_touched[i] = True
         if self._touching_walls[i] == 0:
             self._metrics[i].wall_contacts += 1
             self._new_wall_contacts[i] += 1
@@ -393,7 +396,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
     def step(
         self, actions: dict[str, Any]
     ) -> tuple[
-        dict[str, np.ndarray],
+        dict[str, Any],
         dict[str, float],
         dict[str, bool],
         dict[str, bool],
@@ -407,10 +410,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         live = np.array([self._index[a] for a in self.agents])
         chosen = np.array([self._action(a, actions) for a in self.agents])
         limits, state = self.limits, self.state
-        profiles = [
-            step_profile(limits, state.speed[i], state.yaw_rate[i], int(a))
-            for i, a in zip(live.tolist(), chosen.tolist(), strict=True)
-        ]
+        profiles = step_profiles(limits, state.speed[live], state.yaw_rate[live], chosen)
         h = self._h
         bodies = self.bodies
         robot_rows = bodies[h + live]
@@ -431,56 +431,52 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         pymunk.batch.set_space_bodies(
             self.space, pymunk.batch.BodyFields.VELOCITY, self._write_buffer
         )
-        touched = self._touching_walls[live] > 0
+        self._wall_touched[:] = self._touching_walls > 0
         self._new_wall_contacts[:] = 0
         indices = live.tolist()
-        starts = [self.robots[i].position for i in indices]
+        robots = [self.robots[i] for i in indices]
+        starts = robot_rows[:, :2].tolist()
         headings = [0.0] * len(indices)
-        speeds = [profile[0].tolist() for profile in profiles]
-        turns = [profile[1].tolist() for profile in profiles]
+        speeds, turns = zip(*profiles.tolist(), strict=True)
         contact = self._contact
         dt = limits.dt
         for sub in range(limits.substeps):
-            # Each robot's wheel command along its heading at the sub-step's start, written in
-            # one bulk call with what pymunk holds for every other body (contacts change it).
-            self._buffer.clear()
-            pymunk.batch.get_space_bodies(self.space, _MOTION_FIELDS, self._buffer)
-            motion = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 4)
-            command = motion[:, 1:].copy()
-            for k, i in enumerate(indices):
-                row = h + i
-                if contact[i] is not None:
-                    command[row] = 0.0
+            # Each robot's wheel command along its heading at the sub-step's start (a robot in
+            # contact stands still); pymunk keeps what contacts did to every other body.
+            for k, robot in enumerate(robots):
+                if contact[indices[k]] is not None:
+                    _set_velocity(robot, (0.0, 0.0))
+                    _set_angular_velocity(robot, 0.0)
                     continue
-                headings[k] = heading = float(motion[row, 0])
+                headings[k] = heading = _get_angle(robot)
                 speed = speeds[k][sub]
-                command[row] = (speed * math.cos(heading), speed * math.sin(heading), turns[k][sub])
-            self._write_buffer.set_float_buf(command)
-            pymunk.batch.set_space_bodies(self.space, _COMMAND_FIELDS, self._write_buffer)
+                _set_velocity(robot, (speed * math.cos(heading), speed * math.sin(heading)))
+                _set_angular_velocity(robot, turns[k][sub])
             self.space.step(dt)
-            touched |= self._touching_walls[live] > 0
         self._read_bodies()
 
         n = len(live)
         accel, jerk = np.empty(n), np.empty(n)
-        for k, i in enumerate(live.tolist()):
-            robot = self.robots[i]
-            end_speed = float(profiles[k][0][-1])
+        end_rows = self.bodies[h + live]
+        ends = end_rows.tolist()  # x, y, vx, vy of each robot after the step
+        geodesics = self._fields.distance_at(live, end_rows[:, :2]).tolist()
+        touched = self._wall_touched[live].tolist()
+        for k, i in enumerate(indices):
+            x, y, vx, vy = ends[k]
+            end_speed = speeds[k][-1]
             if touched[k]:  # blocked: what the robot really did, not its wheel command
                 heading = headings[k]
-                measured = robot.velocity.x * math.cos(heading) + robot.velocity.y * math.sin(
-                    heading
-                )
+                measured = vx * math.cos(heading) + vy * math.sin(heading)
                 end_speed = min(end_speed, max(0.0, measured))
             accel[k] = (end_speed - float(state.speed[i])) / limits.step_s
             jerk[k] = (accel[k] - float(state.accel[i])) / limits.step_s
-            state.x[i], state.y[i] = robot.position.x, robot.position.y
-            state.yaw[i], state.speed[i] = robot.angle, end_speed
-            state.yaw_rate[i], state.accel[i] = float(profiles[k][1][-1]), accel[k]
-            self._metrics[i].path_length += float(abs(robot.position - starts[k]))
+            state.x[i], state.y[i] = x, y
+            state.yaw[i], state.speed[i] = robots[k].angle, end_speed
+            state.yaw_rate[i], state.accel[i] = turns[k][-1], accel[k]
+            start = starts[k]
+            self._metrics[i].path_length += math.sqrt((x - start[0]) ** 2 + (y - start[1]) ** 2)
         self.steps += 1
-        _, cmd_yaw_rate = limits.commands(chosen)
-        signals = self._signals(live, accel, jerk, cmd_yaw_rate)
+        signals = self._signals(live, accel, jerk, self._cmd_yaw_rates[chosen])
 
         weights = self.config.reward
         rewards: dict[str, float] = {}
@@ -488,15 +484,17 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         truncations: dict[str, bool] = {}
         infos: dict[str, dict[str, Any]] = {}
         done = []
-        for k, i in enumerate(live.tolist()):
+        goals = self.goals[live].tolist()
+        new_wall_contacts = self._new_wall_contacts[live].tolist()
+        for k, i in enumerate(indices):
             agent = self.possible_agents[i]
             self._account_tick(i, signals[k])
-            position = (state.x[i], state.y[i])
-            geodesic = float(self.fields[i].distance_at(np.array(position)))
+            x, y = ends[k][:2]
+            geodesic = geodesics[k]
             progress = self._geodesic[i] - geodesic if math.isfinite(geodesic) else 0.0
             if math.isfinite(geodesic):
                 self._geodesic[i] = geodesic
-            to_goal = math.hypot(position[0] - self.goals[i, 0], position[1] - self.goals[i, 1])
+            to_goal = math.hypot(x - goals[k][0], y - goals[k][1])
             reached = to_goal <= self.config.goal_radius
             contact = self._contact[i]
             collided = contact is not None
@@ -504,7 +502,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
                 "progress": weights.progress * progress,
                 "success": weights.success * reached,
                 "collision": weights.collision * collided,
-                "wall_contact": weights.wall_contact * int(self._new_wall_contacts[i]),
+                "wall_contact": weights.wall_contact * new_wall_contacts[k],
                 "step": weights.step,
             }
             terminated = bool(reached or collided)
@@ -573,64 +571,75 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         self, robots: np.ndarray, accel: np.ndarray, jerk: np.ndarray, cmd_yaw_rate: np.ndarray
     ) -> list[dict[str, float]]:
         """Every signal of each robot in ``robots`` (the measured state)."""
-        state, h = self.state, self._h
-        humans = self.bodies[:h]
-        m = len(robots)
-        pos = np.stack([state.x[robots], state.y[robots]], axis=1)
+        state, h, m = self.state, self._h, len(robots)
+        pos = np.empty((m, 2))
+        pos[:, 0], pos[:, 1] = state.x[robots], state.y[robots]
         yaw, speed = state.yaw[robots], state.speed[robots]
-        world = self.scene.signals(
-            pos,
-            yaw,
-            speed,
-            np.broadcast_to(humans[None, :, :2], (m, h, 2)),
-            np.broadcast_to(humans[None, :, 2:], (m, h, 2)),
-            self.humans_radius,
-        )
+        world = self.scene.signals(pos, yaw, speed, *self._humans_seen(m), self.humans_radius)
         own = kinematic_signals(
             self.limits, speed, state.yaw_rate[robots], accel, jerk, cmd_yaw_rate
         )
-        vel = speed[:, None] * np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
-        rows = self.bodies[h + robots]
-        others = _other_columns(m)
-        pair = robot_signals(
+        vel = np.empty((m, 2))
+        vel[:, 0], vel[:, 1] = speed * np.cos(yaw), speed * np.sin(yaw)
+        others = self.bodies[(h + robots)[_other_columns(m)]]  # (m, m - 1, 4)
+        sensing = self.config.sensing
+        pair = _robot_signals(
             pos,
             vel,
-            rows[others, :2],
-            rows[others, 2:],
+            others[..., :2],
+            others[..., 2:],
             self.limits.radius,
-            self.config.sensing.sensor_range,
-            self.config.sensing.ttc_cap,
+            sensing.sensor_range,
+            sensing.ttc_cap,
         )
-        merged = {**own, **world, **pair}
-        table = np.stack([merged[name] for name in SIGNAL_NAMES_MULTI], axis=1).tolist()
-        return [dict(zip(SIGNAL_NAMES_MULTI, row, strict=True)) for row in table]
+        names = (*own, *world, *ROBOT_SIGNALS)  # SIGNAL_NAMES_MULTI's order
+        table = np.array([*own.values(), *world.values(), *pair]).T.tolist()
+        return [dict(zip(names, row, strict=True)) for row in table]
 
-    def _observations(self, robots: np.ndarray) -> dict[str, np.ndarray]:
-        state, cfg, h = self.state, self.config, self._h
+    def _humans_seen(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """The humans' positions and velocities (m, H, 2) as m robots see them: read-only
+        views of the body buffer (refreshed in place each step), made once per episode."""
+        views = self._seen.get(m)
+        if views is None:
+            humans = self.bodies[None, : self._h]
+            shape = (m, self._h, 2)
+            views = np.broadcast_to(humans[..., :2], shape), np.broadcast_to(humans[..., 2:], shape)
+            self._seen[m] = views
+        return views
+
+    def _observations(self, robots: np.ndarray) -> dict[str, Any]:
+        """Each robot's CrowdNav-v0 vector, all from one kernel call, each robot seeing the
+        humans and the other robots ``robots`` (not its own disc)."""
+        state, h, m = self.state, self._h, len(robots)
         discs = np.concatenate([self.bodies[:h, :2], self.bodies[h + robots, :2]])
-        radii = np.concatenate([self.humans_radius, np.full(len(robots), self.limits.radius)])
-        keep = np.ones(len(discs), dtype=bool)
-        out = {}
-        for k, i in enumerate(robots.tolist()):
-            keep[h + k] = False  # every disc but the robot's own
-            pos = np.array([state.x[i], state.y[i]])
-            yaw = float(state.yaw[i])
-            to_goal = self.goals[i] - pos
-            bearing = math.atan2(to_goal[1], to_goal[0]) - yaw
-            walls, peds = self.scene.rays(pos, yaw, discs[keep], radii[keep])
-            keep[h + k] = True
-            rays = len(walls)
-            vector = np.empty(5 + 2 * rays, dtype=np.float32)
-            vector[0] = min(float(np.hypot(*to_goal)) / cfg.goal_distance_scale, 1.0)
-            vector[1] = math.cos(bearing)
-            vector[2] = math.sin(bearing)
-            vector[3] = min(state.speed[i] / self.limits.cruise_speed, 1.0)
-            vector[4] = min(max(state.yaw_rate[i] / self.limits.turn_rate, -1.0), 1.0)
-            vector[5 : 5 + rays] = walls
-            vector[5 + rays :] = peds
-            vector[5:] /= cfg.sensing.sensor_range
-            out[self.possible_agents[i]] = vector
-        return out
+        radii = np.concatenate([self.humans_radius, np.full(m, self.limits.radius)])
+        vectors = self.scene.observation_vectors(
+            np.stack([state.x[robots], state.y[robots]], axis=1),
+            state.yaw[robots],
+            state.speed[robots],
+            state.yaw_rate[robots],
+            self.goals[robots],
+            discs,
+            radii,
+            h + np.arange(m),
+            goal_scale=self.config.goal_distance_scale,
+            cruise_speed=self.limits.cruise_speed,
+            turn_rate=self.limits.turn_rate,
+        )
+        agents = [self.possible_agents[i] for i in robots.tolist()]
+        if self.config.observation == "vector":
+            return dict(zip(agents, vectors, strict=True))
+        humans = self.bodies[:h]
+        return {
+            agent: dict_observation(
+                vectors[k],
+                [state.x[i], state.y[i], state.yaw[i], state.speed[i], state.yaw_rate[i]],
+                self.goals[i],
+                humans,
+                self.humans_radius,
+            )
+            for k, (agent, i) in enumerate(zip(agents, robots.tolist(), strict=True))
+        }
 
     # ------------------------------------------------------------------ the predictive model
     def _rollout(self, robots: np.ndarray, actions: np.ndarray) -> dict[str, np.ndarray]:
