@@ -31,7 +31,7 @@ from typing import Any
 
 from evoplan_gym.atomic_io import atomic_write
 from evoplan_gym.envs.driving.scoring import INFRACTIONS
-from evoplan_gym.eval.records import file_sha256, read_records
+from evoplan_gym.eval.records import condition_identity, file_sha256, read_records
 from evoplan_gym.eval.report import Run, common_episodes, compare_runs, format_ci
 
 __all__ = [
@@ -162,9 +162,9 @@ def check_submission(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
             if record["shield"] is None:
                 raise SubmissionError(f"{where}: field 'shield': a shielded run needs its counters")
             _check_fields(record, SHIELD_FIELDS, where)
-        if record["condition_sha256"] != first["condition_sha256"]:
+        if condition_identity(record["condition"]) != condition_identity(first["condition"]):
             raise SubmissionError(
-                f"{where}: field 'condition_sha256' differs from record 1's: a submission holds "
+                f"{where}: field 'condition' differs from record 1's: a submission holds "
                 "one condition; split the file by condition"
             )
     return records

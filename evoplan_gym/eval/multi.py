@@ -305,7 +305,7 @@ def run_multi_eval(
     }
     out = Path(out)
     with RecordWriter.open(out) as writer:
-        check_condition(out, writer.records, described, sha)
+        check_condition(out, writer.records, described)
         todo = [ref for ref in refs if ref.episode_id not in writer.episode_ids]
         wanted = {ref.episode_id for ref in refs}
         chosen = [r for r in writer.records if r["episode_id"] in wanted]

@@ -35,6 +35,7 @@ __all__ = [
     "RecordWriter",
     "canonical_sha256",
     "check_condition",
+    "condition_identity",
     "episode_record",
     "file_sha256",
     "plain",
@@ -108,14 +109,32 @@ def episode_record(
     }
 
 
+# Where a condition's shield file and formula came from (a repository path, an install path, a
+# shipped name) is provenance; what they are is their hashes, which the identity keeps.
+_SOURCE_LABELS = ("config", "formula_source")
+
+
+def condition_identity(condition: Mapping[str, Any]) -> str:
+    """The hash that decides whether two records ran the same condition: the condition's
+    canonical hash without the shield's source labels, so a run file resumes from another
+    checkout or install, and files written before shipped shields were recorded by name
+    (``configs/shield/crowdnav.yaml`` vs ``crowdnav``, same bytes) still resume."""
+    shield = condition.get("shield")
+    if isinstance(shield, Mapping):
+        shield = {k: v for k, v in shield.items() if k not in _SOURCE_LABELS}
+        condition = {**condition, "shield": shield}
+    return canonical_sha256(condition)
+
+
 def check_condition(
-    path: Path, records: Sequence[Mapping[str, Any]], current: Mapping[str, Any], sha: str
+    path: Path, records: Sequence[Mapping[str, Any]], current: Mapping[str, Any]
 ) -> None:
     """Refuse to resume ``path`` when its ``records`` hold another condition than ``current``
-    (whose hash is ``sha``), naming the fields that differ."""
+    (by :func:`condition_identity`), naming the fields that differ."""
+    identity = condition_identity(current)
     for record in records:
-        if record.get("condition_sha256") != sha:
-            theirs = record.get("condition", {})
+        theirs = record.get("condition", {})
+        if condition_identity(theirs) != identity:
             keys = sorted(k for k in current if theirs.get(k) != current[k]) or ["(schema)"]
             raise RecordFileError(
                 f"{path} holds episodes of another condition (differs in {', '.join(keys)}; "

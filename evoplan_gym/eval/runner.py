@@ -363,7 +363,7 @@ def run_eval(
     from tqdm import tqdm
 
     with RecordWriter.open(out) as writer:
-        check_condition(out, writer.records, described, sha)
+        check_condition(out, writer.records, described)
         todo = [ref for ref in refs if ref.episode_id not in writer.episode_ids]
         resumed = len(refs) - len(todo)
         selected_ids = {ref.episode_id for ref in refs}

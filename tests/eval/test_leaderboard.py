@@ -89,7 +89,7 @@ def _rewrite(source: Path, target: Path, edit) -> Path:
         (lambda r: r["provenance"].pop("package_version"), "'provenance.package_version' is miss"),
         (lambda r: r["condition"].update(policy_sha256="abc"), "'condition.policy_sha256': expec"),
         (lambda r: r["metrics"].pop("collision_cause"), "'metrics.collision_cause' is missing"),
-        (lambda r: r.update(condition_sha256="0" * 64), "'condition_sha256' differs from record"),
+        (lambda r: r["condition"].update(seed=7), "field 'condition' differs from record 1's"),
         (lambda r: r.update(shield=None), "field 'shield': a shielded run needs its counters"),
     ],
 )

@@ -14,6 +14,8 @@ from evoplan_gym.eval.records import (
     RecordFileError,
     RecordWriter,
     canonical_sha256,
+    check_condition,
+    condition_identity,
     read_records,
 )
 
@@ -67,3 +69,25 @@ def test_corrupt_middle_line_duplicate_and_schema_errors(tmp_path: Path) -> None
 def test_canonical_hash_ignores_key_order() -> None:
     assert canonical_sha256({"a": 1, "b": [1, 2]}) == canonical_sha256({"b": [1, 2], "a": 1})
     assert canonical_sha256({"a": 1}) != canonical_sha256({"a": 2})
+
+
+def test_a_condition_is_its_hashes_not_where_its_files_were(tmp_path: Path) -> None:
+    shield = {
+        "kind": "mpc",
+        "config": "configs/shield/crowdnav.yaml",
+        "config_sha256": "a" * 64,
+        "formula_source": "configs/shield/../formulas/crowdnav_mined_delta05.stl",
+        "formula_sha256": "b" * 64,
+        "horizon": 5,
+    }
+    old = {"env_id": "evoplan/CrowdNav-v0", "policy": "crowdnav-ppo", "shield": shield, "seed": 0}
+    by_name = {**old, "shield": {**shield, "config": "crowdnav", "formula_source": "x"}}
+    records = [{"episode_id": "e0", "condition": old}]
+    check_condition(tmp_path / "run.jsonl", records, by_name)  # same bytes: resumes
+    assert condition_identity(old) == condition_identity(by_name)
+    for changed in ({"config_sha256": "c" * 64}, {"formula_sha256": "c" * 64}, {"horizon": 8}):
+        other = {**old, "shield": {**shield, **changed}}
+        with pytest.raises(RecordFileError, match="differs in shield; episode 'e0'"):
+            check_condition(tmp_path / "run.jsonl", records, other)
+    with pytest.raises(RecordFileError, match="differs in seed"):
+        check_condition(tmp_path / "run.jsonl", records, {**old, "seed": 1})
