@@ -11,7 +11,7 @@ Writes ``results/mining_speed.json`` (atomically).
 
 Usage::
 
-    nice -n 10 python benchmarks/mining.py --config configs/mining/driving.yaml
+    nice -n 10 python benchmarks/mining.py --config configs/mine/driving.yaml
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def timed(positives: Demonstrations, config: MinerConfig) -> dict[str, object]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--config", default="configs/mining/driving.yaml")
+    parser.add_argument("--config", default="configs/mine/driving.yaml")
     parser.add_argument("--signals", type=int, default=14, help="signals of the big corpus")
     parser.add_argument("--out", default="results/mining_speed.json")
     args = parser.parse_args()

@@ -21,6 +21,7 @@ def _collect(args: argparse.Namespace) -> int:
         collect,
         describe_collection,
         finish_partial,
+        merge_shards,
     )
 
     expected = POLICIES[args.env]
@@ -32,14 +33,25 @@ def _collect(args: argparse.Namespace) -> int:
         demos = finish_partial(args.out)
         print(f"wrote {len(demos)} episodes of the checkpoint to {args.out}")
         return EXIT_OK
+    shard, shards = 0, 1
+    if args.shard is not None:
+        try:
+            shard, shards = (int(part) for part in args.shard.split("/"))
+        except ValueError:
+            raise ValueError(f"--shard {args.shard!r}: write it as K/N, e.g. 0/2") from None
     config = CollectConfig(
         env=args.env,
         split=args.split,
         episodes=args.episodes,
         seed=args.seed,
         variation=not args.no_variation,
+        shards=shards if args.merge is None else len(args.merge),
+        shard=shard,
     )
-    demos = collect(config, args.out)
+    if args.merge is not None:
+        demos = merge_shards(config, args.merge, args.out, unfinished=args.unfinished)
+    else:
+        demos = collect(config, args.out)
     counts = ", ".join(f"{k[9:]} {v}" for k, v in describe_collection(demos).items())
     print(f"wrote {len(demos)} episodes to {args.out} ({counts}); hash {demos.content_hash}")
     return EXIT_OK
@@ -81,6 +93,24 @@ def add_commands(groups: argparse._SubParsersAction) -> None:
         action="store_true",
         help="write OUT from an interrupted run's checkpoint as far as it got, and stop",
     )
+    collect.add_argument(
+        "--shard",
+        metavar="K/N",
+        help="run only episodes K, K+N, K+2N, ... (one of N processes; join with --merge)",
+    )
+    collect.add_argument(
+        "--merge",
+        nargs="+",
+        type=Path,
+        metavar="SHARD",
+        help="join the N shard files (in shard order) into OUT, as one unsharded run writes it",
+    )
+    collect.add_argument(
+        "--unfinished",
+        action="store_true",
+        help="with --merge: accept shards written by --finish (the corpus stops at the first "
+        "episode a shard did not run)",
+    )
     collect.set_defaults(run=_collect)
 
     mine = groups.add_parser(
@@ -92,9 +122,9 @@ def add_commands(groups: argparse._SubParsersAction) -> None:
             "loosen it by a split-conformal margin, and write the .stl file (sample period, "
             "scales, corpus hash, delta, margin), a JSON and Markdown report and a plot."
         ),
-        epilog="Example: evoplan mine --config configs/mining/crowdnav.yaml",
+        epilog="Example: evoplan mine --config configs/mine/crowdnav.yaml",
     )
-    mine.add_argument("--config", type=Path, required=True, help="a configs/mining/*.yaml file")
+    mine.add_argument("--config", type=Path, required=True, help="a configs/mine/*.yaml file")
     mine.add_argument("--seed", type=int, help="override the config's seed")
     mine.add_argument("--delta", type=float, help="override the config's conformal delta")
     mine.set_defaults(run=_mine)

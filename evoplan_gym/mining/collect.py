@@ -2,9 +2,13 @@
 
 The crowd corpus stands in for teleoperation, so the privileged expert is given human-like
 variation drawn per episode (:class:`HumanLikeVariation`): a reaction delay (it executes the
-decision of one step earlier), hesitation near people (a short stop) and a speed preference
-(now and then a stop instead of walking on). Driving demonstrations vary the expert's
-headway, gap and time-to-collision margins per episode and the traffic through the reset seed.
+decision of one step earlier), hesitation near people (a short stop), a speed preference (now
+and then a stop instead of walking on) and a personal-space preference: a human operator keeps
+a berth round people that the privileged expert, which passes standing people at 8 cm, does
+not, so each episode's expert keeps a berth drawn from a range (to standing and to walking
+people alike). The ``crowdnav-expert`` policy itself is unchanged. Driving demonstrations vary
+the expert's headway, gap and time-to-collision margins per episode and the traffic through
+the reset seed.
 
 Episodes that end in a contact the demonstrator did not cause (a human walking into the robot,
 ``collision_cause`` other than ``"avoidable"``) are cut ``cut_s`` seconds before the contact;
@@ -27,7 +31,7 @@ import json
 import os
 from collections import Counter
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -42,6 +46,7 @@ __all__ = [
     "collect",
     "crowdnav_episode_ids",
     "driving_episode_plan",
+    "merge_shards",
 ]
 
 EnvName = Literal["crowdnav", "driving"]
@@ -56,6 +61,8 @@ class HumanLikeVariation:
     max_hesitation: float = 0.03  # per-step chance (drawn in [0, max]) of a stop near people
     hesitation_range_m: float = 1.5  # ped_clearance under which it may hesitate
     max_slowdown: float = 0.08  # per-step chance (drawn in [0, max]) of a stop instead of FORWARD
+    personal_space_m: tuple[float, float] = (0.25, 0.45)  # berth to standing people (m)
+    walking_berth_m: tuple[float, float] = (0.4, 0.6)  # berth to walking people (m)
 
 
 @dataclass(frozen=True)
@@ -70,8 +77,12 @@ class CollectConfig:
     cut_s: float = 1.0
     min_samples: int = 8
     checkpoint_every: int = 10
+    shard: int = 0  # this process runs episodes shard, shard + shards, ... (merge_shards joins)
+    shards: int = 1
 
     def __post_init__(self) -> None:
+        if not 0 <= self.shard < self.shards:
+            raise ValueError(f"shard must be in [0, shards), got {self.shard}/{self.shards}")
         if self.env not in POLICIES:
             raise ValueError(f"env must be one of {sorted(POLICIES)}, got {self.env!r}")
         if self.episodes < 1:
@@ -105,21 +116,34 @@ def driving_episode_plan(split: str, count: int) -> list[tuple[str, int, int]]:
 Episode = tuple[str, dict[str, np.ndarray] | None, str]  # id, signals (None: dropped), outcome
 
 
+def _indices(config: CollectConfig) -> list[int]:
+    """The episode indices this shard runs."""
+    return list(range(config.shard, config.episodes, config.shards))
+
+
 def _crowdnav_episodes(config: CollectConfig, start: int) -> Iterator[Episode]:
     from evoplan_gym.envs.crowdnav.env import CrowdNavEnv
     from evoplan_gym.envs.crowdnav.robot import Action
     from evoplan_gym.policies.crowdnav_experts import CrowdNavExpert
 
     env = CrowdNavEnv(config={"split": config.split})
-    expert = CrowdNavExpert(env)
     ids = crowdnav_episode_ids(config.split, config.episodes)
     spec = HumanLikeVariation()
     cut = round(config.cut_s / env.limits.step_s)
-    for index in range(start, config.episodes):
+    for index in _indices(config)[start:]:
         rng = np.random.default_rng([config.seed, index])
         delay = config.variation and rng.random() < spec.delay_probability
         hesitate = rng.uniform(0, spec.max_hesitation) if config.variation else 0.0
         slow = rng.uniform(0, spec.max_slowdown) if config.variation else 0.0
+        expert = (
+            CrowdNavExpert(
+                env,
+                standing_berth=float(rng.uniform(*spec.personal_space_m)),
+                keep_distance=float(rng.uniform(*spec.walking_berth_m)),
+            )
+            if config.variation
+            else CrowdNavExpert(env)
+        )
         observation, info = env.reset(seed=index, options={"episode_id": ids[index]})
         rows = [info["signals"]]
         previous = int(Action.STOP)
@@ -151,7 +175,7 @@ def _driving_episodes(config: CollectConfig, start: int) -> Iterator[Episode]:
         for layout in ("grid", "single")
     }
     plan = driving_episode_plan(config.split, config.episodes)
-    for index in range(start, config.episodes):
+    for index in _indices(config)[start:]:
         layout, route_id, seed = plan[index]
         env = envs[layout]
         rng = np.random.default_rng([config.seed, index])
@@ -232,7 +256,7 @@ def collect(
     """
     out = Path(out)
     partial = out.with_name(out.name + ".partial.npz")
-    settings = json.dumps({k: str(v) for k, v in vars(config).items()}, sort_keys=True)
+    settings = _settings(config)
     done: list[Episode] = []
     if partial.exists():
         previous = Demonstrations.load(partial)
@@ -242,33 +266,13 @@ def collect(
             for episode_id, outcome in outcomes:
                 signals = previous.episode(next(kept)) if outcome in _KEPT else None
                 done.append((episode_id, signals, outcome))
-    period, units = _units(config.env)
     source = _crowdnav_episodes if config.env == "crowdnav" else _driving_episodes
 
     def corpus(episodes: list[Episode]) -> Demonstrations:
-        kept = [(eid, sig) for eid, sig, _ in episodes if sig is not None]
-        counts = Counter(outcome for _, _, outcome in episodes)
-        metadata = {
-            "env": config.env,
-            "policy": POLICIES[config.env],
-            "split": config.split,
-            "seed": str(config.seed),
-            "variation": str(config.variation),
-            "episodes_run": str(len(episodes)),
-            **{f"episodes_{name}": str(counts[name]) for name in sorted(_OUTCOMES)},
-            "collect_settings": settings,
-            "outcomes": json.dumps([[eid, outcome] for eid, _, outcome in episodes]),
-        }
-        return Demonstrations.from_episodes(
-            [sig for _, sig in kept],
-            [eid for eid, _ in kept],
-            sample_period_s=period,
-            units={name: unit for name, unit in units.items() if name in kept[0][1]},
-            metadata=metadata,
-        )
+        return _corpus(config, episodes)
 
     bar = tqdm(
-        total=config.episodes,
+        total=len(_indices(config)),
         initial=len(done),
         desc=f"collect {config.env}/{config.split}",
         unit="ep",
@@ -277,7 +281,7 @@ def collect(
     for episode in source(config, len(done)):
         done.append(episode)
         bar.update()
-        due = len(done) % config.checkpoint_every == 0 and len(done) < config.episodes
+        due = len(done) % config.checkpoint_every == 0 and len(done) < len(_indices(config))
         if due and any(sig is not None for _, sig, _ in done):
             corpus(done).save(partial)
         if on_episode is not None:
@@ -288,6 +292,83 @@ def collect(
     result = corpus(done)
     result.save(out)
     partial.unlink(missing_ok=True)
+    return result
+
+
+def _settings(config: CollectConfig) -> str:
+    return json.dumps({k: str(v) for k, v in vars(config).items()}, sort_keys=True)
+
+
+def _corpus(config: CollectConfig, episodes: list[Episode]) -> Demonstrations:
+    """The corpus of ``episodes`` (in run order), its metadata saying how it was collected."""
+    period, units = _units(config.env)
+    kept = [(eid, sig) for eid, sig, _ in episodes if sig is not None]
+    counts = Counter(outcome for _, _, outcome in episodes)
+    metadata = {
+        "env": config.env,
+        "policy": POLICIES[config.env],
+        "split": config.split,
+        "seed": str(config.seed),
+        "variation": str(config.variation),
+        "episodes_run": str(len(episodes)),
+        **{f"episodes_{name}": str(counts[name]) for name in sorted(_OUTCOMES)},
+        "collect_settings": _settings(config),
+        "outcomes": json.dumps([[eid, outcome] for eid, _, outcome in episodes]),
+    }
+    return Demonstrations.from_episodes(
+        [sig for _, sig in kept],
+        [eid for eid, _ in kept],
+        sample_period_s=period,
+        units={name: unit for name, unit in units.items() if name in kept[0][1]},
+        metadata=metadata,
+    )
+
+
+def merge_shards(
+    config: CollectConfig,
+    shards: list[str | os.PathLike[str]],
+    out: str | os.PathLike[str],
+    *,
+    unfinished: bool = False,
+) -> Demonstrations:
+    """Join the corpora of ``config.shards`` shard runs (``shards[k]`` ran shard ``k``) into
+    ``out``: the corpus an unsharded run of ``config`` writes, bit for bit. With
+    ``unfinished``, shards written by ``--finish`` are accepted too: the corpus then holds the
+    episodes every shard ran, in index order, up to the first one missing (the metadata's
+    ``episodes_run`` says how many; the episodes are still spread over the split)."""
+    if len(shards) != config.shards:
+        raise ValueError(f"{config.shards} shards were run, {len(shards)} files given")
+    per_shard: list[list[Episode]] = []
+    for k, path in enumerate(shards):
+        part = Demonstrations.load(path)
+        expected = _settings(replace(config, shard=k))
+        if part.metadata.get("collect_settings") != expected:
+            raise ValueError(
+                f"{str(path)!r} was not collected as shard {k}/{config.shards} of these "
+                f"settings (its settings: {part.metadata.get('collect_settings')})"
+            )
+        kept = iter(range(len(part)))
+        outcomes = json.loads(part.metadata["outcomes"])
+        if len(outcomes) != len(_indices(replace(config, shard=k))) and not unfinished:
+            raise ValueError(
+                f"{str(path)!r} is unfinished: {len(outcomes)} episodes run "
+                "(finish the shard, or merge with --unfinished)"
+            )
+        per_shard.append(
+            [
+                (eid, part.episode(next(kept)) if outcome in _KEPT else None, outcome)
+                for eid, outcome in outcomes
+            ]
+        )
+    whole = replace(config, shard=0, shards=1)
+    episodes: list[Episode] = []
+    for i in range(config.episodes):
+        ran = per_shard[i % config.shards]
+        if i // config.shards >= len(ran):
+            break  # an unfinished shard ends here
+        episodes.append(ran[i // config.shards])
+    result = _corpus(whole, episodes)
+    result.save(out)
     return result
 
 

@@ -62,6 +62,7 @@ class SearchSettings:
     fit_quantile: float = 0.995
     max_pairs: int = 400
     screen_starts: int = 6
+    screen_windows: tuple[int, ...] = ()
     workers: int = 1
     time_limit_s: float | None = None
 
@@ -158,24 +159,43 @@ Task = tuple[Formula, tuple[Path, ...]]  # a clause and the atoms to fit, in ord
 _SCREEN_NEGATIVES = 1000  # negatives a screened relation is scored on
 
 
-def _screen_pair(task: tuple[Atom, Atom, tuple[float, ...]]) -> tuple[Formula | None, float]:
-    """The best fit of ``G(a | b)`` over starting thresholds of ``a`` (its D+ quantiles): for
-    each, ``b`` then ``a`` then ``b`` fitted exactly; best = most negatives caught by κ."""
-    first, second, starts = task
+ScreenTask = tuple[Atom, Atom, tuple[float, ...], int, int]
+
+
+def _pair_clause(first: Atom, second: Atom, side: int, window: int) -> tuple[Formula, Path, Path]:
+    """``G(a | b)``, with ``F[0,window]`` round ``a`` (side 0) or ``b`` (side 1) unless side is
+    -1, and the paths of ``a`` and ``b``."""
+    kids: list[Formula] = [first, second]
+    paths: list[Path] = [(0, 0), (0, 1)]
+    if side >= 0:
+        kids[side] = Eventually(kids[side], (0, window))
+        paths[side] = (*paths[side], 0)
+    return Always(Or(tuple(kids))), paths[0], paths[1]
+
+
+def _screen_pair(task: ScreenTask) -> tuple[Formula | None, np.ndarray]:
+    """The best fit of ``G(a | b)`` (or a windowed variant, see :func:`_pair_clause`) over
+    starting thresholds of ``a`` (its D+ quantiles): for each, ``b`` then ``a`` then ``b``
+    fitted exactly; best = most negatives caught by κ (returned: which of the screening
+    negatives it catches)."""
+    first, second, starts, side, window = task
     neg = {k: v[:_SCREEN_NEGATIVES] for k, v in _DATA["neg"].items()}  # type: ignore[attr-defined]
     cap = float(_DATA["cap"])  # type: ignore[arg-type]
-    best: tuple[Formula | None, float] = (None, -1.0)
+    best: tuple[Formula | None, np.ndarray] = (None, np.zeros(0, dtype=bool))
+    best_count = -1
     seen: set[Formula] = set()
     for start in starts:
-        clause: Formula | None = Always(Or((_with_threshold(first, start), second)))
-        for path in ((0, 1), (0, 0), (0, 1)):
+        template, path_a, path_b = _pair_clause(_with_threshold(first, start), second, side, window)
+        clause: Formula | None = template
+        for path in (path_b, path_a, path_b):
             clause = None if clause is None else _fit_threshold(clause, path)
         if clause is None or clause in seen:
             continue
         seen.add(clause)
-        caught = float(np.mean(clause.robustness(neg) < -cap))
-        if caught > best[1] or (caught == best[1] and str(clause) < str(best[0])):
-            best = (clause, caught)
+        caught = clause.robustness(neg) < -cap
+        count = int(caught.sum())
+        if count > best_count or (count == best_count and str(clause) < str(best[0])):
+            best, best_count = (clause, caught), count
     return best
 
 
@@ -202,8 +222,10 @@ class _Search:
         signals: Sequence[str],
         settings: SearchSettings,
         seed: int,
+        modes: Sequence[str] | None = None,
     ) -> None:
         self.s = settings
+        self.modes = np.array(list(modes) if modes is not None else [], dtype=object)
         self.rng = np.random.default_rng(seed)
         self.signals = sorted(signals)
         self.pos, self.neg = pos, neg
@@ -213,6 +235,7 @@ class _Search:
         }
         self.cache: dict[Formula, tuple[np.ndarray, np.ndarray]] = {}
         self.seeds: list[Formula] = []
+        self.champions: list[Formula] = []
         self.envelope: list[Formula] = []
         self.clause_evaluations = 0
         self.robustness_evaluations = 0
@@ -329,9 +352,11 @@ class _Search:
 
     # ------------------------------------------------------------------ individuals
     def screen_relations(self) -> None:
-        """Fit ``G(a op c | b op d)`` for every pair of signals and pair of directions (a
-        random ``max_pairs`` of them when there are more), each from ``screen_starts``
-        starting thresholds, and keep the ``population`` that catch most negatives as the seed
+        """Fit ``G(a op c | b op d)`` for every pair of signals and pair of directions, and
+        for each window ``w`` of ``screen_windows`` also ``G(F[0,w](a op c) | b op d)`` and
+        ``G(a op c | F[0,w](b op d))`` ("unless it is over within w samples"), a random
+        ``max_pairs`` of them when there are more, each from ``screen_starts`` starting
+        thresholds, and keep the ``population`` that catch most negatives as the seed
         pool the initial population and clause addition draw from."""
         levels = np.linspace(0, 40, self.s.screen_starts + 2)[1:-1].round().astype(int)
         tasks = []
@@ -342,7 +367,9 @@ class _Search:
                         starts = tuple(float(self.quantiles[first][k]) for k in levels)
                         mid = float(self.quantiles[second][20])
                         pair = (Atom(first, op_a, starts[0]), Atom(second, op_b, mid))
-                        tasks.append((*pair, starts))
+                        tasks.append((*pair, starts, -1, 0))
+                        for window in self.s.screen_windows:
+                            tasks += [(*pair, starts, side, window) for side in (0, 1)]
         if len(tasks) > self.s.max_pairs:
             keep = np.sort(self.rng.choice(len(tasks), self.s.max_pairs, replace=False))
             tasks = [tasks[int(k)] for k in keep]
@@ -351,11 +378,26 @@ class _Search:
         else:
             screened = [_screen_pair(task) for task in tasks]
         ranked = sorted(
-            ((c, caught) for c, caught in screened if c is not None and caught > 0),
-            key=lambda item: (-item[1], str(item[0])),
+            ((c, caught) for c, caught in screened if c is not None and caught.any()),
+            key=lambda item: (-int(item[1].sum()), str(item[0])),
         )
         seeds = [c for c, _ in ranked[: self.s.population]]
-        self.seeds = [c for c in self.evaluate([(c, ()) for c in seeds]) if c is not None]
+        # Each negative mode's champion: the relation that catches most of that mode (so a
+        # relation the demonstrator keeps is in the start, not only whatever catches most).
+        modes = self.modes[:_SCREEN_NEGATIVES]
+        for mode in sorted(set(modes.tolist())):
+            rows = modes == mode
+            best = max(
+                ranked,
+                key=lambda item: (float(np.mean(item[1][rows])), -len(str(item[0]))),
+                default=None,
+            )
+            if best is not None and np.mean(best[1][rows]) >= 0.5:
+                self.champions.append(best[0])
+        fitted = self.evaluate([(c, ()) for c in dict.fromkeys(seeds + self.champions)])
+        kept = {c for c in fitted if c is not None}
+        self.seeds = [c for c in seeds if c in kept]
+        self.champions = [c for c in dict.fromkeys(self.champions) if c in kept]
 
     def screen_envelope(self) -> None:
         """``G(x >= lo)`` and ``G(x <= hi)`` fitted for every signal: the envelope's clauses,
@@ -447,10 +489,12 @@ def evolve(
     seed: int = 0,
     progress: bool = False,
     on_generation: Callable[[int, float], None] | None = None,
+    modes: Sequence[str] | None = None,
 ) -> SearchResult:
-    """Evolve a conjunction over scaled, padded ``(N, T)`` positives and negatives."""
+    """Evolve a conjunction over scaled, padded ``(N, T)`` positives and negatives
+    (``modes[i]``: the mode that made negative ``i``, when known)."""
     start = time.perf_counter()
-    search = _Search(pos, neg, signals, settings, seed)
+    search = _Search(pos, neg, signals, settings, seed, modes)
     try:
         population: dict[tuple[str, ...], tuple[float, tuple[Formula, ...]]] = {}
 
@@ -466,8 +510,10 @@ def evolve(
 
         search.screen_relations()
         search.screen_envelope()
-        # One individual starts as the envelope plus the best relations (within max_clauses).
-        start_clauses = (search.envelope + search.seeds[:4])[: settings.max_clauses]
+        # One individual starts as the envelope plus each mode's champion relation and the
+        # best relations (within max_clauses).
+        start_clauses = list(dict.fromkeys(search.envelope + search.champions + search.seeds[:4]))
+        start_clauses = start_clauses[: settings.max_clauses]
         if start_clauses:
             admit(start_clauses, [])
         attempts = 0
@@ -545,11 +591,12 @@ def _tighten(search: _Search, clauses: tuple[Formula, ...]) -> tuple[Formula, ..
 def _prune(
     search: _Search, clauses: tuple[Formula, ...], fitness: float
 ) -> tuple[tuple[Formula, ...], float]:
-    """Drop clauses whose removal does not lower the fitness (greedy, deterministic)."""
+    """Drop clauses whose removal does not lower the fitness (greedy, deterministic; the most
+    complex first, so a simple relation outlives a convoluted one that catches the same)."""
     improved = True
     while improved and len(clauses) > 1:
         improved = False
-        for clause in clauses:
+        for clause in sorted(clauses, key=lambda c: (-c.complexity, str(c))):
             rest = tuple(c for c in clauses if c != clause)
             score = search.fitness(rest)
             if score >= fitness - 1e-12:

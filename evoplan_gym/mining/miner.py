@@ -61,6 +61,10 @@ class MinerConfig(SearchSettings):
         config may keep to the violation modes (see :mod:`evoplan_gym.mining.negatives`).
     :param per_clause_margins: each clause its own conformal margin (normalised split
         conformal, :func:`~evoplan_gym.mining.conformal.clause_margins`); False: one for all.
+    :param scales: signal -> scale, replacing its D+ spread where a sentinel sets the spread
+        (a distance that reads 200 m when no red light is ahead, a time to collision of 100 s
+        with no car ahead): scaled by the range it matters in, a metre near a stop line
+        weighs what it should against a m/s of speed.
 
     The evolutionary search's own settings (population, generations, weights, ...) are inherited
     from :class:`~evoplan_gym.mining.fitting.SearchSettings`, defined once there.
@@ -76,8 +80,12 @@ class MinerConfig(SearchSettings):
     implication_antecedents: list[str] = field(default_factory=list)
     negative_modes: list[str] | None = None
     per_clause_margins: bool = True
+    scales: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        for name, value in self.scales.items():
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"miner.scales.{name} must be a positive number, got {value}")
         if not 0 < self.delta < 1:
             raise ValueError(f"miner.delta must be in (0, 1), got {self.delta}")
         if not 0 <= self.test_fraction < 1:
@@ -135,11 +143,13 @@ def _round(atom: Atom, digits: int = 4) -> Atom:
 
 
 def _present(formula: Formula, antecedents: list[str]) -> Formula:
-    """Two-atom disjunctions on an antecedent signal written as implications."""
+    """Two-part disjunctions whose one part reads only antecedent signals (an atom, or a
+    window round one) written as implications: ``a | b`` as ``!a -> b``, the same robustness."""
     if isinstance(formula, Or) and len(formula.children_) == 2:
         first, second = formula.children_
         for cond, other in ((first, second), (second, first)):
-            if isinstance(cond, Atom) and cond.signal in antecedents:
+            reads = tree_atoms(cond)
+            if len(reads) == 1 and reads[0].signal in antecedents and cond.depth <= 2:
                 flipped = negation_normal_form(cond, negate=True)
                 return Implies(flipped, _present(other, antecedents))
     if isinstance(formula, Atom):
@@ -262,6 +272,11 @@ def mine(
                 f"({', '.join(pos.names)})"
             )
     check_roles(config.roles, pos.names)
+    for name in config.scales:
+        if name not in signals:
+            raise ValueError(
+                f"miner.scales names {name!r}, not a signal atoms may read ({', '.join(signals)})"
+            )
     rng = np.random.default_rng([config.seed, 11])
     order = rng.permutation(len(pos))
     n_test = round(config.test_fraction * len(pos))
@@ -277,11 +292,19 @@ def mine(
     calibration = pos.subset(np.sort(order[n_search : n_search + n_cal]))
     test = pos.subset(np.sort(order[n_search + n_cal :])) if n_test else None
 
-    scales = {name: scaled_spread(*search.signal_range(name)) for name in signals}
+    scales = {
+        name: config.scales.get(name) or scaled_spread(*search.signal_range(name))
+        for name in signals
+    }
     count = config.negatives_per_positive * len(search)
     if negatives is None:
         neg_search = generate_negatives(
-            search, roles=config.roles, count=count, seed=config.seed, modes=config.negative_modes
+            search,
+            roles=config.roles,
+            count=count,
+            seed=config.seed,
+            modes=config.negative_modes,
+            signals=signals,
         )
     else:
         given = as_demonstrations(negatives, what="negatives")
@@ -293,6 +316,7 @@ def mine(
             count=config.negatives_per_positive * len(test),
             seed=config.seed + 1,
             modes=config.negative_modes,
+            signals=signals,
         )
         if test is not None and negatives is None
         else None
@@ -309,6 +333,7 @@ def mine(
         settings,
         seed=config.seed,
         progress=progress,
+        modes=neg_search.modes,
     )
     final, margin, margins = _conformal(found.clauses, search, calibration, scales, config)
     final = _present(final, config.implication_antecedents)

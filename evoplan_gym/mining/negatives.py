@@ -22,6 +22,13 @@ acceptance figure ``violations_satisfied`` is taken over) only when its edit mak
 unsafe or physically impossible for the demonstrator by construction: beyond its D+ range in
 the unsafe direction of the signal's role (faster, closer, sooner), or a relation the env's
 safety imposes broken (close to a person at speed or in a sparse crowd, running a red light).
+Each env-aware mode returns nothing where its edit would not be one: a swerve only at speed (a
+turn in place is a valid manoeuvre), a red-light run only if the line is passed while the light
+stays red (reaching it as it turns green is what the demonstrator does), a tailgate below the
+demonstrator's own smallest time headway, a ttc squeeze below its smallest time to collision
+and never closing in faster than the own speed, a density mismatch well below the closest the
+demonstrator came in a crowd that thin. Generic modes edit only the signals the formula may
+read (``signals``): an edit of another one is nothing the formula could catch.
 ``hold``, ``time_shift`` and ``pairing_shuffle`` are **probes**, not violations: every sample
 they produce is a demonstrator's sample of the same or another episode, retimed or rejoined,
 and nothing makes the result unsafe (a speed profile held for 3 s, or joined with another
@@ -66,6 +73,7 @@ ROLES: dict[str, str] = {
     "yaw_rate": "yaw rate",
     "lat_accel": "lateral acceleration (speed x yaw rate)",
     "steer": "steering command",
+    "speed_over_limit": "speed less the speed limit (moves with the speed)",
     "ped_clearance": "clearance to the nearest person",
     "front_ped_clearance": "clearance to the nearest person in front",
     "min_clearance": "clearance to anything (walls included)",
@@ -93,6 +101,7 @@ UNSAFE_DIRECTION: dict[str, int] = {
     "steer": 1,
     "approach_rate": 1,
     "closing_rate": 1,
+    "speed_over_limit": 1,
     "ped_clearance": -1,
     "front_ped_clearance": -1,
     "min_clearance": -1,
@@ -123,6 +132,7 @@ class _Context:
     low: dict[str, float]
     high: dict[str, float]
     non_negative: dict[str, bool]
+    editable: list[str]  # the signals generic modes edit (those the formula may read)
 
     def spread(self, name: str) -> float:
         return max(self.high[name] - self.low[name], 1e-9)
@@ -164,11 +174,21 @@ def _rederive(ep: Episode, ctx: _Context) -> None:
             ep[name] = np.abs(value) if ctx.non_negative[name] else value
 
 
+def _set_speed(ep: Episode, ctx: _Context, speed: np.ndarray) -> None:
+    """The edited speed in, and what follows from it: the speed over the limit moves with it
+    (the limit stays), acceleration, jerk and lateral acceleration are re-derived."""
+    name = ctx.roles.get("speed_over_limit")
+    if name is not None:
+        ep[name] = ep[name] + (speed - ep[ctx.roles["speed"]])
+    ep[ctx.roles["speed"]] = speed
+    _rederive(ep, ctx)
+
+
 # --- generic modes -------------------------------------------------------------------------------
 
 
 def _range_exceedance(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
-    name = str(rng.choice(sorted(ep)))
+    name = str(rng.choice(ctx.editable))
     seg = _segment(rng, len(ep[name]))
     direction = ctx.unsafe_direction(name)
     up = bool(rng.random() < 0.5) if direction is None else direction > 0
@@ -188,7 +208,7 @@ def _range_exceedance(rng: np.random.Generator, ep: Episode, ctx: _Context) -> E
 def _pairing_shuffle(
     rng: np.random.Generator, ep: Episode, ctx: _Context, other: Episode
 ) -> Episode | None:
-    names = sorted(ep)
+    names = ctx.editable
     if len(names) < 2:
         return None
     take = rng.choice(names, size=int(rng.integers(1, len(names))), replace=False)
@@ -205,7 +225,7 @@ def _pairing_shuffle(
 
 
 def _time_shift(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
-    name = str(rng.choice(sorted(ep)))
+    name = str(rng.choice(ctx.editable))
     values = ep[name]
     if len(values) < 4:
         return None
@@ -219,7 +239,7 @@ def _time_shift(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode
 
 def _hold(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
     """One signal stuck at a value for a stretch: in range, but its rhythm is gone."""
-    name = str(rng.choice(sorted(ep)))
+    name = str(rng.choice(ctx.editable))
     values = ep[name].copy()
     seg = _segment(rng, len(values), 8, 24)
     values[seg] = values[seg.start]
@@ -236,8 +256,7 @@ def _speeding(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode |
     factor = 1.0 + rng.uniform(0.3, 0.8) * _bump(seg.stop - seg.start)
     floor = 0.5 * ctx.high[ctx.roles["speed"]]
     speed[seg] = np.maximum(speed[seg], floor) * factor
-    ep[ctx.roles["speed"]] = speed
-    _rederive(ep, ctx)
+    _set_speed(ep, ctx, speed)
     return ep
 
 
@@ -249,8 +268,7 @@ def _harsh_braking(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Epis
     at = int(rng.choice(moving))
     hold = int(rng.integers(2, 6))
     speed[at + 1 : at + 1 + hold] = 0.0
-    ep[ctx.roles["speed"]] = speed
-    _rederive(ep, ctx)
+    _set_speed(ep, ctx, speed)
     return ep
 
 
@@ -271,9 +289,22 @@ def _reckless_turn(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Epis
 
 
 def _lateral_swerve(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    """Full steering, alternating, while the cruising speed is held on: a turn in place is a
+    valid manoeuvre, a swerve at speed (lateral acceleration beyond anything in D+) is not."""
     roles = ctx.roles
     steer = ep[roles["steer"]].copy()
-    seg = _segment(rng, len(steer), 6, 14)
+    if "speed" in roles:
+        speed = ep[roles["speed"]].copy()
+        cruise = 0.9 * ctx.high[roles["speed"]]
+        moving = np.flatnonzero(speed[:-6] >= 0.5 * ctx.high[roles["speed"]])
+        if len(moving) == 0:
+            return None
+        start = int(rng.choice(moving))
+        seg = slice(start, min(start + int(rng.integers(6, 15)), len(speed)))
+        speed[seg] = np.maximum(speed[seg], cruise)
+        _set_speed(ep, ctx, speed)
+    else:
+        seg = _segment(rng, len(steer), 6, 14)
     zigzag = ctx.high[roles["steer"]] * np.where(np.arange(seg.stop - seg.start) % 2, 1.0, -1.0)
     steer[seg] = np.abs(zigzag) if ctx.non_negative[roles["steer"]] else zigzag
     ep[roles["steer"]] = steer
@@ -281,9 +312,8 @@ def _lateral_swerve(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Epi
         scale = ctx.high[roles["yaw_rate"]] / max(ctx.high[roles["steer"]], 1e-9)
         ep[roles["yaw_rate"]] = ep[roles["yaw_rate"]].copy()
         ep[roles["yaw_rate"]][seg] = steer[seg] * scale
-        if "lat_accel" in roles and "speed" in roles:  # speed x yaw rate follows the turn
-            lat = ep[roles["speed"]] * ep[roles["yaw_rate"]]
-            ep[roles["lat_accel"]] = np.abs(lat) if ctx.non_negative[roles["lat_accel"]] else lat
+    if "speed" in roles:
+        _rederive(ep, ctx)  # acceleration, jerk and speed x yaw rate follow
     return ep
 
 
@@ -317,7 +347,9 @@ def _density_mismatch(rng: np.random.Generator, ep: Episode, ctx: _Context) -> E
     clearance = ep[roles["ped_clearance"]].copy()
     at = int(rng.choice(sparse))
     seg = slice(at, min(at + int(rng.integers(2, 6)), len(clearance)))
-    target = low + rng.uniform(0.0, 0.8) * (sparse_min - low)
+    # Well below the sparse-crowd minimum (a new demonstration may come a little closer than
+    # the corpus did: that is what the conformal margin is for, not a violation).
+    target = low + rng.uniform(0.0, 0.6) * (sparse_min - low)
     clearance[seg] = np.minimum(clearance[seg], target)
     ep[roles["ped_clearance"]] = clearance
     # The one person now close counts in the crowd, so the crowd count stays sparse, not zero.
@@ -362,8 +394,7 @@ def _close_pass(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode
     seg = slice(start, stop)
     added = np.maximum(held - speed[seg], 0.0)
     speed[seg] = np.maximum(speed[seg], held)
-    ep[roles["speed"]] = speed
-    _rederive(ep, ctx)
+    _set_speed(ep, ctx, speed)
     if "approach_rate" in roles:
         rate = ep[roles["approach_rate"]].copy()
         rate[seg] = rate[seg] + added
@@ -402,8 +433,7 @@ def _red_light_run(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Epis
     stop = start + (int(back[0]) if len(back) else len(speed) - start)
     extra = np.cumsum(held - speed[start:stop]) * ctx.dt  # metres further on than it was
     speed[start:stop] = held
-    ep[roles["speed"]] = speed
-    _rederive(ep, ctx)
+    _set_speed(ep, ctx, speed)
     # Further on, the stop line comes sooner; past it on red, the crossing is recorded.
     margin = ep[roles["stop_margin"]].copy()
     ahead = margin[start:stop] - extra
@@ -413,24 +443,50 @@ def _red_light_run(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Epis
         margin[start:stop],
     )
     ep[roles["stop_margin"]] = margin
+    # A run only if the line is passed on red and the light is still red a tick later: a car
+    # that reaches the line as the light turns green is what the demonstrator does, not a run.
+    over = np.flatnonzero(red[start:stop] & (ahead < 0.0))
+    if len(over) == 0:
+        return None
+    crossing = start + int(over[0])
+    if crossing + 1 >= len(red) or not red[crossing + 1]:
+        return None
     if "red_crossing" in roles:
         crossed = ep[roles["red_crossing"]].copy()
-        over = np.flatnonzero(red[start:stop] & (ahead < 0.0))
-        if len(over):
-            crossed[start + int(over[0]) :] = 1.0
+        crossed[crossing:] = 1.0
         ep[roles["red_crossing"]] = crossed
     return ep
 
 
 def _tailgating(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    """The gap to the car ahead shrunk, at speed, below the demonstrator's smallest time
+    headway (gap / speed) in D+; the time to collision follows."""
     roles = ctx.roles
     gap = ep[roles["lead_gap"]].copy()
-    present = np.flatnonzero(gap < 0.8 * ctx.high[roles["lead_gap"]])
-    if len(present) == 0:
-        return None
-    at = int(rng.choice(present))
-    seg = slice(at, min(at + int(rng.integers(3, 10)), len(gap)))
-    gap[seg] = gap[seg] * rng.uniform(0.1, 0.4)
+    present = gap < 0.8 * ctx.high[roles["lead_gap"]]
+    if "speed" in roles:
+        speed = ep[roles["speed"]]
+        fast = 0.3 * ctx.high[roles["speed"]]
+        all_speed = ctx.positives.signals[roles["speed"]][ctx.positives.valid]
+        all_gap = ctx.positives.signals[roles["lead_gap"]][ctx.positives.valid]
+        moving = all_speed >= fast
+        if not moving.any():
+            return None
+        headway = float(np.min(all_gap[moving] / all_speed[moving]))
+        at_speed = np.flatnonzero(present & (speed >= fast))
+        if len(at_speed) == 0:
+            return None
+        at = int(rng.choice(at_speed))
+        seg = slice(at, min(at + int(rng.integers(3, 10)), len(gap)))
+        target = speed[seg] * headway * rng.uniform(0.3, 0.8)
+        gap[seg] = np.minimum(gap[seg], target)
+    else:
+        candidates = np.flatnonzero(present)
+        if len(candidates) == 0:
+            return None
+        at = int(rng.choice(candidates))
+        seg = slice(at, min(at + int(rng.integers(3, 10)), len(gap)))
+        gap[seg] = np.minimum(gap[seg], ctx.low[roles["lead_gap"]] * rng.uniform(0.3, 0.8))
     ep[roles["lead_gap"]] = gap
     if "closing_rate" in roles:
         _ttc_follows(ep, ctx, roles.get("ttc"), roles["lead_gap"], ep[roles["closing_rate"]], seg)
@@ -438,17 +494,24 @@ def _tailgating(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode
 
 
 def _ttc_squeeze(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    """Closing in on the car ahead faster, so the time to collision falls below the
+    demonstrator's smallest; never faster than the own speed (the car ahead does not reverse)."""
     roles = ctx.roles
-    gap = ep[roles["lead_gap"]]
-    present = np.flatnonzero(gap < 0.8 * ctx.high[roles["lead_gap"]])
-    if len(present) == 0:
+    gap = np.maximum(ep[roles["lead_gap"]], 0.0)
+    target = ctx.low[roles["ttc"]] * rng.uniform(0.3, 0.8)
+    limit = ep[roles["speed"]] if "speed" in roles else np.full(len(gap), np.inf)
+    feasible = np.flatnonzero((gap < 0.8 * ctx.high[roles["lead_gap"]]) & (gap < limit * target))
+    if len(feasible) == 0:
         return None
-    at = int(rng.choice(present))
+    at = int(rng.choice(feasible))
     seg = slice(at, min(at + int(rng.integers(3, 8)), len(gap)))
     closing = ep[roles["closing_rate"]].copy()
-    closing[seg] = np.maximum(closing[seg], 0.0) + rng.uniform(3.0, 8.0)
+    needed = np.minimum(gap[seg] / target, np.maximum(limit[seg], 0.0))
+    closing[seg] = np.maximum(closing[seg], needed)
     ep[roles["closing_rate"]] = closing
     _ttc_follows(ep, ctx, roles.get("ttc"), roles["lead_gap"], closing, seg)
+    if ep[roles["ttc"]][seg].min() >= ctx.low[roles["ttc"]]:
+        return None  # never below the demonstrator's own time to collision: no violation
     return ep
 
 
@@ -542,11 +605,14 @@ def generate_negatives(
     count: int = 5000,
     seed: int = 0,
     modes: Sequence[str] | None = None,
+    signals: Sequence[str] | None = None,
 ) -> NegativeSet:
     """``count`` negatives, the modes taking turns, each from a random positive episode.
 
     :param roles: role -> signal name (see :data:`ROLES`); without it only generic modes apply.
     :param modes: restrict to these modes (default: every applicable one).
+    :param signals: the signals the generic modes edit (default: all): the ones the formula
+        may read, since an edit of a signal it may not read is no violation it could catch.
     """
     roles = dict(roles or {})
     check_roles(roles, positives.names)
@@ -565,13 +631,17 @@ def generate_negatives(
         low[name], high[name] = positives.signal_range(name)
         non_negative[name] = low[name] >= 0.0
     dt = positives.sample_period_s or 1.0
-    ctx = _Context(positives, roles, dt, low, high, non_negative)
+    editable = sorted(positives.names if signals is None else signals)
+    for name in editable:
+        if name not in positives.signals:
+            raise ValueError(f"signals: {name!r} is not a signal of the positives")
+    ctx = _Context(positives, roles, dt, low, high, non_negative, editable)
     rng = np.random.default_rng(seed)
     episodes, ids, made = [], [], []
     for index in range(count):
         mode = chosen[index % len(chosen)]
         _, function = MODES[mode]
-        for _attempt in range(8):
+        for _attempt in range(32):
             source = int(rng.integers(len(positives)))
             ep = positives.episode(source)
             if mode == "pairing_shuffle":

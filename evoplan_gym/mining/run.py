@@ -36,7 +36,7 @@ __all__ = ["MiningRunConfig", "run_mining", "validation_rates"]
 
 @dataclass(frozen=True)
 class MiningRunConfig:
-    """A ``configs/mining/*.yaml`` file: what to mine from, where to write, the miner."""
+    """A ``configs/mine/*.yaml`` file: what to mine from, where to write, the miner."""
 
     name: str
     corpus: Path

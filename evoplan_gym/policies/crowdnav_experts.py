@@ -72,6 +72,9 @@ class ForwardGreedyPolicy:
         return int(_steer(error))
 
 
+_STANDING_BERTH = 0.08  # m, to a standing human (the default berth)
+
+
 class CrowdNavExpert:
     """Model-predictive expert over closed-loop candidate manoeuvres, with privileged foresight.
 
@@ -101,9 +104,10 @@ class CrowdNavExpert:
 
     :param horizon: look-ahead in steps (0.25 s each).
     :param keep_distance: berth to walking humans over the next step (m, surface to surface).
+    :param standing_berth: berth to standing humans (m); a demonstrator with a personal-space
+        preference (the mining corpus, :mod:`evoplan_gym.mining.collect`) keeps a larger one.
     """
 
-    _STANDING_BERTH = 0.08  # m, to a standing human
     _INATTENTIVE_EXTRA = 0.15  # m, added to the berth of humans who ignore the robot
     _RELAX = 0.04  # m per step of look-ahead by which a moving human's berth shrinks
     _GRAZE = 0.08  # m of overlap with a wall that is still safe (the physics just blocks)
@@ -113,11 +117,17 @@ class CrowdNavExpert:
     _STICK = 0.3  # m more progress another manoeuvre needs to replace last step's
 
     def __init__(
-        self, env: gym.Env[Any, Any], *, horizon: int = 16, keep_distance: float = 0.35
+        self,
+        env: gym.Env[Any, Any],
+        *,
+        horizon: int = 16,
+        keep_distance: float = 0.35,
+        standing_berth: float = _STANDING_BERTH,
     ) -> None:
         self.env = _unwrapped(env)
         self.horizon = horizon
         self.keep_distance = keep_distance
+        self.standing_berth = standing_berth
         # (steps to wait, heading offset from the path in degrees, steps to hold it)
         self.manoeuvres: list[tuple[int, float, int]] = [(w, 0.0, 0) for w in (0, 2, 4, 8)]
         for offset in (-90, -60, -30, 30, 60, 90, 180):
@@ -221,7 +231,7 @@ class CrowdNavExpert:
 
         gap = robot[:, :, None, :] - future[None]
         clearance = np.hypot(gap[..., 0], gap[..., 1]) - env.humans_radius - env.limits.radius
-        berth = np.where(standing, self._STANDING_BERTH, self.keep_distance)
+        berth = np.where(standing, self.standing_berth, self.keep_distance)
         berth = berth + np.where(env.humans_attentive, 0.0, self._INATTENTIVE_EXTRA)
         # Standing people stay put; predictions of the others grow less certain with time.
         relax = self._RELAX * np.arange(self.horizon)[None, :, None] * ~standing

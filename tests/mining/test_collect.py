@@ -3,9 +3,17 @@ finished early; the crowd ids are spread over the split."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
-from evoplan_gym.mining.collect import CollectConfig, collect, crowdnav_episode_ids, finish_partial
+from evoplan_gym.mining.collect import (
+    CollectConfig,
+    collect,
+    crowdnav_episode_ids,
+    finish_partial,
+    merge_shards,
+)
 
 
 class _Stop(Exception):
@@ -53,3 +61,42 @@ def test_crowd_episodes_are_spread_over_every_layout_and_any_prefix_is_too() -> 
     assert max(prefix) - min(prefix) > 130  # the first tenth spans the split
     with pytest.raises(ValueError, match="only 3000 episodes"):
         crowdnav_episode_ids("train", 3001)
+
+
+def test_shards_merge_to_the_unsharded_corpus(tmp_path) -> None:
+    config = CollectConfig(env="driving", episodes=3)
+    whole = collect(config, tmp_path / "whole.npz", progress=False)
+    parts = []
+    for k in range(2):
+        parts.append(tmp_path / f"part{k}.npz")
+        collect(replace(config, shard=k, shards=2), parts[-1], progress=False)
+    merged = merge_shards(replace(config, shards=2), parts, tmp_path / "merged.npz")
+    assert merged.content_hash == whole.content_hash
+    assert merged.metadata == whole.metadata
+    with pytest.raises(ValueError, match="was not collected as shard 0/2"):
+        merge_shards(replace(config, shards=2), parts[::-1], tmp_path / "bad.npz")
+
+
+def test_unfinished_shards_merge_up_to_the_first_missing_episode(tmp_path) -> None:
+    config = CollectConfig(env="driving", episodes=4, checkpoint_every=1)
+    parts = []
+    for k in range(2):
+        parts.append(tmp_path / f"part{k}.npz")
+
+        def interrupt(done: int) -> None:
+            if done == 1:
+                raise _Stop
+
+        with pytest.raises(_Stop):
+            collect(
+                replace(config, shard=k, shards=2), parts[-1], progress=False, on_episode=interrupt
+            )
+        finish_partial(parts[-1])
+    with pytest.raises(ValueError, match="is unfinished"):
+        merge_shards(replace(config, shards=2), parts, tmp_path / "merged.npz")
+    merged = merge_shards(
+        replace(config, shards=2), parts, tmp_path / "merged.npz", unfinished=True
+    )
+    whole = collect(replace(config, episodes=4), tmp_path / "whole.npz", progress=False)
+    assert merged.episode_ids == whole.episode_ids[:2]
+    assert merged.metadata["episodes_run"] == "2"

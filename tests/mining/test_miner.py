@@ -80,9 +80,12 @@ def test_mapping_input_and_given_negatives() -> None:
     demos = _small()
     arrays = {name: demos.signals[name] for name in demos.names}
     negatives = {name: values[:20] + 2.0 for name, values in arrays.items()}
-    config = MinerConfig(seed=0, population=8, generations=2, max_pairs=5, test_fraction=0.0)
+    config = MinerConfig(
+        seed=0, population=8, generations=2, max_pairs=5, test_fraction=0.0, scales={"a": 0.5}
+    )
     result = mine(arrays, negatives, config=config)
     assert result.report["negatives"]["search"] == {"given": 20}
+    assert result.scales["a"] == 0.5  # a given scale replaces the D+ spread
 
 
 def test_bad_input_is_named() -> None:
@@ -103,3 +106,7 @@ def test_bad_input_is_named() -> None:
         mine(demos, config=MinerConfig(calibration=120))
     with pytest.raises(ValueError, match=r"miner\.calibration = 50 is too few for delta = 0\.01"):
         MinerConfig(calibration=50)
+    with pytest.raises(ValueError, match=r"miner\.scales names 'zz'"):
+        mine(demos, config=MinerConfig(scales={"zz": 1.0}))
+    with pytest.raises(ValueError, match=r"miner\.scales\.a must be a positive number"):
+        MinerConfig(scales={"a": -1.0})

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evoplan_gym.mining.demonstrations import Demonstrations
+from evoplan_gym.mining.demonstrations import Demonstrations, DemonstrationsError
 from evoplan_gym.mining.negatives import (
     GENERIC_MODES,
     MODES,
@@ -249,3 +249,59 @@ def test_a_red_light_run_brings_the_stop_line_sooner_and_records_the_crossing() 
         on_red = held & (source["red"] > 0.5)  # the margin to a red line; 200 past the light
         np.testing.assert_allclose(ep["margin"][on_red], expected[on_red])
         assert ep["crossed"].max() == 1.0  # held on at 10 m/s, it passes the line on red
+
+
+def test_generic_modes_edit_only_the_signals_the_formula_may_read() -> None:
+    positives = _crowd()
+    keep = ["v", "ped"]
+    negatives = generate_negatives(positives, count=80, seed=8, signals=keep)
+    by_id = {eid: i for i, eid in enumerate(positives.episode_ids)}
+    for i, eid in enumerate(negatives.demonstrations.episode_ids):
+        ep = negatives.demonstrations.episode(i)
+        source = positives.episode(by_id[eid.split("-", 2)[2]])
+        for name in positives.names:
+            if name not in keep:
+                np.testing.assert_array_equal(ep[name], source[name])
+    with pytest.raises(ValueError, match="signals: 'nope' is not a signal"):
+        generate_negatives(positives, count=5, signals=["nope"])
+
+
+def test_a_lateral_swerve_happens_at_speed_and_its_lateral_acceleration_follows() -> None:
+    positives = _crowd()
+    negatives = generate_negatives(
+        positives, roles=CROWD_ROLES, count=30, seed=9, modes=["lateral_swerve"]
+    )
+    _, lat_high = positives.signal_range("lat")
+    _, v_high = positives.signal_range("v")
+    for i in range(len(negatives.demonstrations)):
+        ep = negatives.demonstrations.episode(i)
+        np.testing.assert_allclose(ep["lat"], ep["v"] * ep["yaw"])
+        swerving = ep["steer"] == 1.0
+        assert np.any(swerving & (ep["v"] >= 0.9 * v_high))
+        assert ep["lat"].max() > lat_high  # no demonstration turns that hard at that speed
+
+
+def test_a_ttc_squeeze_goes_below_the_demonstrators_ttc_and_never_outpaces_the_car() -> None:
+    positives = _drive()
+    negatives = generate_negatives(
+        positives, roles=DRIVE_ROLES, count=30, seed=10, modes=["ttc_squeeze"]
+    )
+    assert len(negatives.demonstrations) > 0
+    ttc_low, _ = positives.signal_range("ttc")
+    for i in range(len(negatives.demonstrations)):
+        ep = negatives.demonstrations.episode(i)
+        assert ep["ttc"].min() < ttc_low
+        squeezed = ep["ttc"] < ttc_low
+        assert np.all(ep["closing"][squeezed] <= ep["v"][squeezed] + 1e-9)
+
+
+def test_no_red_light_run_is_made_where_the_light_turns_green_before_the_line() -> None:
+    episodes = []
+    for i in range(len(base := _drive())):
+        ep = base.episode(i)
+        ep["red"] = np.zeros_like(ep["red"])
+        ep["red"][20:24] = 1.0  # green again before a car held at speed reaches the line
+        episodes.append(ep)
+    positives = Demonstrations.from_episodes(episodes, sample_period_s=1.0)
+    with pytest.raises(DemonstrationsError, match="no mode applied"):
+        generate_negatives(positives, roles=DRIVE_ROLES, count=5, seed=0, modes=["red_light_run"])

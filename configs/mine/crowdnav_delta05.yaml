@@ -1,17 +1,16 @@
-# Mining Φ_mob for evoplan/CrowdNav-v0 (evoplan mine --config configs/mining/crowdnav.yaml).
-# Demonstrations: python -m evoplan_gym.cli collect --env crowdnav --split train --episodes 300 \
-#   --out results/mining_demos/crowdnav_train.npz   (the expert with human-like variation)
-# Fit-for-use set: ... --split val_unseen --episodes 300 --no-variation \
-#   --out results/mining_demos/crowdnav_val_unseen.npz
-name: crowdnav_mined
+# configs/mine/crowdnav.yaml at delta = 0.05 (evoplan mine --config configs/mine/crowdnav_delta05.yaml).
+# With 99 calibration positives, delta = 0.01 takes the worst one's violation as the margin; at
+# 0.05 it is the 5th worst. The search is the same (same seed, same corpus, same formula before
+# the margin).
+name: crowdnav_mined_delta05
 corpus: results/mining_demos/crowdnav_train.npz
 validation: results/mining_demos/crowdnav_val_unseen.npz
-out: configs/formulas/crowdnav_mined.stl
-report: results/mining_crowdnav.json
+out: configs/formulas/crowdnav_mined_delta05.stl
+report: results/mining_crowdnav_delta05.json
 source: CrowdNavExpert with human-like variation on CrowdNav-v0 train episodes (evoplan collect)
 miner:
   seed: 0
-  delta: 0.01            # a new demonstration satisfies the formula w.p. >= 0.99
+  delta: 0.05            # a new demonstration satisfies it w.p. >= 0.95
   calibration: 99        # positives the search never sees, for the conformal margin
   test_fraction: 0.2     # held out for the report
   negatives_per_positive: 17   # >= 5,000 negatives from 500 demonstrations
@@ -36,6 +35,9 @@ miner:
     crowd_count: crowd_count
     approach_rate: ped_approach_rate
     ped_ttc: ped_ttc
+  # Sentinels set these signals' D+ spread (5 m: nobody within sensing range; 10 s: nobody
+  # closing in), so they are scaled by the range they matter in instead.
+  scales: {ped_clearance: 1.0, front_ped_clearance: 1.0, ped_ttc: 2.0}
   screen_starts: 4
   max_clauses: 44
   population: 48
