@@ -74,7 +74,12 @@ def main() -> None:
     # The synthetic corpus has no role map and its own signals: generic modes on every signal,
     # otherwise the shipped settings.
     settings = replace(
-        shipped, roles={}, implication_antecedents=[], signals=None, negative_modes=None
+        shipped,
+        roles={},
+        implication_antecedents=[],
+        signals=None,
+        negative_modes=None,
+        scales={},
     )
     big = timed(corpus(500, 200, args.signals, seed=0), settings)
     print(

@@ -18,14 +18,14 @@ miner:
   # The signals of the ego's own driving and what it answers to (the car ahead, the red light,
   # the limit); not the crossed-on-red flag: the flag would catch a red-light run by itself,
   # and the stop-on-red rule must be said in what the shield can steer (speed near a red line).
-  signals: [accel, jerk, lead_closing_rate, lead_gap, light_red_ahead, red_stop_margin, speed,
+  # Not accel or jerk: the env reports each tick's largest-magnitude value over its physics
+  # substeps, which an edited speed profile cannot re-derive, so an edit would leave them
+  # inconsistent and a clause could catch the edit, not the violation.
+  signals: [lead_closing_rate, lead_gap, light_red_ahead, red_stop_margin, speed,
             speed_over_limit, ttc]
-  negative_modes: [range_exceedance, speeding, harsh_braking, red_light_run, tailgating,
-                   ttc_squeeze]
+  negative_modes: [range_exceedance, speeding, red_light_run, tailgating, ttc_squeeze]
   roles:
     speed: speed
-    accel: accel
-    jerk: jerk
     light_red: light_red_ahead
     stop_margin: red_stop_margin
     red_crossing: crossed_on_red

@@ -229,9 +229,9 @@ class _Search:
         self.rng = np.random.default_rng(seed)
         self.signals = sorted(signals)
         self.pos, self.neg = pos, neg
-        valid = {name: pos[name].ravel() for name in self.signals}
         self.quantiles = {
-            name: np.quantile(valid[name], np.linspace(0, 1, 41)) for name in self.signals
+            name: np.quantile(_interior(pos[name].ravel()), np.linspace(0, 1, 41))
+            for name in self.signals
         }
         self.cache: dict[Formula, tuple[np.ndarray, np.ndarray]] = {}
         self.seeds: list[Formula] = []
@@ -358,13 +358,16 @@ class _Search:
         ``max_pairs`` of them when there are more, each from ``screen_starts`` starting
         thresholds, and keep the ``population`` that catch most negatives as the seed
         pool the initial population and clause addition draw from."""
-        levels = np.linspace(0, 40, self.s.screen_starts + 2)[1:-1].round().astype(int)
+        # Starting thresholds from the loose end of the first atom's range (the fits only
+        # tighten): its 2.5%, 5%, 10%, 20%, 35%, ... quantile for ``>=``, mirrored for ``<=``.
+        levels = np.array([1, 2, 4, 8, 14, 20, 26, 32, 38][: self.s.screen_starts])
         tasks = []
         for i, first in enumerate(self.signals):
             for second in self.signals[i + 1 :]:
                 for op_a in (">=", "<="):
                     for op_b in (">=", "<="):
-                        starts = tuple(float(self.quantiles[first][k]) for k in levels)
+                        loose = levels if op_a == ">=" else 40 - levels
+                        starts = tuple(float(self.quantiles[first][k]) for k in loose)
                         mid = float(self.quantiles[second][20])
                         pair = (Atom(first, op_a, starts[0]), Atom(second, op_b, mid))
                         tasks.append((*pair, starts, -1, 0))
@@ -460,6 +463,16 @@ class _Search:
         if self.pool is not None:
             self.pool.close()
             self.pool.join()
+
+
+def _interior(values: np.ndarray) -> np.ndarray:
+    """The values off a sentinel: an extreme that holds over a fifth of the samples (200 m for
+    "no red light ahead") is dropped, so starting thresholds are drawn where the signal varies."""
+    for extreme in (values.min(), values.max()):
+        at = values == extreme
+        if at.mean() > 0.2 and not at.all():
+            values = values[~at]
+    return values
 
 
 def _windowed(node: Formula) -> bool:
