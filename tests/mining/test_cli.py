@@ -60,10 +60,13 @@ def test_shipped_configs_load() -> None:
 
     from evoplan_gym.config import load_config
 
-    root = Path(__file__).parents[2] / "configs" / "mining"
-    for name in ("crowdnav", "driving"):
+    root = Path(__file__).parents[2] / "configs" / "mine"
+    for name in ("crowdnav", "crowdnav_delta05", "driving"):
         run = load_config(root / f"{name}.yaml", MiningRunConfig)
-        assert run.miner.roles and run.out.name == f"{name}_mined.stl"
+        assert run.miner.roles and run.out.name == f"{name}_mined.stl".replace(
+            "_delta05_mined", "_mined_delta05"
+        )
+        assert set(run.miner.scales) <= set(run.miner.signals or ())
 
 
 def test_collect_refuses_a_policy_of_another_env(tmp_path, capsys) -> None:

@@ -110,3 +110,16 @@ def test_bad_input_is_named() -> None:
         mine(demos, config=MinerConfig(scales={"zz": 1.0}))
     with pytest.raises(ValueError, match=r"miner\.scales\.a must be a positive number"):
         MinerConfig(scales={"a": -1.0})
+
+
+def test_a_windowed_antecedent_is_written_as_an_implication_with_the_same_robustness() -> None:
+    from evoplan_gym.mining.miner import _present
+    from evoplan_gym.stl import parse
+
+    formula = parse("G(F[0,1](m >= 1.0) | v <= 2.0)")
+    shown = _present(formula, ["m"])
+    assert str(shown) == "G(G[0,1](m < 1.0) -> v <= 2.0)"
+    rng = np.random.default_rng(0)
+    signals = {"m": rng.uniform(0, 3, (20, 12)), "v": rng.uniform(0, 4, (20, 12))}
+    np.testing.assert_allclose(shown.robustness(signals), formula.robustness(signals))
+    assert str(_present(parse("G(a >= 1.0 | v <= 2.0)"), ["m"])) == "G(a >= 1.0 | v <= 2.0)"
