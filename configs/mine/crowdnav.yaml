@@ -1,6 +1,7 @@
 # Mining Φ_mob for evoplan/CrowdNav-v0 (evoplan mine --config configs/mine/crowdnav.yaml).
-# Demonstrations: python -m evoplan_gym.cli collect --env crowdnav --split train --episodes 300 \
-#   --out results/mining_demos/crowdnav_train.npz   (the expert with human-like variation)
+# Demonstrations: python -m evoplan_gym.cli collect --env crowdnav --split train --episodes 500 \
+#   --out results/mining_demos/crowdnav_train.npz   (the expert with human-like variation and a
+#   personal-space berth; --shard K/N and --merge run it in N processes, see the README)
 # Fit-for-use set: ... --split val_unseen --episodes 300 --no-variation \
 #   --out results/mining_demos/crowdnav_val_unseen.npz
 name: crowdnav_mined
@@ -45,4 +46,4 @@ miner:
   generations: 30
   max_pairs: 240
   workers: 2
-  time_limit_s: 240
+  time_limit_s: 240     # the shipped search ran all 30 generations; null: bit for bit anywhere

@@ -44,4 +44,4 @@ miner:
   generations: 30
   max_pairs: 240
   workers: 2
-  time_limit_s: 240
+  time_limit_s: 240     # the shipped search ran all 30 generations; null: bit for bit anywhere
