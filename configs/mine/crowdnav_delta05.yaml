@@ -1,4 +1,4 @@
-# configs/mining/crowdnav.yaml at delta = 0.05 (evoplan mine --config configs/mining/crowdnav_delta05.yaml).
+# configs/mine/crowdnav.yaml at delta = 0.05 (evoplan mine --config configs/mine/crowdnav_delta05.yaml).
 # With 99 calibration positives, delta = 0.01 takes the worst one's violation as the margin; at
 # 0.05 it is the 5th worst. The search is the same (same seed, same corpus, same formula before
 # the margin).
@@ -35,10 +35,13 @@ miner:
     crowd_count: crowd_count
     approach_rate: ped_approach_rate
     ped_ttc: ped_ttc
+  # Sentinels set these signals' D+ spread (5 m: nobody within sensing range; 10 s: nobody
+  # closing in), so they are scaled by the range they matter in instead.
+  scales: {ped_clearance: 1.0, front_ped_clearance: 1.0, ped_ttc: 2.0}
   screen_starts: 4
   max_clauses: 44
   population: 48
   generations: 30
   max_pairs: 240
   workers: 2
-  time_limit_s: 240
+  time_limit_s: 240     # the shipped search ran all 30 generations; null: bit for bit anywhere
