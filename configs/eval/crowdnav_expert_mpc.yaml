@@ -5,4 +5,5 @@ policy: crowdnav-expert
 subset: val_unseen_60  # 1 per layout: the shielded expert runs ~4x longer
 shield: configs/shield/crowdnav.yaml
 profile: default
+formula: configs/formulas/paper_scand.stl  # the paper's outdoor SCAND formula (the shield file now names the mined one)
 out: results/runs/crowdnav_expert_mpc.jsonl

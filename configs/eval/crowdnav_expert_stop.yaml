@@ -5,5 +5,6 @@ policy: crowdnav-expert
 subset: val_unseen_60  # 1 per layout: the shielded expert runs ~4x longer
 shield: configs/shield/crowdnav.yaml
 profile: default
+formula: configs/formulas/paper_scand.stl  # the paper's outdoor SCAND formula (the shield file now names the mined one)
 shield_baseline: stop
 out: results/runs/crowdnav_expert_stop.jsonl

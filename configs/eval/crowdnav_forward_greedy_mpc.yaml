@@ -5,4 +5,5 @@ policy: crowdnav-greedy
 subset: val_unseen_120
 shield: configs/shield/crowdnav.yaml
 profile: default
+formula: configs/formulas/paper_scand.stl  # the paper's outdoor SCAND formula (the shield file now names the mined one)
 out: results/runs/crowdnav_forward_greedy_mpc.jsonl

@@ -5,5 +5,6 @@ policy: crowdnav-greedy
 subset: val_unseen_120
 shield: configs/shield/crowdnav.yaml
 profile: default
+formula: configs/formulas/paper_scand.stl  # the paper's outdoor SCAND formula (the shield file now names the mined one)
 shield_baseline: stop
 out: results/runs/crowdnav_forward_greedy_stop.jsonl
