@@ -9,8 +9,6 @@ in one place.
 
 from __future__ import annotations
 
-import hashlib
-import inspect
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +18,7 @@ import gymnasium as gym
 
 from evoplan_gym.eval.records import file_sha256
 from evoplan_gym.policies import Policy, load_policy
-from evoplan_gym.policies.registry import CHECKPOINTS, checkpoint_path
+from evoplan_gym.policies.registry import CHECKPOINTS, checkpoint_path, code_policy_sha256
 
 __all__ = ["PolicySource", "resolve_policy"]
 
@@ -30,8 +28,8 @@ class PolicySource:
     """Where a policy came from, for the records.
 
     :param policy_id: the name or path given.
-    :param sha256: of the checkpoint file for a learned policy or a path; of the policies
-        package's sources for a code policy (an expert), so editing the expert changes it.
+    :param sha256: of the checkpoint file for a learned policy or a path; of the sources that
+        define a code policy (an expert; :func:`.code_policy_sha256`), so editing it changes it.
     """
 
     policy_id: str
@@ -57,10 +55,6 @@ def resolve_policy(name_or_path: str, env: gym.Env[Any, Any]) -> tuple[Policy, P
         sha = file_sha256(checkpoint_path(name_or_path))
     elif Path(name_or_path).is_file():
         sha = file_sha256(name_or_path)
-    else:  # a code policy: any edit of the policies package changes the hash
-        sources = sorted(Path(inspect.getfile(load_policy)).parent.glob("*.py"))
-        digest = hashlib.sha256()
-        for source in sources:
-            digest.update(source.name.encode() + b"\0" + source.read_bytes())
-        sha = digest.hexdigest()
+    else:  # a code policy (an expert): editing its sources changes the hash
+        sha = code_policy_sha256(name_or_path)
     return policy, PolicySource(name_or_path, sha)

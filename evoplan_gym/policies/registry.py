@@ -21,7 +21,11 @@ package data under ``evoplan_gym/policies/checkpoints/``.
 
 from __future__ import annotations
 
+import ast
+import hashlib
+import inspect
 import os
+from collections.abc import Callable, Iterable
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -30,7 +34,7 @@ import gymnasium as gym
 
 from evoplan_gym.policies.base import CallablePolicy, Policy, RandomPolicy
 
-__all__ = ["CHECKPOINTS", "POLICY_NAMES", "checkpoint_path", "load_policy"]
+__all__ = ["CHECKPOINTS", "POLICY_NAMES", "checkpoint_path", "code_policy_sha256", "load_policy"]
 
 #: The shipped checkpoint file of each learned policy (in ``policies/checkpoints/``).
 CHECKPOINTS = {
@@ -68,7 +72,8 @@ def _needs(name: str, env: gym.Env[Any, Any] | None) -> gym.Env[Any, Any]:
     return env
 
 
-def _crowdnav_privileged(name: str, env: gym.Env[Any, Any]) -> Policy:
+def _crowdnav_privileged(name: str, env: gym.Env[Any, Any] | None, seed: int) -> Policy:
+    env = _needs(name, env)
     from evoplan_gym.policies.crowdnav_experts import CrowdNavExpert, ForwardGreedyPolicy
     from evoplan_gym.policies.features import crowdnav_env
 
@@ -77,7 +82,8 @@ def _crowdnav_privileged(name: str, env: gym.Env[Any, Any]) -> Policy:
     return CallablePolicy(4, lambda: act(None), moment=lambda: (base.space, base.steps))
 
 
-def _driving_privileged(name: str, env: gym.Env[Any, Any], seed: int) -> Policy:
+def _driving_privileged(name: str, env: gym.Env[Any, Any] | None, seed: int) -> Policy:
+    env = _needs(name, env)
     from evoplan_gym.policies.driving_drivers import ExpertDriver, LapseDriver
     from evoplan_gym.policies.driving_signals import DrivingSignals
 
@@ -102,6 +108,60 @@ def _driving_privileged(name: str, env: gym.Env[Any, Any], seed: int) -> Policy:
     )
 
 
+def _random(name: str, env: gym.Env[Any, Any] | None, seed: int) -> Policy:
+    return RandomPolicy(int(getattr(env.action_space, "n", 4)) if env is not None else 4, seed)
+
+
+#: The loader of each policy defined by code rather than a checkpoint.
+_CODE_POLICIES: dict[str, Callable[[str, gym.Env[Any, Any] | None, int], Policy]] = {
+    "crowdnav-expert": _crowdnav_privileged,
+    "crowdnav-greedy": _crowdnav_privileged,
+    "driving-expert": _driving_privileged,
+    "driving-lapse": _driving_privileged,
+    "random": _random,
+}
+
+
+def _policy_imports(nodes: Iterable[ast.AST]) -> set[str]:
+    """The modules of this package imported among ``nodes`` (``from evoplan_gym.policies.X``)."""
+    prefix = f"{__package__}."
+    return {
+        str(node.module).removeprefix(prefix)
+        for node in nodes
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith(prefix)
+    }
+
+
+def _policy_sources(name: str) -> dict[str, str]:
+    """The source of ``name``'s loader (key ``""``) and of each package module it rests on."""
+    loader = inspect.getsource(_CODE_POLICIES[name])
+    here = Path(__file__).parent
+    registry = ast.parse(Path(__file__).read_text(encoding="utf-8")).body  # its top level
+    pending = _policy_imports(ast.walk(ast.parse(loader))) | _policy_imports(registry)
+    texts = {"": loader}
+    while pending:
+        module = pending.pop()
+        if module not in texts:
+            texts[module] = (here / f"{module}.py").read_text(encoding="utf-8")
+            pending |= _policy_imports(ast.walk(ast.parse(texts[module])))
+    return texts
+
+
+def code_policy_sha256(name: str) -> str:
+    """The hash of the sources that define the code policy ``name``, for the records.
+
+    Its loader's source plus every module of this package the loader or this module imports,
+    followed through their imports: editing the Driving drivers changes the Driving policies'
+    hashes only, so other policies' run files still resume.
+
+    :raises KeyError: ``name`` is not a code policy.
+    """
+    digest = hashlib.sha256()
+    for module, text in sorted(_policy_sources(name).items()):
+        digest.update(module.encode() + b"\0" + text.encode() + b"\0")
+    return digest.hexdigest()
+
+
 def load_policy(
     name_or_path: str | os.PathLike[str], env: gym.Env[Any, Any] | None = None, *, seed: int = 0
 ) -> Policy:
@@ -114,13 +174,8 @@ def load_policy(
     name = os.fspath(name_or_path)
     if name in CHECKPOINTS:
         return _load_file(checkpoint_path(name), env)
-    if name in ("crowdnav-expert", "crowdnav-greedy"):
-        return _crowdnav_privileged(name, _needs(name, env))
-    if name in ("driving-expert", "driving-lapse"):
-        return _driving_privileged(name, _needs(name, env), seed)
-    if name == "random":
-        n = int(getattr(env.action_space, "n", 4)) if env is not None else 4
-        return RandomPolicy(n, seed)
+    if name in _CODE_POLICIES:
+        return _CODE_POLICIES[name](name, env, seed)
     if Path(name).suffix in (".zip", ".pt") or Path(name).exists():
         return _load_file(Path(name), env)
     import difflib
