@@ -89,16 +89,29 @@ def common_episodes(runs: Sequence[Run]) -> tuple[list[Run], dict[str, int]]:
     return kept, dropped
 
 
-def _control(run: Run, runs: Sequence[Run]) -> Run | None:
-    """The unshielded run of the same env config and policy, else the first run."""
-    if run.condition["shield"] is None and run is runs[0]:
-        return None
+def _matching_control(run: Run, runs: Sequence[Run]) -> Run | None:
+    """The unshielded run of the same env config, policy and seed as ``run``, if any."""
     same = ("env_config_sha256", "policy", "policy_sha256", "seed")
     for other in runs:
         unshielded = other is not run and other.condition["shield"] is None
         if unshielded and all(other.condition[key] == run.condition[key] for key in same):
             return other
-    return None if run is runs[0] else runs[0]
+    return None
+
+
+def _control(run: Run, runs: Sequence[Run]) -> Run | None:
+    """What ``run`` is paired against: a shielded run, its own unshielded run (else the first
+    run); an unshielded run that is some shielded run's control is a baseline row (none), any
+    other against the first run (two policies' off runs compare the policies)."""
+    if run.condition["shield"] is not None:
+        control = _matching_control(run, runs)
+        return control if control is not None or run is runs[0] else runs[0]
+    if run is runs[0] or any(
+        other.condition["shield"] is not None and _matching_control(other, runs) is run
+        for other in runs
+    ):
+        return None
+    return runs[0]
 
 
 def compare_runs(runs: Sequence[Run]) -> dict[str, Any]:

@@ -147,3 +147,23 @@ def test_driving_board_beside_crowdnav(tmp_path: Path) -> None:
     assert {"driving.png", "crowdnav.png", "crowdnav.csv", "index.html"} <= {
         p.name for p in out.iterdir()
     }
+
+
+def test_two_policies_off_and_shielded_each_pair_with_their_own_off_run() -> None:
+    names = [
+        "crowdnav_ppo_off",
+        "crowdnav_ppo_pedestrian_mpc",
+        "crowdnav_bc_off",
+        "crowdnav_bc_pedestrian_mpc",
+    ]
+    runs, _ = common_episodes(load_runs([RUNS / f"{name}.jsonl" for name in names]))
+    control = {row["label"]: row["control"] for row in compare_runs(runs)["runs"]}
+    assert control == {
+        "crowdnav_ppo_off": None,
+        "crowdnav_ppo_pedestrian_mpc": "crowdnav_ppo_off",
+        "crowdnav_bc_off": None,  # BC's baseline row, not "BC vs PPO"
+        "crowdnav_bc_pedestrian_mpc": "crowdnav_bc_off",
+    }
+    # two policies' off runs alone: the second compares against the first
+    pair = compare_runs(load_runs([RUNS / f"{name}.jsonl" for name in names[::2]]))["runs"]
+    assert [row["control"] for row in pair] == [None, "crowdnav_ppo_off"]
