@@ -22,6 +22,8 @@ from evoplan_gym.eval.runner import Condition, EvalConfig, condition_from_config
 
 ROOT = Path(__file__).parents[2]
 SHIELD, FORMULA = ROOT / "configs/shield/crowdnav.yaml", ROOT / "configs/formulas/paper_scand.stl"
+#: Enough episodes that both interruptions land midway even on a loaded machine.
+EPISODES = 12
 GREEDY = Condition("evoplan/CrowdNav-v0", {"split": "val_unseen"}, "crowdnav-greedy")
 
 
@@ -57,12 +59,13 @@ def test_a_ray_run_writes_the_records_of_a_local_run(tmp_path: Path, ray_address
 
 
 def _cli(out: Path, address: str) -> list[str]:
-    """8 STOP-shielded episodes of 80 steps as Ray tasks on the module's Ray."""
+    """12 STOP-shielded episodes of 80 steps as Ray tasks on the module's Ray."""
     return [
         sys.executable, "-m", "evoplan_gym.cli", "eval", "--env", "crowdnav",
         "--env-config", '{"max_episode_steps": 80}', "--policy", "crowdnav-greedy",
         "--shield", str(SHIELD), "--shield-baseline", "stop", "--formula", str(FORMULA),
-        "--episodes", "8", "--out", str(out), "--backend", "ray", "--ray-address", address,
+        "--episodes", str(EPISODES), "--out", str(out),
+        "--backend", "ray", "--ray-address", address,
     ]  # fmt: skip
 
 
@@ -91,7 +94,7 @@ def test_a_killed_ray_run_resumes_with_no_episode_lost_or_doubled(
     assert code == 130, output
     assert "rerun the same command to resume" in output
     done = len(read_records(out))
-    assert 1 <= killed < done < 8, "the runs were not interrupted midway"
+    assert 1 <= killed < done < EPISODES, "the runs were not interrupted midway"
     config = EvalConfig(
         env="crowdnav",
         policy="crowdnav-greedy",
@@ -102,9 +105,9 @@ def test_a_killed_ray_run_resumes_with_no_episode_lost_or_doubled(
         formula=str(FORMULA),
     )
     condition = condition_from_config(config)
-    rest = run_eval(condition, out, episodes=8, backend="ray", progress=False)
-    assert (rest.ran, rest.resumed) == (8 - done, done)
-    straight = run_eval(condition, tmp_path / "straight.jsonl", episodes=8, progress=False)
+    rest = run_eval(condition, out, episodes=EPISODES, backend="ray", progress=False)
+    assert (rest.ran, rest.resumed) == (EPISODES - done, done)
+    straight = run_eval(condition, tmp_path / "straight.jsonl", episodes=EPISODES, progress=False)
     assert _stable(read_records(out)) == _stable(straight.records)
 
 
