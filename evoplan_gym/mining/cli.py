@@ -60,7 +60,13 @@ def _collect(args: argparse.Namespace) -> int:
 def _mine(args: argparse.Namespace) -> int:
     from evoplan_gym.mining.run import run_mining
 
-    run_mining(args.config, seed=args.seed, delta=args.delta, progress=True)
+    run_mining(
+        args.config,
+        seed=args.seed,
+        delta=args.delta,
+        llm_negatives=args.llm_negatives,
+        progress=True,
+    )
     return EXIT_OK
 
 
@@ -127,4 +133,11 @@ def add_commands(groups: argparse._SubParsersAction) -> None:
     mine.add_argument("--config", type=Path, required=True, help="a configs/mine/*.yaml file")
     mine.add_argument("--seed", type=int, help="override the config's seed")
     mine.add_argument("--delta", type=float, help="override the config's conformal delta")
+    mine.add_argument(
+        "--llm-negatives",
+        type=int,
+        metavar="N",
+        help="also ask the LLM server at OPENAI_BASE_URL for N violations, one per clip of a "
+        "search demonstration (override miner.llm_negatives)",
+    )
     mine.set_defaults(run=_mine)

@@ -579,6 +579,40 @@ PROBE_MODES = ("pairing_shuffle", "time_shift", "hold")
 VIOLATION_MODES = tuple(name for name in MODES if name not in PROBE_MODES)
 
 
+def edit_context(
+    positives: Demonstrations, roles: Mapping[str, str], signals: Sequence[str] | None = None
+) -> _Context:
+    """What an edit of ``positives`` may read: D+ ranges, the role map, the editable signals."""
+    low, high, non_negative = {}, {}, {}
+    for name in positives.names:
+        low[name], high[name] = positives.signal_range(name)
+        non_negative[name] = low[name] >= 0.0
+    editable = sorted(positives.names if signals is None else signals)
+    for name in editable:
+        if name not in positives.signals:
+            raise ValueError(f"signals: {name!r} is not a signal of the positives")
+    dt = positives.sample_period_s or 1.0
+    return _Context(positives, dict(roles), dt, low, high, non_negative, editable)
+
+
+def set_signal(ep: Episode, ctx: _Context, name: str, values: np.ndarray, span: slice) -> None:
+    """Put ``values`` in as signal ``name`` (edited on ``span``) and recompute what follows from
+    it, as the modes do: a speed re-derives acceleration, jerk and lateral acceleration; a yaw
+    rate the lateral acceleration; a person's clearance the overall minima and the time to
+    collision; a gap to the car ahead its time to collision."""
+    roles = ctx.roles
+    if name == roles.get("speed"):
+        _set_speed(ep, ctx, values)
+        return
+    ep[name] = values
+    if name == roles.get("yaw_rate") and "speed" in roles:
+        _rederive(ep, ctx)
+    elif name in (roles.get("ped_clearance"), roles.get("front_ped_clearance")):
+        _clearance_follows(ep, ctx, span, shrunk=name)
+    elif name == roles.get("lead_gap") and "closing_rate" in roles:
+        _ttc_follows(ep, ctx, roles.get("ttc"), name, ep[roles["closing_rate"]], span)
+
+
 def check_roles(roles: Mapping[str, str], signals: Sequence[str]) -> None:
     """Fail, naming it, on a role that is unknown or names a signal the corpus lacks."""
     for role, name in roles.items():
@@ -626,16 +660,7 @@ def generate_negatives(
             raise ValueError(f"negative mode {name!r} needs the role(s) {need} in the role map")
     if count < 1 or not chosen:
         raise ValueError("generate_negatives needs count >= 1 and at least one mode")
-    low, high, non_negative = {}, {}, {}
-    for name in positives.names:
-        low[name], high[name] = positives.signal_range(name)
-        non_negative[name] = low[name] >= 0.0
-    dt = positives.sample_period_s or 1.0
-    editable = sorted(positives.names if signals is None else signals)
-    for name in editable:
-        if name not in positives.signals:
-            raise ValueError(f"signals: {name!r} is not a signal of the positives")
-    ctx = _Context(positives, roles, dt, low, high, non_negative, editable)
+    ctx = edit_context(positives, roles, signals)
     rng = np.random.default_rng(seed)
     episodes, ids, made = [], [], []
     for index in range(count):

@@ -107,6 +107,17 @@ def _markdown(run: MiningRunConfig, result: MiningResult, report: dict[str, Any]
             base = b["negatives_satisfied_by_mode"][mode]
             kind = "" if mode in VIOLATION_MODES else " (probe)"
             lines.append(f"| — {mode}{kind} | {rate:.1%} | {base:.1%} |")
+    if "llm_negatives" in report:
+        llm = report["llm_negatives"]
+        lines += [
+            "",
+            (
+                f"LLM negatives: {llm['requested']} requested, skipped ({llm['skipped']})"
+                if "skipped" in llm
+                else f"LLM negatives (search set only): {llm['kept']} of {llm['requested']} kept; "
+                f"dropped {llm['dropped'] or 'none'}; {llm['tokens']} tokens"
+            ),
+        ]
     if "validation" in report:
         v = report["validation"]
         lines += [
@@ -166,22 +177,50 @@ def run_mining(
     *,
     seed: int | None = None,
     delta: float | None = None,
+    llm_negatives: int | None = None,
     progress: bool = True,
 ) -> MiningResult:
-    """Mine per the config file and write the ``.stl`` file, the JSON/Markdown report, a plot."""
+    """Mine per the config file and write the ``.stl`` file, the JSON/Markdown report, a plot.
+
+    :param llm_negatives: override ``miner.llm_negatives``; asking for them here without an LLM
+        server configured (``OPENAI_BASE_URL``) is an error, while a config asking for them
+        mines with the procedural negatives alone and says so (the offline default).
+    """
     run = load_config(config_path, MiningRunConfig)
     miner = run.miner
     if seed is not None:
         miner = replace(miner, seed=seed)
     if delta is not None:
         miner = replace(miner, delta=delta)
+    if llm_negatives is not None:
+        miner = replace(miner, llm_negatives=llm_negatives)
+    llm = None
+    if miner.llm_negatives:
+        from evoplan_gym.llm import ENV_BASE_URL, LLMClient, LLMConfig
+
+        if LLMConfig().is_configured:
+            llm = LLMClient(LLMConfig())
+        elif llm_negatives is not None:
+            raise ValueError(
+                f"--llm-negatives needs an LLM server: set {ENV_BASE_URL} (e.g. "
+                "http://localhost:8000/v1) and EVOPLAN_LLM_MODEL, or drop the flag"
+            )
+        else:
+            print(
+                f"note: miner.llm_negatives = {miner.llm_negatives} but no LLM server is "
+                f"configured ({ENV_BASE_URL}): mining with the procedural negatives only"
+            )
     corpus = Demonstrations.load(run.corpus)
     if run.validation is not None and not Path(run.validation).exists():
         raise FileNotFoundError(
             f"validation corpus {str(run.validation)!r} does not exist: collect it first "
             "(see the config's comments) or drop 'validation'"
         )
-    result = mine(corpus, config=miner, progress=progress)
+    try:
+        result = mine(corpus, config=miner, llm=llm, progress=progress)
+    finally:
+        if llm is not None:
+            llm.close()
     report = dict(result.report)
     report["corpus"] = {
         "path": str(run.corpus),
