@@ -63,6 +63,7 @@ class SearchSettings:
     max_pairs: int = 400
     screen_starts: int = 6
     screen_windows: tuple[int, ...] = ()
+    floors: tuple[str, ...] | None = None
     workers: int = 1
     time_limit_s: float | None = None
 
@@ -233,6 +234,7 @@ class _Search:
             name: np.quantile(_interior(pos[name].ravel()), np.linspace(0, 1, 41))
             for name in self.signals
         }
+        self.masses = {name: _point_masses(pos[name].ravel()) for name in self.signals}
         self.cache: dict[Formula, tuple[np.ndarray, np.ndarray]] = {}
         self.seeds: list[Formula] = []
         self.champions: list[Formula] = []
@@ -320,8 +322,8 @@ class _Search:
         for task, (clause, rho_pos, rho_neg) in zip(todo, results, strict=True):
             self.clause_evaluations += 1
             self.robustness_evaluations += len(rho_pos) + len(rho_neg)
-            if clause is not None and clause.depth > 6:
-                clause = None  # too deep to read, and to fit by hand
+            if clause is not None and (clause.depth > 6 or not self.admissible(clause)):
+                clause = None  # too deep to read, or not a rule a shield can use
             if clause is not None:
                 self.cache.setdefault(clause, (rho_pos, rho_neg))
             out_by_task[id(task)] = clause
@@ -332,6 +334,35 @@ class _Search:
             else:
                 out.append(task[0] if task[0] in self.cache else None)
         return out
+
+    def admissible(self, clause: Formula) -> bool:
+        """False for a clause that certifies what it should not, or gives no slack:
+
+        * a lower bound on a *floor* signal (a clearance, a time to collision) under ``F``, in
+          negation normal form: ``G(F[0,2](clearance >= c))`` holds with a tick of contact in
+          every window, so a shield could certify driving into a person;
+        * a composite clause with an atom at a point mass of its signal (``lat_accel <= 0.0006``
+          where a fifth of the demonstrator's ticks read exactly 0): its robustness is that
+          mass's distance to the threshold, ~0, for every candidate on it, so the clause ranks
+          nothing (and it reads ``x == 0``, not a relation).
+        """
+        nodes = _paths(clause)
+        by_path = {path: (node, polarity) for path, node, polarity in nodes}
+        floors = set(self.s.floors or ())
+        for path, node, polarity in nodes:
+            if not isinstance(node, Atom):
+                continue
+            if node.signal in floors and node.sign * polarity > 0:
+                for depth in range(len(path)):
+                    above, above_polarity = by_path[path[:depth]]
+                    eventually = isinstance(above, Eventually) == (above_polarity > 0)
+                    if isinstance(above, Always | Eventually) and eventually:
+                        return False
+            if len(nodes) > 2:  # more than G(atom)
+                tolerance = 1e-3  # scaled units: the thresholds' rounding, not a margin
+                if any(abs(node.threshold - v) < tolerance for v in self.masses[node.signal]):
+                    return False
+        return True
 
     def fitness(self, clauses: tuple[Formula, ...]) -> float:
         s = self.s
@@ -359,8 +390,11 @@ class _Search:
         thresholds, and keep the ``population`` that catch most negatives as the seed
         pool the initial population and clause addition draw from."""
         # Starting thresholds from the loose end of the first atom's range (the fits only
-        # tighten): its 2.5%, 5%, 10%, 20%, 35%, ... quantile for ``>=``, mirrored for ``<=``.
-        levels = np.array([1, 2, 4, 8, 14, 20, 26, 32, 38][: self.s.screen_starts])
+        # tighten): its minimum, 2.5%, 5%, 10%, 20%, 35%, ... quantile for ``>=``, mirrored
+        # for ``<=``. From the minimum, ``a`` holds everywhere, ``b`` stays at its median and
+        # ``a`` is then fitted against it: ``speed <= v | front_clearance >= c`` with ``c``
+        # the closest the demonstrator came at speed, which no start above the tail reaches.
+        levels = np.array([0, 1, 2, 4, 8, 14, 20, 26, 32, 38][: self.s.screen_starts])
         tasks = []
         for i, first in enumerate(self.signals):
             for second in self.signals[i + 1 :]:
@@ -465,14 +499,24 @@ class _Search:
             self.pool.join()
 
 
-def _interior(values: np.ndarray) -> np.ndarray:
-    """The values off a sentinel: an extreme that holds over a fifth of the samples (200 m for
-    "no red light ahead") is dropped, so starting thresholds are drawn where the signal varies."""
+def _point_masses(values: np.ndarray) -> list[float]:
+    """The extremes that hold over a fifth of the samples (200 m for "no red light ahead", a
+    lateral acceleration of exactly 0 when driving straight), the minimum's first; the
+    maximum's share is of what is left, and a signal never is all point masses."""
+    masses: list[float] = []
+    rest = values
     for extreme in (values.min(), values.max()):
-        at = values == extreme
+        at = rest == extreme
         if at.mean() > 0.2 and not at.all():
-            values = values[~at]
-    return values
+            masses.append(float(extreme))
+            rest = rest[~at]
+    return masses
+
+
+def _interior(values: np.ndarray) -> np.ndarray:
+    """The values off a point mass (:func:`_point_masses`), so starting thresholds are drawn
+    where the signal varies."""
+    return values[~np.isin(values, _point_masses(values))]
 
 
 def _windowed(node: Formula) -> bool:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -32,6 +32,7 @@ from evoplan_gym.mining.conformal import (
 from evoplan_gym.mining.demonstrations import Demonstrations, as_demonstrations
 from evoplan_gym.mining.fitting import SearchSettings, evolve, scaled_spread
 from evoplan_gym.mining.negatives import (
+    UNSAFE_DIRECTION,
     VIOLATION_MODES,
     NegativeSet,
     check_roles,
@@ -61,6 +62,9 @@ class MinerConfig(SearchSettings):
         config may keep to the violation modes (see :mod:`evoplan_gym.mining.negatives`).
     :param per_clause_margins: each clause its own conformal margin (normalised split
         conformal, :func:`~evoplan_gym.mining.conformal.clause_margins`); False: one for all.
+    :param floors: signals whose lower bound must hold at every tick, never under ``F`` (none:
+        those whose role says low values are unsafe, a clearance or a time to collision; ``[]``
+        for none at all).
     :param scales: signal -> scale, replacing its D+ spread where a sentinel sets the spread
         (a distance that reads 200 m when no red light is ahead, a time to collision of 100 s
         with no car ahead): scaled by the range it matters in, a metre near a stop line
@@ -326,6 +330,9 @@ def mine(
     if missing:
         raise ValueError(f"negatives lack signal(s) {missing} that the positives have")
     settings = config.search_settings()
+    if settings.floors is None:  # from the role map: a signal whose low values are unsafe
+        floors = [s for r, s in config.roles.items() if UNSAFE_DIRECTION.get(r) == -1]
+        settings = replace(settings, floors=tuple(sorted(set(floors) & set(signals))))
     found = evolve(
         scaled(search, scales),
         scaled(neg_search.demonstrations, scales),

@@ -23,7 +23,7 @@ unsafe or physically impossible for the demonstrator by construction: beyond its
 the unsafe direction of the signal's role (faster, closer, sooner), or a relation the env's
 safety imposes broken (close to a person at speed or in a sparse crowd, running a red light).
 Each env-aware mode returns nothing where its edit would not be one: a swerve only at speed (a
-turn in place is a valid manoeuvre), a red-light run only if the line is passed while the light
+turn in place is a valid manoeuvre), a stop only harder than the demonstrator's hardest, a red-light run only if the line is passed while the light
 stays red (reaching it as it turns green is what the demonstrator does), a tailgate below the
 demonstrator's own smallest time headway, a ttc squeeze below its smallest time to collision
 and never closing in faster than the own speed, a density mismatch well below the closest the
@@ -254,15 +254,24 @@ def _speeding(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode |
     speed = ep[ctx.roles["speed"]].copy()
     seg = _segment(rng, len(speed), 6, 20)
     factor = 1.0 + rng.uniform(0.3, 0.8) * _bump(seg.stop - seg.start)
-    floor = 0.5 * ctx.high[ctx.roles["speed"]]
+    # Over the limit where a limit is known; else over the fastest the demonstrator went (a
+    # slow stretch sped up to a speed it drives at is no violation).
+    share = 0.5 if "speed_over_limit" in ctx.roles else 1.0
+    floor = share * ctx.high[ctx.roles["speed"]]
     speed[seg] = np.maximum(speed[seg], floor) * factor
     _set_speed(ep, ctx, speed)
     return ep
 
 
 def _harsh_braking(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    """A stop within one sample from speed, harder (by a tenth) than the hardest braking in
+    D+ where the acceleration is known: a robot that itself stops from cruise in one sample
+    (CrowdNav's expert: 4 m/s², 1 m/s per 0.25 s) makes no violation by doing so."""
     speed = ep[ctx.roles["speed"]].copy()
-    moving = np.flatnonzero(speed[:-2] > 0.5 * ctx.high[ctx.roles["speed"]])
+    fastest = 0.5 * ctx.high[ctx.roles["speed"]]
+    if "accel" in ctx.roles:
+        fastest = max(fastest, 1.1 * ctx.high[ctx.roles["accel"]] * ctx.dt)
+    moving = np.flatnonzero(speed[:-2] > fastest)
     if len(moving) == 0:
         return None
     at = int(rng.choice(moving))

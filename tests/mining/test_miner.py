@@ -123,3 +123,44 @@ def test_a_windowed_antecedent_is_written_as_an_implication_with_the_same_robust
     signals = {"m": rng.uniform(0, 3, (20, 12)), "v": rng.uniform(0, 4, (20, 12))}
     np.testing.assert_allclose(shown.robustness(signals), formula.robustness(signals))
     assert str(_present(parse("G(a >= 1.0 | v <= 2.0)"), ["m"])) == "G(a >= 1.0 | v <= 2.0)"
+
+
+def test_a_floor_under_eventually_and_an_atom_at_a_point_mass_are_not_admitted() -> None:
+    """A lower bound on a clearance under ``F`` (in negation normal form) certifies a tick of
+    contact; an atom at a point mass of its signal gives a disjunction no slack to rank by."""
+    from evoplan_gym.mining.fitting import SearchSettings, _Search
+    from evoplan_gym.stl import parse
+
+    rng = np.random.default_rng(0)
+    z = np.where(rng.random((30, 20)) < 0.5, 0.0, rng.uniform(0, 1, (30, 20)))  # half exactly 0
+    pos = {"c": rng.uniform(0, 1, (30, 20)), "v": rng.uniform(0, 1, (30, 20)), "z": z}
+    neg = {k: v[:5] for k, v in pos.items()}
+    search = _Search(pos, neg, ["c", "v", "z"], SearchSettings(floors=("c",)), seed=0)
+    try:
+        verdicts = {
+            text: search.admissible(parse(text))
+            for text in (
+                "G(c >= 0.1)",
+                "G(F[0,2](c >= 0.1))",
+                "G(G[0,8](F[0,4](c >= 0.1)))",
+                "G(!(G[0,2](c < 0.1)))",  # F[0,2](c >= 0.1) in negation normal form
+                "G(F[0,2](c < 0.1) -> v <= 0.5)",  # G[0,2](c >= 0.1) -> ...: a floor held
+                "G(F[0,2](v >= 0.1))",  # v is no floor
+                "G(v >= 0.3 | z <= 0.0)",  # z <= 0 reads z == 0
+                "G(v >= 0.3 | z <= 0.5)",
+                "G(z <= 1.0)",
+            )
+        }
+    finally:
+        search.close()
+    assert verdicts == {
+        "G(c >= 0.1)": True,
+        "G(F[0,2](c >= 0.1))": False,
+        "G(G[0,8](F[0,4](c >= 0.1)))": False,
+        "G(!(G[0,2](c < 0.1)))": False,
+        "G(F[0,2](c < 0.1) -> v <= 0.5)": True,
+        "G(F[0,2](v >= 0.1))": True,
+        "G(v >= 0.3 | z <= 0.0)": False,
+        "G(v >= 0.3 | z <= 0.5)": True,
+        "G(z <= 1.0)": True,
+    }
