@@ -40,10 +40,10 @@ miner:
   # Sentinels set these signals' D+ spread (5 m: nobody within sensing range; 10 s: nobody
   # closing in), so they are scaled by the range they matter in instead.
   scales: {ped_clearance: 1.0, front_ped_clearance: 1.0, ped_ttc: 2.0}
-  screen_starts: 4
+  screen_starts: 5
   max_clauses: 44
   population: 48
   generations: 30
   max_pairs: 240
   workers: 2
-  time_limit_s: 240     # the shipped search ran all 30 generations; null: bit for bit anywhere
+  time_limit_s: null    # all 30 generations, bit for bit on any machine

@@ -359,7 +359,7 @@ class _Search:
                     if isinstance(above, Always | Eventually) and eventually:
                         return False
             if len(nodes) > 2:  # more than G(atom)
-                tolerance = 1e-3  # scaled units: the thresholds' rounding, not a margin
+                tolerance = 0.01  # scaled units: a hundredth of the signal's spread
                 if any(abs(node.threshold - v) < tolerance for v in self.masses[node.signal]):
                     return False
         return True

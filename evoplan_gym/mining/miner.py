@@ -3,7 +3,8 @@
 The positives are split three ways (seeded): *search* (the evolution fits on them and on the
 negatives made from them), *calibration* (n >= 99 positives the search never saw, which set
 the conformal margin) and *test* (held out for the report, with fresh negatives made from
-them). The per-signal min/max envelope baseline is fitted on the same search positives,
+them; what makes an edit a violation, "beyond anything the demonstrator did", is measured on
+every positive). The per-signal min/max envelope baseline is fitted on the same search positives,
 loosened on the same calibration positives and scored on the same test sets.
 
 Example::
@@ -321,6 +322,7 @@ def mine(
             seed=config.seed + 1,
             modes=config.negative_modes,
             signals=signals,
+            reference=pos,
         )
         if test is not None and negatives is None
         else None

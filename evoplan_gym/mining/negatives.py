@@ -23,11 +23,12 @@ unsafe or physically impossible for the demonstrator by construction: beyond its
 the unsafe direction of the signal's role (faster, closer, sooner), or a relation the env's
 safety imposes broken (close to a person at speed or in a sparse crowd, running a red light).
 Each env-aware mode returns nothing where its edit would not be one: a swerve only at speed (a
-turn in place is a valid manoeuvre), a stop only harder than the demonstrator's hardest, a red-light run only if the line is passed while the light
-stays red (reaching it as it turns green is what the demonstrator does), a tailgate below the
-demonstrator's own smallest time headway, a ttc squeeze below its smallest time to collision
-and never closing in faster than the own speed, a density mismatch well below the closest the
-demonstrator came in a crowd that thin. Generic modes edit only the signals the formula may
+turn in place is a valid manoeuvre), a stop only harder than the demonstrator's hardest, a
+red-light run only if the line is passed while the light stays red (reaching it as it turns
+green is what the demonstrator does), a tailgate below the demonstrator's own smallest time
+headway, a ttc squeeze below its smallest time to collision and never closing in faster than
+the own speed, a density mismatch well below the closest the demonstrator came in a crowd that
+thin. Generic modes edit only the signals the formula may
 read (``signals``): an edit of another one is nothing the formula could catch.
 ``hold``, ``time_shift`` and ``pairing_shuffle`` are **probes**, not violations: every sample
 they produce is a demonstrator's sample of the same or another episode, retimed or rejoined,
@@ -615,6 +616,7 @@ def generate_negatives(
     seed: int = 0,
     modes: Sequence[str] | None = None,
     signals: Sequence[str] | None = None,
+    reference: Demonstrations | None = None,
 ) -> NegativeSet:
     """``count`` negatives, the modes taking turns, each from a random positive episode.
 
@@ -622,6 +624,11 @@ def generate_negatives(
     :param modes: restrict to these modes (default: every applicable one).
     :param signals: the signals the generic modes edit (default: all): the ones the formula
         may read, since an edit of a signal it may not read is no violation it could catch.
+    :param reference: the demonstrations whose ranges and relations define a violation
+        (default: ``positives``). Held-out negatives are edits of held-out episodes, but
+        "beyond anything the demonstrator did" means the whole corpus: 100 held-out episodes
+        alone reach a smaller jerk and come less close at speed than the demonstrator did, so
+        edits past *their* extremes are often demonstrations of the search split.
     """
     roles = dict(roles or {})
     check_roles(roles, positives.names)
@@ -635,16 +642,17 @@ def generate_negatives(
             raise ValueError(f"negative mode {name!r} needs the role(s) {need} in the role map")
     if count < 1 or not chosen:
         raise ValueError("generate_negatives needs count >= 1 and at least one mode")
+    reference = positives if reference is None else reference
     low, high, non_negative = {}, {}, {}
     for name in positives.names:
-        low[name], high[name] = positives.signal_range(name)
+        low[name], high[name] = reference.signal_range(name)
         non_negative[name] = low[name] >= 0.0
     dt = positives.sample_period_s or 1.0
     editable = sorted(positives.names if signals is None else signals)
     for name in editable:
         if name not in positives.signals:
             raise ValueError(f"signals: {name!r} is not a signal of the positives")
-    ctx = _Context(positives, roles, dt, low, high, non_negative, editable)
+    ctx = _Context(reference, roles, dt, low, high, non_negative, editable)
     rng = np.random.default_rng(seed)
     episodes, ids, made = [], [], []
     for index in range(count):

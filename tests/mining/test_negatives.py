@@ -305,3 +305,33 @@ def test_no_red_light_run_is_made_where_the_light_turns_green_before_the_line() 
     positives = Demonstrations.from_episodes(episodes, sample_period_s=1.0)
     with pytest.raises(DemonstrationsError, match="no mode applied"):
         generate_negatives(positives, roles=DRIVE_ROLES, count=5, seed=0, modes=["red_light_run"])
+
+
+def test_held_out_violations_are_measured_against_the_whole_corpus() -> None:
+    """Edits of a few held-out episodes go past the *corpus's* extremes (``reference``), not
+    only past those few episodes' own, which the rest of the corpus may well reach."""
+    corpus = _crowd(count=60)
+    held_out = corpus.subset(np.arange(5))
+    negatives = generate_negatives(
+        held_out,
+        roles={"speed": "v"},
+        count=200,
+        seed=5,
+        modes=["range_exceedance"],
+        signals=["v", "jrk"],
+        reference=corpus,
+    )
+    for i, mode_id in enumerate(negatives.demonstrations.episode_ids):
+        assert mode_id.split("-", 2)[2] in held_out.episode_ids  # edits of held-out episodes
+        episode = negatives.demonstrations.episode(i)
+        changed = [
+            n
+            for n in ("v", "jrk")
+            if not np.array_equal(
+                episode[n],
+                held_out.episode(held_out.episode_ids.index(mode_id.split("-", 2)[2]))[n],
+            )
+        ]
+        for name in changed:
+            low, high = corpus.signal_range(name)
+            assert episode[name].max() > high or episode[name].min() < low, name
