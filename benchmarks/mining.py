@@ -96,7 +96,8 @@ def main() -> None:
         "load_average_at_end": os.getloadavg(),
         "shipped_settings": big,
         "defaults": small,
-        "command": f"python benchmarks/mining.py --config {args.config}",
+        "command": f"python benchmarks/mining.py --config {args.config}"
+        + ("" if args.out == "results/mining_speed.json" else f" --out {args.out}"),
     }
     atomic_write(args.out, json.dumps(payload, indent=2) + "\n")
 
