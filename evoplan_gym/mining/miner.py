@@ -3,7 +3,8 @@
 The positives are split three ways (seeded): *search* (the evolution fits on them and on the
 negatives made from them), *calibration* (n >= 99 positives the search never saw, which set
 the conformal margin) and *test* (held out for the report, with fresh negatives made from
-them). The per-signal min/max envelope baseline is fitted on the same search positives,
+them; what makes an edit a violation, "beyond anything the demonstrator did", is measured on
+every positive). The per-signal min/max envelope baseline is fitted on the same search positives,
 loosened on the same calibration positives and scored on the same test sets.
 
 Example::
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -34,6 +35,7 @@ from evoplan_gym.mining.demonstrations import Demonstrations, as_demonstrations
 from evoplan_gym.mining.fitting import SearchSettings, evolve, scaled_spread
 from evoplan_gym.mining.llm_negatives import llm_negatives
 from evoplan_gym.mining.negatives import (
+    UNSAFE_DIRECTION,
     VIOLATION_MODES,
     NegativeSet,
     check_roles,
@@ -67,6 +69,9 @@ class MinerConfig(SearchSettings):
         violation each (:mod:`~evoplan_gym.mining.llm_negatives`), added to the search
         negatives; needs ``mine(..., llm=client)`` with a server (0: none).
     :param llm_clip: samples per clip shown to the model.
+    :param floors: signals whose lower bound must hold at every tick, never under ``F`` (none:
+        those whose role says low values are unsafe, a clearance or a time to collision; ``[]``
+        for none at all).
     :param scales: signal -> scale, replacing its D+ spread where a sentinel sets the spread
         (a distance that reads 200 m when no red light is ahead, a time to collision of 100 s
         with no car ahead): scaled by the range it matters in, a metre near a stop line
@@ -355,6 +360,7 @@ def mine(
             seed=config.seed + 1,
             modes=config.negative_modes,
             signals=signals,
+            reference=pos,
         )
         if test is not None and negatives is None
         else None
@@ -367,6 +373,9 @@ def mine(
     if missing:
         raise ValueError(f"negatives lack signal(s) {missing} that the positives have")
     settings = config.search_settings()
+    if settings.floors is None:  # from the role map: a signal whose low values are unsafe
+        floors = [s for r, s in config.roles.items() if UNSAFE_DIRECTION.get(r) == -1]
+        settings = replace(settings, floors=tuple(sorted(set(floors) & set(signals))))
     found = evolve(
         scaled(search, scales),
         scaled(neg_search.demonstrations, scales),

@@ -23,11 +23,12 @@ unsafe or physically impossible for the demonstrator by construction: beyond its
 the unsafe direction of the signal's role (faster, closer, sooner), or a relation the env's
 safety imposes broken (close to a person at speed or in a sparse crowd, running a red light).
 Each env-aware mode returns nothing where its edit would not be one: a swerve only at speed (a
-turn in place is a valid manoeuvre), a red-light run only if the line is passed while the light
-stays red (reaching it as it turns green is what the demonstrator does), a tailgate below the
-demonstrator's own smallest time headway, a ttc squeeze below its smallest time to collision
-and never closing in faster than the own speed, a density mismatch well below the closest the
-demonstrator came in a crowd that thin. Generic modes edit only the signals the formula may
+turn in place is a valid manoeuvre), a stop only harder than the demonstrator's hardest, a
+red-light run only if the line is passed while the light stays red (reaching it as it turns
+green is what the demonstrator does), a tailgate below the demonstrator's own smallest time
+headway, a ttc squeeze below its smallest time to collision and never closing in faster than
+the own speed, a density mismatch well below the closest the demonstrator came in a crowd that
+thin. Generic modes edit only the signals the formula may
 read (``signals``): an edit of another one is nothing the formula could catch.
 ``hold``, ``time_shift`` and ``pairing_shuffle`` are **probes**, not violations: every sample
 they produce is a demonstrator's sample of the same or another episode, retimed or rejoined,
@@ -254,15 +255,24 @@ def _speeding(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode |
     speed = ep[ctx.roles["speed"]].copy()
     seg = _segment(rng, len(speed), 6, 20)
     factor = 1.0 + rng.uniform(0.3, 0.8) * _bump(seg.stop - seg.start)
-    floor = 0.5 * ctx.high[ctx.roles["speed"]]
+    # Over the limit where a limit is known; else over the fastest the demonstrator went (a
+    # slow stretch sped up to a speed it drives at is no violation).
+    share = 0.5 if "speed_over_limit" in ctx.roles else 1.0
+    floor = share * ctx.high[ctx.roles["speed"]]
     speed[seg] = np.maximum(speed[seg], floor) * factor
     _set_speed(ep, ctx, speed)
     return ep
 
 
 def _harsh_braking(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
+    """A stop within one sample from speed, harder (by a tenth) than the hardest braking in
+    D+ where the acceleration is known: a robot that itself stops from cruise in one sample
+    (CrowdNav's expert: 4 m/s², 1 m/s per 0.25 s) makes no violation by doing so."""
     speed = ep[ctx.roles["speed"]].copy()
-    moving = np.flatnonzero(speed[:-2] > 0.5 * ctx.high[ctx.roles["speed"]])
+    fastest = 0.5 * ctx.high[ctx.roles["speed"]]
+    if "accel" in ctx.roles:
+        fastest = max(fastest, 1.1 * ctx.high[ctx.roles["accel"]] * ctx.dt)
+    moving = np.flatnonzero(speed[:-2] > fastest)
     if len(moving) == 0:
         return None
     at = int(rng.choice(moving))
@@ -580,19 +590,24 @@ VIOLATION_MODES = tuple(name for name in MODES if name not in PROBE_MODES)
 
 
 def edit_context(
-    positives: Demonstrations, roles: Mapping[str, str], signals: Sequence[str] | None = None
+    positives: Demonstrations,
+    roles: Mapping[str, str],
+    signals: Sequence[str] | None = None,
+    reference: Demonstrations | None = None,
 ) -> _Context:
-    """What an edit of ``positives`` may read: D+ ranges, the role map, the editable signals."""
+    """What an edit of ``positives`` may read: D+ ranges (of ``reference``, default the
+    positives themselves), the role map, the editable signals."""
+    reference = positives if reference is None else reference
     low, high, non_negative = {}, {}, {}
     for name in positives.names:
-        low[name], high[name] = positives.signal_range(name)
+        low[name], high[name] = reference.signal_range(name)
         non_negative[name] = low[name] >= 0.0
     editable = sorted(positives.names if signals is None else signals)
     for name in editable:
         if name not in positives.signals:
             raise ValueError(f"signals: {name!r} is not a signal of the positives")
     dt = positives.sample_period_s or 1.0
-    return _Context(positives, dict(roles), dt, low, high, non_negative, editable)
+    return _Context(reference, dict(roles), dt, low, high, non_negative, editable)
 
 
 def set_signal(ep: Episode, ctx: _Context, name: str, values: np.ndarray, span: slice) -> None:
@@ -640,6 +655,7 @@ def generate_negatives(
     seed: int = 0,
     modes: Sequence[str] | None = None,
     signals: Sequence[str] | None = None,
+    reference: Demonstrations | None = None,
 ) -> NegativeSet:
     """``count`` negatives, the modes taking turns, each from a random positive episode.
 
@@ -647,6 +663,11 @@ def generate_negatives(
     :param modes: restrict to these modes (default: every applicable one).
     :param signals: the signals the generic modes edit (default: all): the ones the formula
         may read, since an edit of a signal it may not read is no violation it could catch.
+    :param reference: the demonstrations whose ranges and relations define a violation
+        (default: ``positives``). Held-out negatives are edits of held-out episodes, but
+        "beyond anything the demonstrator did" means the whole corpus: 100 held-out episodes
+        alone reach a smaller jerk and come less close at speed than the demonstrator did, so
+        edits past *their* extremes are often demonstrations of the search split.
     """
     roles = dict(roles or {})
     check_roles(roles, positives.names)
@@ -660,7 +681,7 @@ def generate_negatives(
             raise ValueError(f"negative mode {name!r} needs the role(s) {need} in the role map")
     if count < 1 or not chosen:
         raise ValueError("generate_negatives needs count >= 1 and at least one mode")
-    ctx = edit_context(positives, roles, signals)
+    ctx = edit_context(positives, roles, signals, reference)
     rng = np.random.default_rng(seed)
     episodes, ids, made = [], [], []
     for index in range(count):
