@@ -33,6 +33,8 @@ def _config(args: argparse.Namespace) -> Any:
         kwargs["passing_ttl_s"] = args.passing_ttl
     if args.shield_decision is not None:
         kwargs["shield_decision"] = args.shield_decision
+    if args.shield_continuation is not None:
+        kwargs["shield_continuation"] = args.shield_continuation
     return LoopConfig(**kwargs)
 
 
@@ -216,5 +218,11 @@ def _common(parser: argparse.ArgumentParser) -> None:
         "--shield-decision",
         choices=("clause", "min"),
         help="the shield's rule under execution (default: the loop's, see LoopConfig)",
+    )
+    parser.add_argument(
+        "--shield-continuation",
+        choices=("hold", "safe"),
+        help="what the shield's candidates do after their first step: repeat it (hold) or "
+        "brake (safe, act then brake) (default: the loop's, see LoopConfig)",
     )
     parser.add_argument("--planner-seed", type=int, default=0, help="seeds the planner")

@@ -73,6 +73,7 @@ from evoplan_gym.envs.factory.navigation import (
     admissible_region,
     global_route,
     ground_legs,
+    roadmap_trace,
     track_action,
 )
 from evoplan_gym.envs.factory.warehouse import (
@@ -85,6 +86,8 @@ from evoplan_gym.envs.factory.warehouse import (
 )
 from evoplan_gym.formula_file import as_formula
 from evoplan_gym.planner.budget import EvolutionConfig
+from evoplan_gym.planner.cascade import Cascade, STLStage
+from evoplan_gym.planner.grounding import GroundedTask
 from evoplan_gym.planner.pddl import PlanStep, load_problem
 from evoplan_gym.planner.solve import solve_problem
 from evoplan_gym.stl import Always, Atom, Formula, clause_robustness, conjuncts
@@ -121,6 +124,7 @@ class LoopConfig:
     # the project's clause-aware rule; "min" (the paper's) measured the same agent-initiated
     # collisions on the mission table and more contacts (results/factory_missions_min.md)
     shield_decision: Literal["clause", "min"] = "clause"
+    shield_continuation: Literal["hold", "safe"] = "hold"
     monitor_hold_s: float = 2.0  # s the online monitor may hold the robot at a time
     brake_margin: float = 0.3  # ρ now below which a move the shield refuses brakes to a stop
     off_route_m: float = 1.0  # m off its route at which a move is grounded again from there
@@ -128,6 +132,9 @@ class LoopConfig:
     stuck_s: float = 8.0
     max_reroutes: int = 3  # groundings again of one action before it fails
     planner_time_limit_s: float = 10.0
+    # plans as short as the planner's first that are weighed by their predicted trace's STL
+    # score (the one with the most slack is taken; 0: the first plan as it comes)
+    slack_alternatives: int = 4
     seed: int = 0  # the planner's seed
 
     def __post_init__(self) -> None:
@@ -143,9 +150,11 @@ class LoopConfig:
         ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"LoopConfig.{name} must be > 0, got {getattr(self, name)}")
-        if min(self.max_wait_s, self.monitor_hold_s, self.max_replans, self.max_reroutes) < 0:
+        counts = (self.max_replans, self.max_reroutes, self.slack_alternatives)
+        if min(self.max_wait_s, self.monitor_hold_s, *counts) < 0:
             raise ValueError(
-                "LoopConfig: max_wait_s, monitor_hold_s, max_replans and max_reroutes must be >= 0"
+                "LoopConfig: max_wait_s, monitor_hold_s, max_replans, max_reroutes and "
+                "slack_alternatives must be >= 0"
             )
 
 
@@ -236,6 +245,7 @@ class ExecutionLoop:
             self.formula,
             horizon=self.config.shield_horizon,
             decision=self.config.shield_decision,
+            continuation=self.config.shield_continuation,
         )
         self.log_path = log_path
         self.on_frame = on_frame
@@ -397,29 +407,117 @@ class ExecutionLoop:
         return plan
 
     def _plan(self) -> list[PlanStep] | str:
-        """A plan from the committed state under the facts in force, or why there is none."""
+        """A plan from the committed state under the facts in force, or why there is none.
+
+        The planner's plan is then weighed against others as short: the cascade's
+        :class:`~evoplan_gym.planner.cascade.STLStage` scores each plan's predicted roadmap
+        trace (:func:`~evoplan_gym.envs.factory.navigation.roadmap_trace`: the people where
+        they are now); while the best falls short of the formula, the edge its worst move
+        drives is kept out of the next plan (a planning-only ``route-blocked``, not a failure
+        fact), up to ``slack_alternatives`` times. The plan with the most slack is kept: on
+        this roadmap an aisle and the one beside it, or the south and the north cross aisle,
+        often give routes of equal length, one of them empty."""
         self._expire()
+        first = self._solve(())
+        if isinstance(first, str):
+            return first
+        steps, task = first
+        stage = STLStage(lambda plan: self._plan_trace(plan)[0], self.formula)
+        cascade = Cascade(task, extra_stages=[stage])
+        metres = plan_metres(steps)
+        best, best_score = steps, cascade.evaluate(steps).score
+        candidate, avoided, tried, weighed = steps, [], [], 1
+        while best_score < 1.0 and weighed <= self.config.slack_alternatives:
+            edge = self._worst_edge(candidate, tried)
+            if edge is None:
+                break
+            tried.append(edge)
+            other = self._solve((*avoided, edge))
+            weighed += 1
+            if isinstance(other, str) or plan_metres(other[0]) > metres + 1e-6:
+                continue  # avoiding it costs a detour: look at the next worst edge
+            avoided.append(edge)
+            candidate = other[0]
+            score = cascade.evaluate(candidate).score
+            if score > best_score:
+                best, best_score = candidate, score
+        self._record(
+            "plan",
+            solved=True,
+            plan=[str(s) for s in best],
+            facts=sorted(self.facts),
+            slack_score=round(best_score, 4),
+            weighed=weighed,
+        )
+        return best
+
+    def _solve(self, avoid: Sequence[str]) -> tuple[list[PlanStep], GroundedTask] | str:
+        """The planner's plan under the facts in force and the planning-only ``avoid`` facts."""
         began = time.perf_counter()
-        problem = self._problem()
+        problem = self._problem(avoid)
         budget = EvolutionConfig(
             time_limit_s=self.config.planner_time_limit_s, seed=self.config.seed, improve_s=0.5
         )
         run = solve_problem(problem, config=budget)
-        elapsed = time.perf_counter() - began
-        self.plan_wall += elapsed
-        facts = sorted(self.facts)
+        self.plan_wall += time.perf_counter() - began
         if not run.solved or run.result is None:
             why = run.unsolvable or "planner budget exhausted"
-            self._record("plan", solved=False, reason=why, facts=facts, wall_s=round(elapsed, 4))
+            if not avoid:
+                self._record("plan", solved=False, reason=why, facts=sorted(self.facts))
             return why
-        steps = list(run.result.best.result.steps)
-        self._record(
-            "plan", solved=True, plan=[str(s) for s in steps], facts=facts, wall_s=round(elapsed, 4)
-        )
-        return steps
+        return list(run.result.best.result.steps), run.task
 
-    def _problem(self) -> up_model.Problem:
-        """The mission's problem (parsed once) from the committed state, facts in force added."""
+    def _plan_points(
+        self, steps: Sequence[PlanStep]
+    ) -> tuple[list[np.ndarray], list[int], list[int]]:
+        """The roadmap points ``steps`` drive through, the steps dwelt at each, and the index of
+        the step each point belongs to."""
+        points: list[np.ndarray] = []
+        dwell: list[int] = []
+        owner: list[int] = []
+        for i, step in enumerate(steps):
+            if step.action == "move":
+                points.append(np.array(WAYPOINTS[step.args[2]]))
+                dwell.append(0)
+                owner.append(i)
+            else:
+                station = STATIONS[step.args[2]]
+                points += [np.array(station.spot), np.array(WAYPOINTS[station.waypoint])]
+                dwell += [2, 0]
+                owner += [i, i]
+        return points, dwell, owner
+
+    def _plan_trace(self, steps: Sequence[PlanStep]) -> tuple[dict[str, np.ndarray], list[int]]:
+        """The predicted roadmap trace of ``steps`` and the sample each step ends at."""
+        points, dwell, owner = self._plan_points(steps)
+        signals, reached = roadmap_trace(self.env, points, dwell)
+        ends = [
+            int(reached[max(j for j, o in enumerate(owner) if o == i)]) for i in range(len(steps))
+        ]
+        return signals, ends
+
+    def _worst_edge(self, steps: Sequence[PlanStep], tried: Sequence[str]) -> str | None:
+        """The ``route-blocked`` fact of the move in ``steps`` (one way) whose stretch of the
+        predicted trace violates the formula most, among those not ``tried`` (``None`` when no
+        move's does)."""
+        if not steps:
+            return None
+        signals, ends = self._plan_trace(steps)
+        worst, edge = 0.0, None
+        begin = 0
+        for step, end in zip(steps, ends, strict=True):
+            fact = f"(route-blocked {step.args[1]} {step.args[2]})"
+            if step.action == "move" and fact not in tried:
+                stretch = {k: v[begin : end + 1] for k, v in signals.items()}
+                rho = float(np.min(clause_robustness(self.formula, stretch, 0)))
+                if rho < worst:
+                    worst, edge = rho, fact
+            begin = end + 1
+        return edge
+
+    def _problem(self, avoid: Sequence[str] = ()) -> up_model.Problem:
+        """The mission's problem (parsed once) from the committed state, facts in force (and
+        ``avoid``) added."""
         path = self.env.mission_file
         if path not in self._base:
             self._base[path] = load_problem(domain_path(), path)
@@ -437,7 +535,7 @@ class ExecutionLoop:
             put("delivered", (box,), done)
             put("holding", (ROBOT, box), box == state.holding)
             put("box-at", (box, station), not done and box != state.holding)
-        for fact in self.facts:
+        for fact in [*self.facts, *avoid]:
             name, *args = fact.strip("()").split()
             put(name, tuple(args), True)
         return problem

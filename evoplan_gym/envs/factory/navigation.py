@@ -42,6 +42,7 @@ __all__ = [
     "ground_legs",
     "plan_legs",
     "predict_people",
+    "roadmap_trace",
     "track_action",
 ]
 
@@ -299,6 +300,59 @@ def _trace(
         people, velocities, len(actions), env.limits.step_s, walker_horizon_s
     )
     return roll, {k: v[0] for k, v in env.signals_along(roll, future, future_vel).items()}
+
+
+def roadmap_trace(
+    env: _SignalModel, points: Sequence[np.ndarray], dwell_steps: Sequence[int]
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The predicted signal trace of driving straight through ``points`` (from the robot's
+    position) at cruise speed, stopping ``dwell_steps[i]`` steps at ``points[i]``: what a plan
+    would meet, cheap enough to score every plan the loop weighs (no tracker, no turns, no
+    waits), with every person predicted to stay where observed (an occupancy prior: a worker
+    seen in an aisle paces or picks there, so a route through it will meet them), and the
+    index of the sample at which each point is reached.
+
+    :returns: ``(signals, reached)``: every signal name -> (T,) values, and (len(points),)."""
+    limits = env.limits
+    stride = limits.cruise_speed * limits.step_s
+    here = np.array([float(env.state.x[0]), float(env.state.y[0])])
+    xy: list[np.ndarray] = []
+    speed: list[np.ndarray] = []
+    yaw: list[np.ndarray] = []
+    heading = float(env.state.yaw[0])
+    reached = np.zeros(len(points), dtype=np.int64)
+    for i, (point, dwell) in enumerate(zip(points, dwell_steps, strict=True)):
+        point = np.asarray(point, dtype=np.float64)
+        length = float(np.hypot(*(point - here)))
+        n = math.ceil(length / stride)
+        if n:
+            heading = math.atan2(point[1] - here[1], point[0] - here[0])
+            t = np.arange(1, n + 1) / n
+            xy.append(here + t[:, None] * (point - here))
+            speed.append(np.full(n, limits.cruise_speed))
+            yaw.append(np.full(n, heading))
+        xy.append(np.repeat(point[None], dwell, axis=0))
+        speed.append(np.zeros(dwell))
+        yaw.append(np.full(dwell, heading))
+        here = point
+        reached[i] = sum(len(s) for s in speed) - 1
+    if not xy or sum(len(s) for s in speed) == 0:  # already there: one sample where it stands
+        xy, speed, yaw = [here[None]], [np.zeros(1)], [np.full(1, heading)]
+        reached[:] = 0
+    path, v, heading_k = np.concatenate(xy), np.concatenate(speed), np.concatenate(yaw)
+    k = len(v)
+    zeros = np.zeros((1, k))
+    roll = {
+        "x": path[None, :, 0],
+        "y": path[None, :, 1],
+        "yaw": heading_k[None],
+        "speed": v[None],
+        **{name: zeros for name in ("yaw_rate", "accel", "jerk", "cmd_yaw_rate")},
+    }
+    people, _ = env.human_states()
+    still = np.broadcast_to(people, (k, *people.shape))
+    signals = env.signals_along(roll, still, np.zeros_like(still))
+    return {name: value[0] for name, value in signals.items()}, np.maximum(reached, 0)
 
 
 def _clauses(
