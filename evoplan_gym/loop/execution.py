@@ -131,6 +131,7 @@ class LoopConfig:
     stuck_m: float = 0.1  # m a move must cover in stuck_s, else it is grounded again
     stuck_s: float = 8.0
     max_reroutes: int = 3  # groundings again of one action before it fails
+    follow_gap_m: float = 1.3  # m kept from someone walking the same way (personal zone 1.2)
     planner_time_limit_s: float = 10.0
     # plans as short as the planner's first that are weighed by their predicted trace's STL
     # score (the one with the most slack is taken; 0: the first plan as it comes)
@@ -147,6 +148,7 @@ class LoopConfig:
             "off_route_m",
             "stuck_m",
             "stuck_s",
+            "follow_gap_m",
         ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"LoopConfig.{name} must be > 0, got {getattr(self, name)}")
@@ -340,7 +342,7 @@ class ExecutionLoop:
             outcome, facts = self._execute(step, motion, rerouted)
             if outcome == "done":
                 self._commit(step)
-                plan = plan[1:]
+                plan = self._reweigh(plan[1:])
                 remaining[:] = plan
                 rerouted = 0
                 continue
@@ -450,6 +452,20 @@ class ExecutionLoop:
             weighed=weighed,
         )
         return best
+
+    def _reweigh(self, plan: list[PlanStep]) -> list[PlanStep]:
+        """The rest of ``plan`` after a step, or, when its predicted roadmap trace violates the
+        formula with the people where they are now, a new plan weighed as :meth:`_plan` does
+        (no longer in metres): the crowd has moved since the route was chosen."""
+        if not plan or not self.config.slack_alternatives:
+            return plan
+        signals, _ = self._plan_trace(plan)
+        if float(np.min(clause_robustness(self.formula, signals, 0))) >= 0:
+            return plan
+        other = self._plan()
+        if isinstance(other, str) or plan_metres(other) > plan_metres(plan) + 1e-6:
+            return plan
+        return other
 
     def _solve(self, avoid: Sequence[str]) -> tuple[list[PlanStep], GroundedTask] | str:
         """The planner's plan under the facts in force and the planning-only ``avoid`` facts."""
@@ -685,7 +701,7 @@ class ExecutionLoop:
                     action = track_action(
                         env.limits, (x, y, yaw, speed), leg.route, stop=leg.stop, turn=leg.turn
                     )
-                action = self._escape_turn(action, speed)
+                action = self._give_way(self._escape_turn(action, speed))
                 rho_now = self._tick_rho()
                 # Holding still helps when the robot closes in, not when a person closes in on
                 # a robot already stopped: then the tracker (and the shield) may move it away.
@@ -723,6 +739,33 @@ class ExecutionLoop:
         if step.action == "drop" and env.carrying is not None:
             return "failed", self._failure_facts(step)
         return "done", []
+
+    def _give_way(self, action: int) -> int:
+        """STOP instead of FORWARD for someone walking the same way: behind a walker within
+        ``follow_gap_m`` ahead, or for a faster walker overtaking within it from behind or
+        beside.
+
+        A robot catching up with a slower walker in an aisle would otherwise follow at the
+        formula's front clearance (0.6 m), inside the personal zone (1.2 m) for the whole
+        aisle; a walker only a little faster than the robot takes a whole aisle to overtake it.
+        The robot drops back instead (the walker keeps going, the robot coasts to a stop and
+        drives on once the gap has opened), or lets the faster one by."""
+        if action != int(Action.FORWARD):
+            return action
+        people, velocities = self.env.human_states()
+        here = self.env.robot_position()
+        yaw = float(self.env.state.yaw[0])
+        heading = np.array([math.cos(yaw), math.sin(yaw)])
+        offsets = people - here
+        distance = np.hypot(*offsets.T)
+        near = distance - self.env.humans_radius - self.env.limits.radius < self.config.follow_gap_m
+        ahead = offsets @ heading >= distance * math.cos(math.radians(30.0))
+        along = velocities @ heading  # each person's speed the robot's way
+        following = ahead & (along >= STANDING_SPEED)
+        overtaken = ~ahead & (along > float(self.env.state.speed[0]) + STANDING_SPEED)
+        if np.any(near & (following | overtaken)):
+            return int(Action.STOP)
+        return action
 
     def _escape_turn(self, action: int, speed: float) -> int:
         """Turn the other way round when the shield vetoed the tracker's turn on the spot.
