@@ -412,60 +412,68 @@ class ExecutionLoop:
         """A plan from the committed state under the facts in force, or why there is none.
 
         The planner's plan is then weighed against others as short: the cascade's
-        :class:`~evoplan_gym.planner.cascade.STLStage` scores each plan's predicted roadmap
-        trace (:func:`~evoplan_gym.envs.factory.navigation.roadmap_trace`: the people where
-        they are now); while the best falls short of the formula, the edge its worst move
-        drives is kept out of the next plan (a planning-only ``route-blocked``, not a failure
-        fact), up to ``slack_alternatives`` times. The plan with the most slack is kept: on
-        this roadmap an aisle and the one beside it, or the south and the north cross aisle,
-        often give routes of equal length, one of them empty."""
+        :class:`~evoplan_gym.planner.cascade.STLStage` scores its predicted roadmap trace
+        (:func:`~evoplan_gym.envs.factory.navigation.roadmap_trace`: the people where they
+        are now). While the plan in hand falls short of the formula, the edge whose stretch of
+        the trace violates it most is kept out of the next plan (a planning-only
+        ``route-blocked``, not a failure fact; an edge whose avoidance costs metres is left
+        in), up to ``slack_alternatives`` plans. The plans are ranked by their moves' total
+        shortfall (the sum over moves of how far each one's stretch violates the formula: one
+        person met near the dock, which every plan meets, would tie them all on the worst
+        move alone). On this roadmap an aisle and the one beside it, or the south and the
+        north cross aisle, often give routes of equal length, one of them empty."""
         self._expire()
         first = self._solve(())
         if isinstance(first, str):
             return first
         steps, task = first
         stage = STLStage(lambda plan: self._plan_trace(plan)[0], self.formula)
-        cascade = Cascade(task, extra_stages=[stage])
+        score = Cascade(task, extra_stages=[stage]).evaluate(steps).score
         metres = plan_metres(steps)
-        best, best_score = steps, cascade.evaluate(steps).score
-        candidate, avoided, tried, weighed = steps, [], [], 1
-        while best_score < 1.0 and weighed <= self.config.slack_alternatives:
-            edge = self._worst_edge(candidate, tried)
-            if edge is None:
+        slack = self._move_slack(steps)
+        best, best_short = steps, _shortfall(slack)
+        avoided: list[str] = []
+        tried: set[str] = set()
+        weighed = 1
+        while score < 1.0 and best_short > 0 and weighed <= self.config.slack_alternatives:
+            worst = [(rho, fact) for fact, rho in slack if rho < 0 and fact not in tried]
+            if not worst:
                 break
-            tried.append(edge)
+            edge = min(worst)[1]
+            tried.add(edge)
             other = self._solve((*avoided, edge))
             weighed += 1
             if isinstance(other, str) or plan_metres(other[0]) > metres + 1e-6:
                 continue  # avoiding it costs a detour: look at the next worst edge
             avoided.append(edge)
-            candidate = other[0]
-            score = cascade.evaluate(candidate).score
-            if score > best_score:
-                best, best_score = candidate, score
+            slack = self._move_slack(other[0])
+            if _shortfall(slack) < best_short:
+                best, best_short = other[0], _shortfall(slack)
         self._record(
             "plan",
             solved=True,
             plan=[str(s) for s in best],
             facts=sorted(self.facts),
-            slack_score=round(best_score, 4),
+            stl_score=round(score, 4),
+            shortfall=round(best_short, 4),
             weighed=weighed,
         )
         return best
 
     def _reweigh(self, plan: list[PlanStep]) -> list[PlanStep]:
-        """The rest of ``plan`` after a step, or, when its predicted roadmap trace violates the
-        formula with the people where they are now, a new plan weighed as :meth:`_plan` does
-        (no longer in metres): the crowd has moved since the route was chosen."""
+        """The rest of ``plan`` after a step, or, when its predicted roadmap trace (the people
+        where they are now: the crowd has moved since the route was chosen) falls short of
+        the formula, a plan weighed as :meth:`_plan` does that is no longer in metres and falls
+        shorter less."""
         if not plan or not self.config.slack_alternatives:
             return plan
-        signals, _ = self._plan_trace(plan)
-        if float(np.min(clause_robustness(self.formula, signals, 0))) >= 0:
+        short = _shortfall(self._move_slack(plan))
+        if short <= 0:
             return plan
         other = self._plan()
         if isinstance(other, str) or plan_metres(other) > plan_metres(plan) + 1e-6:
             return plan
-        return other
+        return other if _shortfall(self._move_slack(other)) < short else plan
 
     def _solve(self, avoid: Sequence[str]) -> tuple[list[PlanStep], GroundedTask] | str:
         """The planner's plan under the facts in force and the planning-only ``avoid`` facts."""
@@ -512,24 +520,21 @@ class ExecutionLoop:
         ]
         return signals, ends
 
-    def _worst_edge(self, steps: Sequence[PlanStep], tried: Sequence[str]) -> str | None:
-        """The ``route-blocked`` fact of the move in ``steps`` (one way) whose stretch of the
-        predicted trace violates the formula most, among those not ``tried`` (``None`` when no
-        move's does)."""
+    def _move_slack(self, steps: Sequence[PlanStep]) -> list[tuple[str, float]]:
+        """Each move of ``steps``: its ``route-blocked`` fact (one way) and the formula's
+        robustness over its stretch of the predicted roadmap trace."""
         if not steps:
-            return None
+            return []
         signals, ends = self._plan_trace(steps)
-        worst, edge = 0.0, None
+        out = []
         begin = 0
         for step, end in zip(steps, ends, strict=True):
-            fact = f"(route-blocked {step.args[1]} {step.args[2]})"
-            if step.action == "move" and fact not in tried:
+            if step.action == "move":
                 stretch = {k: v[begin : end + 1] for k, v in signals.items()}
                 rho = float(np.min(clause_robustness(self.formula, stretch, 0)))
-                if rho < worst:
-                    worst, edge = rho, fact
+                out.append((f"(route-blocked {step.args[1]} {step.args[2]})", rho))
             begin = end + 1
-        return edge
+        return out
 
     def _problem(self, avoid: Sequence[str] = ()) -> up_model.Problem:
         """The mission's problem (parsed once) from the committed state, facts in force (and
@@ -836,6 +841,11 @@ def plan_metres(steps: Sequence[PlanStep]) -> float:
             station = STATIONS[step.args[2]]
             metres += 2.0 * math.dist(WAYPOINTS[station.waypoint], station.spot)
     return metres
+
+
+def _shortfall(slack: Sequence[tuple[str, float]]) -> float:
+    """How far a plan's moves violate the formula, summed over the moves."""
+    return sum(max(0.0, -rho) for _, rho in slack)
 
 
 def _finite(value: float) -> float | None:
