@@ -32,9 +32,11 @@ For a Factory-v0 mission (:class:`~evoplan_gym.envs.factory.env.FactoryEnv`):
    :class:`~evoplan_gym.wrappers.ShieldWrapper` (which vetoes actions whose short predicted
    rollout violates the formula); above it, the loop recomputes the formula's robustness on each
    measured tick (``info["signals"]``, as :class:`~evoplan_gym.wrappers.STLMonitor` reads them,
-   but per tick rather than over the whole episode each step) and holds the robot (STOP through
-   the shield) for up to ``monitor_hold_s`` while it is negative, or after the shield refused
-   a move while driving with under ``brake_margin`` of robustness left. A move that the shield's
+   but per tick rather than over the whole episode each step) and holds the robot for up to
+   ``monitor_hold_s`` while it is negative, or after the shield refused a move while driving;
+   the monitor's STOP goes to the env unshielded (the one command the shield may not
+   substitute). The robot also gives way to people walking its way (it follows a slower one
+   ``follow_gap_m`` behind and stops for a faster one overtaking it). A move that the shield's
    substitutes put more than ``off_route_m`` off its route, or that has stopped making way, is
    grounded again from where the robot is (``reroute``, no failure fact, at most
    ``max_reroutes`` times); a turn on the spot the shield vetoes is tried the other way round.
@@ -126,7 +128,6 @@ class LoopConfig:
     shield_decision: Literal["clause", "min"] = "clause"
     shield_continuation: Literal["hold", "safe"] = "hold"
     monitor_hold_s: float = 2.0  # s the online monitor may hold the robot at a time
-    brake_margin: float = 0.3  # ρ now below which a move the shield refuses brakes to a stop
     off_route_m: float = 1.0  # m off its route at which a move is grounded again from there
     stuck_m: float = 0.1  # m a move must cover in stuck_s, else it is grounded again
     stuck_s: float = 8.0
@@ -638,15 +639,24 @@ class ExecutionLoop:
         )
 
     # ------------------------------------------------------------------ execution
-    def _step(self, action: int) -> None:
-        _, _, terminated, truncated, info = self.shield.step(np.int64(action))
+    def _step(self, action: int, *, brake: bool = False) -> None:
+        """One tick through the shield, or, when the monitor brakes (``brake``), STOP (the env's
+        safe action) straight to the env: a shield that predicts a walker heading for the
+        robot rates braking below driving on (or, holding each candidate for K steps, below
+        any turn that keeps moving) and would turn the brake into a drive; the monitor's
+        stop is the one command it may not substitute."""
+        if brake:
+            _, _, terminated, truncated, info = self.env.step(np.int64(Action.STOP))
+        else:
+            _, _, terminated, truncated, info = self.shield.step(np.int64(action))
+        vetoed = bool(info["shield"]["vetoed"]) if "shield" in info else False
         self._rho_before = self._tick_rho()
         self._latest = info["signals"]
         if "collision_cause" in info:
             self._record("collision", cause=info["collision_cause"])
         self.measured_rho = min(self.measured_rho, self._tick_rho())
-        self.vetoes += bool(info["shield"]["vetoed"])
-        self._vetoed = int(action) if info["shield"]["vetoed"] else None
+        self.vetoes += vetoed
+        self._vetoed = int(action) if vetoed else None
         if self.on_frame is not None and self.env.steps % self.frame_every == 0:
             frame = self.env.render()
             if frame is not None:
@@ -706,25 +716,25 @@ class ExecutionLoop:
                     action = track_action(
                         env.limits, (x, y, yaw, speed), leg.route, stop=leg.stop, turn=leg.turn
                     )
-                action = self._give_way(self._escape_turn(action, speed))
+                turned = self._escape_turn(action, speed)
+                action = self._give_way(turned)
+                brake = action != turned  # giving way brakes (through the brake shield)
                 rho_now = self._tick_rho()
-                # Holding still helps when the robot closes in, not when a person closes in on
-                # a robot already stopped: then the tracker (and the shield) may move it away.
-                cornered = speed < 0.05 and rho_now < self._rho_before
-                # A move the shield has just refused while driving, with little margin left on
-                # the present tick, brakes to a stop: the shield's substitute may keep the
-                # robot going towards what it predicted.
-                braking = (
-                    self._vetoed is not None and speed >= 0.05 and rho_now < config.brake_margin
-                )
-                if (rho_now < 0 or braking) and held < hold_steps and not cornered:
+                # A move the shield has just refused while driving brakes to a stop: the
+                # shield's substitute (held for K steps, driving on looks better than turning
+                # or braking with a walker behind) may keep the robot going, off its route,
+                # towards what it predicted. A robot someone closes in on stays stopped too: a
+                # contact with a stopped robot is not one it caused, and moving away on the
+                # prediction's word has driven it into the person.
+                braking = self._vetoed is not None and speed >= 0.05
+                if (rho_now < 0 or braking) and held < hold_steps:
                     if held == 0:
                         self.holds += 1
                         self._record("monitor_hold", action=str(step), rho=rho_now)
-                    action, held = int(Action.STOP), held + 1
+                    action, held, brake = int(Action.STOP), held + 1, True
                 elif rho_now >= 0 and not braking:
                     held = 0
-                self._step(action)
+                self._step(action, brake=brake)
                 taken += 1
                 if reroute and self.ended is None:
                     here = env.robot_position()
