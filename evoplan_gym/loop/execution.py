@@ -33,9 +33,12 @@ For a Factory-v0 mission (:class:`~evoplan_gym.envs.factory.env.FactoryEnv`):
    rollout violates the formula); above it, the loop recomputes the formula's robustness on each
    measured tick (``info["signals"]``, as :class:`~evoplan_gym.wrappers.STLMonitor` reads them,
    but per tick rather than over the whole episode each step) and holds the robot for up to
-   ``monitor_hold_s`` while it is negative, or after the shield refused a move while driving;
-   the monitor's STOP goes to the env unshielded (the one command the shield may not
-   substitute). The robot also gives way to people walking its way (it follows a slower one
+   ``monitor_hold_s`` while it is negative, or after the shield refused a move while driving
+   with under ``brake_margin`` of robustness left (not when a person closes in on a robot
+   already stopped: then moving away may be the better answer); on a ``move``, the monitor's
+   STOP goes to the env unshielded (the one command the shield may not substitute: near a
+   station, where workers stand, the shield's substitutes are what lets the robot get in).
+   The robot also gives way to people walking its way (it follows a slower one
    ``follow_gap_m`` behind and stops for a faster one overtaking it). A move that the shield's
    substitutes put more than ``off_route_m`` off its route, or that has stopped making way, is
    grounded again from where the robot is (``reroute``, no failure fact, at most
@@ -132,6 +135,7 @@ class LoopConfig:
     stuck_m: float = 0.1  # m a move must cover in stuck_s, else it is grounded again
     stuck_s: float = 8.0
     max_reroutes: int = 3  # groundings again of one action before it fails
+    brake_margin: float = 0.3  # ρ now below which a move the shield refuses brakes to a stop
     follow_gap_m: float = 1.3  # m kept from someone walking the same way (personal zone 1.2)
     planner_time_limit_s: float = 10.0
     # plans as short as the planner's first that are weighed by their predicted trace's STL
@@ -281,6 +285,7 @@ class ExecutionLoop:
         self.added: list[str] = []
         self.holds = 0
         self.plan_wall = 0.0
+        self._weighed_short = 0.0  # the shortfall of the plan in hand when it was weighed
         self.ended: tuple[bool, str] | None = None  # (terminated by the env, why) once over
         self._escape: int | None = None  # the turn that replaces a vetoed one (_escape_turn)
         self._vetoed: int | None = None  # the action the shield vetoed on the latest step
@@ -450,6 +455,7 @@ class ExecutionLoop:
             slack = self._move_slack(other[0])
             if _shortfall(slack) < best_short:
                 best, best_short = other[0], _shortfall(slack)
+        self._weighed_short = best_short
         self._record(
             "plan",
             solved=True,
@@ -463,18 +469,23 @@ class ExecutionLoop:
 
     def _reweigh(self, plan: list[PlanStep]) -> list[PlanStep]:
         """The rest of ``plan`` after a step, or, when its predicted roadmap trace (the people
-        where they are now: the crowd has moved since the route was chosen) falls short of
-        the formula, a plan weighed as :meth:`_plan` does that is no longer in metres and falls
-        shorter less."""
+        where they are now: the crowd has moved since the route was chosen) falls shorter of
+        the formula than when the plan was weighed, a plan weighed as :meth:`_plan` does that
+        is no longer in metres and falls shorter less."""
         if not plan or not self.config.slack_alternatives:
             return plan
         short = _shortfall(self._move_slack(plan))
-        if short <= 0:
+        if short <= self._weighed_short + 1e-9:
+            self._weighed_short = short
             return plan
         other = self._plan()
         if isinstance(other, str) or plan_metres(other) > plan_metres(plan) + 1e-6:
+            self._weighed_short = short
             return plan
-        return other if _shortfall(self._move_slack(other)) < short else plan
+        if self._weighed_short < short:
+            return other
+        self._weighed_short = short
+        return plan
 
     def _solve(self, avoid: Sequence[str]) -> tuple[list[PlanStep], GroundedTask] | str:
         """The planner's plan under the facts in force and the planning-only ``avoid`` facts."""
@@ -699,6 +710,7 @@ class ExecutionLoop:
         hold_steps = round(self.config.monitor_hold_s / env.limits.step_s)
         held = 0
         carrying = env.carrying
+        on_move = step.action == "move"  # giving way and unshielded brakes: on moves only
         for leg in motion.legs:
             dwelt = 0
             while self.ended is None:
@@ -717,24 +729,26 @@ class ExecutionLoop:
                         env.limits, (x, y, yaw, speed), leg.route, stop=leg.stop, turn=leg.turn
                     )
                 turned = self._escape_turn(action, speed)
-                action = self._give_way(turned)
-                brake = action != turned  # giving way brakes (through the brake shield)
+                action = self._give_way(turned) if on_move else turned
+                brake = action != turned  # giving way brakes as the monitor does
                 rho_now = self._tick_rho()
-                # A move the shield has just refused while driving brakes to a stop: the
-                # shield's substitute (held for K steps, driving on looks better than turning
-                # or braking with a walker behind) may keep the robot going, off its route,
-                # towards what it predicted. A robot someone closes in on stays stopped too: a
-                # contact with a stopped robot is not one it caused, and moving away on the
-                # prediction's word has driven it into the person.
-                braking = self._vetoed is not None and speed >= 0.05
-                if (rho_now < 0 or braking) and held < hold_steps:
+                # Holding still helps when the robot closes in, not when a person closes in on
+                # a robot already stopped: then the tracker (and the shield) may move it away.
+                cornered = speed < 0.05 and rho_now < self._rho_before
+                # A move the shield has just refused while driving, with little margin left on
+                # the present tick, brakes to a stop: the shield's substitute may keep the
+                # robot going towards what it predicted.
+                braking = (
+                    self._vetoed is not None and speed >= 0.05 and rho_now < config.brake_margin
+                )
+                if (rho_now < 0 or braking) and held < hold_steps and not cornered:
                     if held == 0:
                         self.holds += 1
                         self._record("monitor_hold", action=str(step), rho=rho_now)
                     action, held, brake = int(Action.STOP), held + 1, True
                 elif rho_now >= 0 and not braking:
                     held = 0
-                self._step(action, brake=brake)
+                self._step(action, brake=brake and on_move)
                 taken += 1
                 if reroute and self.ended is None:
                     here = env.robot_position()

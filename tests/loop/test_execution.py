@@ -11,9 +11,11 @@ import json
 import math
 import re
 
+import numpy as np
 import pytest
 
 from evoplan_gym.envs.crowdnav.episodes import HumanScript
+from evoplan_gym.envs.crowdnav.robot import Action
 from evoplan_gym.envs.factory import warehouse as w
 from evoplan_gym.envs.factory.env import FactoryEnv
 from evoplan_gym.loop.execution import ExecutionLoop, LoopConfig, plan_metres
@@ -132,3 +134,47 @@ def test_plan_metres_is_the_roadmap_length_of_the_moves_and_station_visits():
         + 2 * math.hypot(spot[0] - n1[0], spot[1] - n1[1])
     )
     assert plan_metres(steps) == pytest.approx(expected)
+
+
+def test_plans_are_weighed_by_their_predicted_trace_and_the_one_with_slack_is_taken(tmp_path):
+    """A worker standing in aisle 2, off its centre line: the aisle stays passable (no failure
+    fact is needed), but the planner's first plan drives up it past the worker. Weighed by
+    the STL stage on the predicted roadmap trace, the loop takes an aisle beside it instead,
+    a route exactly as long."""
+    workers = (parked(w.AISLE_X[2] + 0.3, 18.0),)
+    through_aisle_2 = {"(move robot1 s2 n2)", "(move robot1 n2 s2)"}
+    first, _ = run(tmp_path, workers, slack_alternatives=0)
+    assert through_aisle_2 & set(first.executed)  # the scenario bites: the first plan uses it
+    weighed, log = run(tmp_path, workers)
+    assert not through_aisle_2 & set(weighed.executed)
+    assert weighed.success and weighed.failure_facts == []
+    moves = [parse_plan_text(s)[0] for s in weighed.executed if s.startswith("(move")]
+    free, _ = run(tmp_path, ())
+    free_moves = [parse_plan_text(s)[0] for s in free.executed if s.startswith("(move")]
+    assert plan_metres(moves) == pytest.approx(plan_metres(free_moves))
+    assert weighed.metrics["min_clearance"] > first.metrics["min_clearance"] + 1.0
+    plans = [e for e in log if e["event"] == "plan"]
+    assert plans[0]["weighed"] >= 2 and plans[0]["shortfall"] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("start", "goal", "speed", "gives_way"),
+    [
+        ((2.6, 2.0), (12.0, 2.0), 0.6, True),  # walking away ahead, 0.85 m: follow at the gap
+        ((4.5, 2.0), (12.0, 2.0), 0.6, False),  # walking away ahead, far: drive on
+        ((3.0, 2.0), (0.6, 2.0), 0.6, False),  # ahead, coming the other way: the shield's call
+        ((1.5, 3.1), (12.0, 3.1), 1.2, True),  # beside, faster, the same way: let it overtake
+    ],
+)
+def test_the_robot_gives_way_to_people_walking_its_way(start, goal, speed, gives_way):
+    env = FactoryEnv({"mission": "M1"})
+    loop = ExecutionLoop(env)
+    walker = HumanScript("walking", start, (goal,), speed, False, -1, 0.25)  # inattentive
+    env.reset(seed=0, options={"workers": (walker,)})
+    for _ in range(2):  # the walker gets going; the robot stands at the dock facing east
+        env.step(0)
+    _, velocity = env.human_states()
+    assert np.sign(velocity[0, 0]) == np.sign(goal[0] - start[0])  # walking as scripted
+    forward = int(Action.FORWARD)
+    assert loop._give_way(forward) == (int(Action.STOP) if gives_way else forward)
+    assert loop._give_way(int(Action.LEFT)) == int(Action.LEFT)  # only driving on is held back
