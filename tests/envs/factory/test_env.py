@@ -166,3 +166,28 @@ def test_a_plan_out_of_a_walkers_way_is_admissible_when_standing_still_is_worse(
     assert np.all(np.atleast_1d(clause_robustness(formula, away.signals, 0)) >= stay)
     towards, rho_towards = ground("s1")
     assert towards is None and rho_towards <= stay.min()
+
+
+def test_the_roadmap_trace_drives_the_points_at_cruise_speed_past_people_where_they_stand():
+    """The planning-time trace: straight through the points from the robot at cruise speed,
+    stopping where asked, every person predicted where observed; its clearance is the
+    surface distance, checked against plain geometry."""
+    worker = HumanScript("standing", (4.0, 3.0), (), 0.0, True, -1, 0.25)
+    env = FactoryEnv({"pedestrians": 0, "human_motion": "static"})
+    env.reset(seed=0, options={"workers": (worker,)})
+    start = env.robot_position()  # the dock, s0
+    points = [np.array(w.WAYPOINTS["s1"]), np.array(w.WAYPOINTS["s0"])]
+    signals, reached = nav.roadmap_trace(env, points, [3, 0])
+    stride = env.limits.cruise_speed * env.limits.step_s
+    legs = [np.hypot(*(points[0] - start)), np.hypot(*(points[1] - points[0]))]
+    first = int(np.ceil(legs[0] / stride))
+    assert list(reached) == [first + 3 - 1, first + 3 + int(np.ceil(legs[1] / stride)) - 1]
+    speed = signals["speed"]
+    assert np.all(speed[:first] == env.limits.cruise_speed) and np.all(
+        speed[first : first + 3] == 0
+    )
+    # the robot's positions along the trace, rebuilt by hand: the clearance to the worker
+    t = np.arange(1, first + 1) / first
+    path = start + t[:, None] * (points[0] - start)
+    clearance = np.hypot(*(path - worker.start).T) - worker.radius - env.limits.radius
+    assert np.allclose(signals["ped_clearance"][:first], clearance)
