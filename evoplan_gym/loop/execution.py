@@ -32,9 +32,14 @@ For a Factory-v0 mission (:class:`~evoplan_gym.envs.factory.env.FactoryEnv`):
    :class:`~evoplan_gym.wrappers.ShieldWrapper` (which vetoes actions whose short predicted
    rollout violates the formula); above it, the loop recomputes the formula's robustness on each
    measured tick (``info["signals"]``, as :class:`~evoplan_gym.wrappers.STLMonitor` reads them,
-   but per tick rather than over the whole episode each step) and holds the robot (STOP through
-   the shield) for up to ``monitor_hold_s`` while it is negative, or after the shield refused
-   a move while driving with under ``brake_margin`` of robustness left. A move that the shield's
+   but per tick rather than over the whole episode each step) and holds the robot for up to
+   ``monitor_hold_s`` while it is negative, or after the shield refused a move while driving
+   with under ``brake_margin`` of robustness left (not when a person closes in on a robot
+   already stopped: then moving away may be the better answer); on a ``move``, the monitor's
+   STOP goes to the env unshielded (the one command the shield may not substitute: near a
+   station, where workers stand, the shield's substitutes are what lets the robot get in).
+   The robot also gives way to people walking its way (it follows a slower one
+   ``follow_gap_m`` behind and stops for a faster one overtaking it). A move that the shield's
    substitutes put more than ``off_route_m`` off its route, or that has stopped making way, is
    grounded again from where the robot is (``reroute``, no failure fact, at most
    ``max_reroutes`` times); a turn on the spot the shield vetoes is tried the other way round.
@@ -73,6 +78,7 @@ from evoplan_gym.envs.factory.navigation import (
     admissible_region,
     global_route,
     ground_legs,
+    roadmap_trace,
     track_action,
 )
 from evoplan_gym.envs.factory.warehouse import (
@@ -85,6 +91,8 @@ from evoplan_gym.envs.factory.warehouse import (
 )
 from evoplan_gym.formula_file import as_formula
 from evoplan_gym.planner.budget import EvolutionConfig
+from evoplan_gym.planner.cascade import Cascade, STLStage
+from evoplan_gym.planner.grounding import GroundedTask
 from evoplan_gym.planner.pddl import PlanStep, load_problem
 from evoplan_gym.planner.solve import solve_problem
 from evoplan_gym.stl import Always, Atom, Formula, clause_robustness, conjuncts
@@ -121,13 +129,18 @@ class LoopConfig:
     # the project's clause-aware rule; "min" (the paper's) measured the same agent-initiated
     # collisions on the mission table and more contacts (results/factory_missions_min.md)
     shield_decision: Literal["clause", "min"] = "clause"
+    shield_continuation: Literal["hold", "safe"] = "hold"
     monitor_hold_s: float = 2.0  # s the online monitor may hold the robot at a time
-    brake_margin: float = 0.3  # ρ now below which a move the shield refuses brakes to a stop
     off_route_m: float = 1.0  # m off its route at which a move is grounded again from there
     stuck_m: float = 0.1  # m a move must cover in stuck_s, else it is grounded again
     stuck_s: float = 8.0
     max_reroutes: int = 3  # groundings again of one action before it fails
+    brake_margin: float = 0.3  # ρ now below which a move the shield refuses brakes to a stop
+    follow_gap_m: float = 1.3  # m kept from someone walking the same way (personal zone 1.2)
     planner_time_limit_s: float = 10.0
+    # plans as short as the planner's first that are weighed by their predicted trace's STL
+    # score (the one with the most slack is taken; 0: the first plan as it comes)
+    slack_alternatives: int = 4
     seed: int = 0  # the planner's seed
 
     def __post_init__(self) -> None:
@@ -140,12 +153,15 @@ class LoopConfig:
             "off_route_m",
             "stuck_m",
             "stuck_s",
+            "follow_gap_m",
         ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"LoopConfig.{name} must be > 0, got {getattr(self, name)}")
-        if min(self.max_wait_s, self.monitor_hold_s, self.max_replans, self.max_reroutes) < 0:
+        counts = (self.max_replans, self.max_reroutes, self.slack_alternatives)
+        if min(self.max_wait_s, self.monitor_hold_s, *counts) < 0:
             raise ValueError(
-                "LoopConfig: max_wait_s, monitor_hold_s, max_replans and max_reroutes must be >= 0"
+                "LoopConfig: max_wait_s, monitor_hold_s, max_replans, max_reroutes and "
+                "slack_alternatives must be >= 0"
             )
 
 
@@ -236,6 +252,7 @@ class ExecutionLoop:
             self.formula,
             horizon=self.config.shield_horizon,
             decision=self.config.shield_decision,
+            continuation=self.config.shield_continuation,
         )
         self.log_path = log_path
         self.on_frame = on_frame
@@ -268,6 +285,7 @@ class ExecutionLoop:
         self.added: list[str] = []
         self.holds = 0
         self.plan_wall = 0.0
+        self._weighed_short = 0.0  # the shortfall of the plan in hand when it was weighed
         self.ended: tuple[bool, str] | None = None  # (terminated by the env, why) once over
         self._escape: int | None = None  # the turn that replaces a vetoed one (_escape_turn)
         self._vetoed: int | None = None  # the action the shield vetoed on the latest step
@@ -330,7 +348,7 @@ class ExecutionLoop:
             outcome, facts = self._execute(step, motion, rerouted)
             if outcome == "done":
                 self._commit(step)
-                plan = plan[1:]
+                plan = self._reweigh(plan[1:])
                 remaining[:] = plan
                 rerouted = 0
                 continue
@@ -397,29 +415,142 @@ class ExecutionLoop:
         return plan
 
     def _plan(self) -> list[PlanStep] | str:
-        """A plan from the committed state under the facts in force, or why there is none."""
+        """A plan from the committed state under the facts in force, or why there is none.
+
+        The planner's plan is then weighed against others as short: the cascade's
+        :class:`~evoplan_gym.planner.cascade.STLStage` scores its predicted roadmap trace
+        (:func:`~evoplan_gym.envs.factory.navigation.roadmap_trace`: the people where they
+        are now). While the plan in hand falls short of the formula, the edge whose stretch of
+        the trace violates it most is kept out of the next plan (a planning-only
+        ``route-blocked``, not a failure fact; an edge whose avoidance costs metres is left
+        in), up to ``slack_alternatives`` plans. The plans are ranked by their moves' total
+        shortfall (the sum over moves of how far each one's stretch violates the formula: one
+        person met near the dock, which every plan meets, would tie them all on the worst
+        move alone). On this roadmap an aisle and the one beside it, or the south and the
+        north cross aisle, often give routes of equal length, one of them empty."""
         self._expire()
+        first = self._solve(())
+        if isinstance(first, str):
+            return first
+        steps, task = first
+        stage = STLStage(lambda plan: self._plan_trace(plan)[0], self.formula)
+        score = Cascade(task, extra_stages=[stage]).evaluate(steps).score
+        metres = plan_metres(steps)
+        slack = self._move_slack(steps)
+        best, best_short = steps, _shortfall(slack)
+        avoided: list[str] = []
+        tried: set[str] = set()
+        weighed = 1
+        while score < 1.0 and best_short > 0 and weighed <= self.config.slack_alternatives:
+            worst = [(rho, fact) for fact, rho in slack if rho < 0 and fact not in tried]
+            if not worst:
+                break
+            edge = min(worst)[1]
+            tried.add(edge)
+            other = self._solve((*avoided, edge))
+            weighed += 1
+            if isinstance(other, str) or plan_metres(other[0]) > metres + 1e-6:
+                continue  # avoiding it costs a detour: look at the next worst edge
+            avoided.append(edge)
+            slack = self._move_slack(other[0])
+            if _shortfall(slack) < best_short:
+                best, best_short = other[0], _shortfall(slack)
+        self._weighed_short = best_short
+        self._record(
+            "plan",
+            solved=True,
+            plan=[str(s) for s in best],
+            facts=sorted(self.facts),
+            stl_score=round(score, 4),
+            shortfall=round(best_short, 4),
+            weighed=weighed,
+        )
+        return best
+
+    def _reweigh(self, plan: list[PlanStep]) -> list[PlanStep]:
+        """The rest of ``plan`` after a step, or, when its predicted roadmap trace (the people
+        where they are now: the crowd has moved since the route was chosen) falls shorter of
+        the formula than when the plan was weighed, a plan weighed as :meth:`_plan` does that
+        is no longer in metres and falls shorter less."""
+        if not plan or not self.config.slack_alternatives:
+            return plan
+        short = _shortfall(self._move_slack(plan))
+        if short <= self._weighed_short + 1e-9:
+            self._weighed_short = short
+            return plan
+        other = self._plan()
+        if isinstance(other, str) or plan_metres(other) > plan_metres(plan) + 1e-6:
+            self._weighed_short = short
+            return plan
+        if self._weighed_short < short:
+            return other
+        self._weighed_short = short
+        return plan
+
+    def _solve(self, avoid: Sequence[str]) -> tuple[list[PlanStep], GroundedTask] | str:
+        """The planner's plan under the facts in force and the planning-only ``avoid`` facts."""
         began = time.perf_counter()
-        problem = self._problem()
+        problem = self._problem(avoid)
         budget = EvolutionConfig(
             time_limit_s=self.config.planner_time_limit_s, seed=self.config.seed, improve_s=0.5
         )
         run = solve_problem(problem, config=budget)
-        elapsed = time.perf_counter() - began
-        self.plan_wall += elapsed
-        facts = sorted(self.facts)
+        self.plan_wall += time.perf_counter() - began
         if not run.solved or run.result is None:
             why = run.unsolvable or "planner budget exhausted"
-            self._record("plan", solved=False, reason=why, facts=facts, wall_s=round(elapsed, 4))
+            if not avoid:
+                self._record("plan", solved=False, reason=why, facts=sorted(self.facts))
             return why
-        steps = list(run.result.best.result.steps)
-        self._record(
-            "plan", solved=True, plan=[str(s) for s in steps], facts=facts, wall_s=round(elapsed, 4)
-        )
-        return steps
+        return list(run.result.best.result.steps), run.task
 
-    def _problem(self) -> up_model.Problem:
-        """The mission's problem (parsed once) from the committed state, facts in force added."""
+    def _plan_points(
+        self, steps: Sequence[PlanStep]
+    ) -> tuple[list[np.ndarray], list[int], list[int]]:
+        """The roadmap points ``steps`` drive through, the steps dwelt at each, and the index of
+        the step each point belongs to."""
+        points: list[np.ndarray] = []
+        dwell: list[int] = []
+        owner: list[int] = []
+        for i, step in enumerate(steps):
+            if step.action == "move":
+                points.append(np.array(WAYPOINTS[step.args[2]]))
+                dwell.append(0)
+                owner.append(i)
+            else:
+                station = STATIONS[step.args[2]]
+                points += [np.array(station.spot), np.array(WAYPOINTS[station.waypoint])]
+                dwell += [2, 0]
+                owner += [i, i]
+        return points, dwell, owner
+
+    def _plan_trace(self, steps: Sequence[PlanStep]) -> tuple[dict[str, np.ndarray], list[int]]:
+        """The predicted roadmap trace of ``steps`` and the sample each step ends at."""
+        points, dwell, owner = self._plan_points(steps)
+        signals, reached = roadmap_trace(self.env, points, dwell)
+        ends = [
+            int(reached[max(j for j, o in enumerate(owner) if o == i)]) for i in range(len(steps))
+        ]
+        return signals, ends
+
+    def _move_slack(self, steps: Sequence[PlanStep]) -> list[tuple[str, float]]:
+        """Each move of ``steps``: its ``route-blocked`` fact (one way) and the formula's
+        robustness over its stretch of the predicted roadmap trace."""
+        if not steps:
+            return []
+        signals, ends = self._plan_trace(steps)
+        out = []
+        begin = 0
+        for step, end in zip(steps, ends, strict=True):
+            if step.action == "move":
+                stretch = {k: v[begin : end + 1] for k, v in signals.items()}
+                rho = float(np.min(clause_robustness(self.formula, stretch, 0)))
+                out.append((f"(route-blocked {step.args[1]} {step.args[2]})", rho))
+            begin = end + 1
+        return out
+
+    def _problem(self, avoid: Sequence[str] = ()) -> up_model.Problem:
+        """The mission's problem (parsed once) from the committed state, facts in force (and
+        ``avoid``) added."""
         path = self.env.mission_file
         if path not in self._base:
             self._base[path] = load_problem(domain_path(), path)
@@ -437,7 +568,7 @@ class ExecutionLoop:
             put("delivered", (box,), done)
             put("holding", (ROBOT, box), box == state.holding)
             put("box-at", (box, station), not done and box != state.holding)
-        for fact in self.facts:
+        for fact in [*self.facts, *avoid]:
             name, *args = fact.strip("()").split()
             put(name, tuple(args), True)
         return problem
@@ -519,15 +650,24 @@ class ExecutionLoop:
         )
 
     # ------------------------------------------------------------------ execution
-    def _step(self, action: int) -> None:
-        _, _, terminated, truncated, info = self.shield.step(np.int64(action))
+    def _step(self, action: int, *, brake: bool = False) -> None:
+        """One tick through the shield, or, when the monitor brakes (``brake``), STOP (the env's
+        safe action) straight to the env: a shield that predicts a walker heading for the
+        robot rates braking below driving on (or, holding each candidate for K steps, below
+        any turn that keeps moving) and would turn the brake into a drive; the monitor's
+        stop is the one command it may not substitute."""
+        if brake:
+            _, _, terminated, truncated, info = self.env.step(np.int64(Action.STOP))
+        else:
+            _, _, terminated, truncated, info = self.shield.step(np.int64(action))
+        vetoed = bool(info["shield"]["vetoed"]) if "shield" in info else False
         self._rho_before = self._tick_rho()
         self._latest = info["signals"]
         if "collision_cause" in info:
             self._record("collision", cause=info["collision_cause"])
         self.measured_rho = min(self.measured_rho, self._tick_rho())
-        self.vetoes += bool(info["shield"]["vetoed"])
-        self._vetoed = int(action) if info["shield"]["vetoed"] else None
+        self.vetoes += vetoed
+        self._vetoed = int(action) if vetoed else None
         if self.on_frame is not None and self.env.steps % self.frame_every == 0:
             frame = self.env.render()
             if frame is not None:
@@ -570,6 +710,7 @@ class ExecutionLoop:
         hold_steps = round(self.config.monitor_hold_s / env.limits.step_s)
         held = 0
         carrying = env.carrying
+        on_move = step.action == "move"  # giving way and unshielded brakes: on moves only
         for leg in motion.legs:
             dwelt = 0
             while self.ended is None:
@@ -587,7 +728,9 @@ class ExecutionLoop:
                     action = track_action(
                         env.limits, (x, y, yaw, speed), leg.route, stop=leg.stop, turn=leg.turn
                     )
-                action = self._escape_turn(action, speed)
+                turned = self._escape_turn(action, speed)
+                action = self._give_way(turned) if on_move else turned
+                brake = action != turned  # giving way brakes as the monitor does
                 rho_now = self._tick_rho()
                 # Holding still helps when the robot closes in, not when a person closes in on
                 # a robot already stopped: then the tracker (and the shield) may move it away.
@@ -602,10 +745,10 @@ class ExecutionLoop:
                     if held == 0:
                         self.holds += 1
                         self._record("monitor_hold", action=str(step), rho=rho_now)
-                    action, held = int(Action.STOP), held + 1
+                    action, held, brake = int(Action.STOP), held + 1, True
                 elif rho_now >= 0 and not braking:
                     held = 0
-                self._step(action)
+                self._step(action, brake=brake and on_move)
                 taken += 1
                 if reroute and self.ended is None:
                     here = env.robot_position()
@@ -625,6 +768,33 @@ class ExecutionLoop:
         if step.action == "drop" and env.carrying is not None:
             return "failed", self._failure_facts(step)
         return "done", []
+
+    def _give_way(self, action: int) -> int:
+        """STOP instead of FORWARD for someone walking the same way: behind a walker within
+        ``follow_gap_m`` ahead, or for a faster walker overtaking within it from behind or
+        beside.
+
+        A robot catching up with a slower walker in an aisle would otherwise follow at the
+        formula's front clearance (0.6 m), inside the personal zone (1.2 m) for the whole
+        aisle; a walker only a little faster than the robot takes a whole aisle to overtake it.
+        The robot drops back instead (the walker keeps going, the robot coasts to a stop and
+        drives on once the gap has opened), or lets the faster one by."""
+        if action != int(Action.FORWARD):
+            return action
+        people, velocities = self.env.human_states()
+        here = self.env.robot_position()
+        yaw = float(self.env.state.yaw[0])
+        heading = np.array([math.cos(yaw), math.sin(yaw)])
+        offsets = people - here
+        distance = np.hypot(*offsets.T)
+        near = distance - self.env.humans_radius - self.env.limits.radius < self.config.follow_gap_m
+        ahead = offsets @ heading >= distance * math.cos(math.radians(30.0))
+        along = velocities @ heading  # each person's speed the robot's way
+        following = ahead & (along >= STANDING_SPEED)
+        overtaken = ~ahead & (along > float(self.env.state.speed[0]) + STANDING_SPEED)
+        if np.any(near & (following | overtaken)):
+            return int(Action.STOP)
+        return action
 
     def _escape_turn(self, action: int, speed: float) -> int:
         """Turn the other way round when the shield vetoed the tracker's turn on the spot.
@@ -695,6 +865,11 @@ def plan_metres(steps: Sequence[PlanStep]) -> float:
             station = STATIONS[step.args[2]]
             metres += 2.0 * math.dist(WAYPOINTS[station.waypoint], station.spot)
     return metres
+
+
+def _shortfall(slack: Sequence[tuple[str, float]]) -> float:
+    """How far a plan's moves violate the formula, summed over the moves."""
+    return sum(max(0.0, -rho) for _, rho in slack)
 
 
 def _finite(value: float) -> float | None:
