@@ -43,15 +43,23 @@ ENVS: dict[str, tuple[str, str, str, tuple[str | None, ...]]] = {
 }
 
 
+def _shield_tag(path: str | None, env: str) -> str:
+    """configs/shield/driving_nearest.yaml -> "nearest"; none (the env's own file) -> ""."""
+    return Path(path).stem.removeprefix(env).lstrip("_") if path else ""
+
+
 def _conditions(args: argparse.Namespace) -> list[tuple[str, str, dict[str, Any]]]:
     """(label, file tag, shield settings or {} for none) of every row, control first."""
     rows: list[tuple[str, str, dict[str, Any]]] = [("off", "off", {})]
     # configs/formulas/crowdnav_pedestrian.stl -> "pedestrian", as results/runs/ names them
     formula_tag = Path(args.formula).stem.removeprefix(args.env + "_") if args.formula else "rules"
+    mpc_tag = "_".join(t for t in (formula_tag, _shield_tag(args.shield, args.env)) if t)
+    stop_file = args.stop_shield or args.shield
+    stop_tag = "_".join(t for t in (formula_tag, _shield_tag(stop_file, args.env)) if t)
     if args.stop:
-        rows.append(("stop", f"{formula_tag}_stop", {"kind": "stop"}))
+        rows.append(("stop", f"{stop_tag}_stop", {"kind": "stop"}))
     for alpha in args.alphas:
-        tag = f"{formula_tag}_mpc" + ("" if alpha == 0 else f"_alpha{alpha:g}")
+        tag = f"{mpc_tag}_mpc" + ("" if alpha == 0 else f"_alpha{alpha:g}")
         rows.append((f"mpc α={alpha:g}", tag, {"kind": "mpc", "alpha": alpha}))
     return rows
 
@@ -62,6 +70,12 @@ def main() -> None:
     parser.add_argument("--policy", required=True)
     parser.add_argument("--formula", help="overrides the shield file's (a repository path)")
     parser.add_argument("--profile", default="default")
+    parser.add_argument("--shield", help="the shield file (a repository path; default: the env's)")
+    parser.add_argument(
+        "--stop-shield",
+        help="the STOP row's shield file (default: --shield): STOP-on-veto ignores the file's "
+        "substitute, so a file that differs only there gives the same runs as the env's",
+    )
     parser.add_argument("--alphas", type=float, nargs="+", default=[0.0])
     parser.add_argument("--stop", action="store_true", help="add the STOP-on-veto row")
     pick = parser.add_mutually_exclusive_group()
@@ -81,8 +95,9 @@ def main() -> None:
                 env_config["layout"] = layout
             spec = None
             if shield:
+                given = args.stop_shield if shield["kind"] == "stop" else None
                 spec = shield_spec(
-                    shield_file,
+                    given or args.shield or shield_file,
                     kind=shield["kind"],
                     profile=args.profile,
                     formula=args.formula,

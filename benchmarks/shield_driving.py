@@ -119,13 +119,14 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return summary
 
 
-def calibrate(routes: int) -> dict[str, Any]:
-    """Optimism scores of the MPC shield on the lapse driver's train routes, both layouts."""
+def calibrate(routes: int, config: str = CONFIG) -> dict[str, Any]:
+    """Optimism scores of the MPC shield of ``config`` on the lapse driver's train routes, both
+    layouts."""
     scores: list[float] = []
     steps = 0
 
     for layout in LAYOUTS:
-        shield = ShieldWrapper.from_config(_make(layout, "train"), CONFIG)
+        shield = ShieldWrapper.from_config(_make(layout, "train"), config)
         runs = [{"seed": r, "options": {"route_id": r}} for r in range(routes)]
         for decision, realised in plan_outcomes(shield, LapseDriver(), runs, progress=layout):
             steps += 1

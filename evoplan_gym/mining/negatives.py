@@ -416,9 +416,10 @@ def _fast_ped_approach(rng: np.random.Generator, ep: Episode, ctx: _Context) -> 
 
 def _red_light_run(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode | None:
     """The approach speed held on towards a red stop line (no slowing down), until the
-    demonstrator's own speed is back up; the stop line comes sooner by the extra distance, and
-    the ``red_crossing`` flag (when mapped) turns on once it is passed on red. Speed and
-    margin stay in D+ range: without the flag, only a relation catches it."""
+    demonstrator's own speed is back up; the stop line comes sooner by the extra distance, is
+    reached (margin 0) and then lies behind (no red line ahead), and the ``red_crossing`` flag
+    (when mapped) turns on in the sample that passes it on red. Speed and margin stay in D+
+    range: without the flag, only a relation catches it."""
     roles = ctx.roles
     speed = ep[roles["speed"]].copy()
     red = ep[roles["light_red"]] > 0.5
@@ -442,7 +443,6 @@ def _red_light_run(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Epis
         np.maximum(ahead, min(0.0, ctx.low[roles["stop_margin"]])),
         margin[start:stop],
     )
-    ep[roles["stop_margin"]] = margin
     # A run only if the line is passed on red and the light is still red a tick later: a car
     # that reaches the line as the light turns green is what the demonstrator does, not a run.
     over = np.flatnonzero(red[start:stop] & (ahead < 0.0))
@@ -451,9 +451,19 @@ def _red_light_run(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Epis
     crossing = start + int(over[0])
     if crossing + 1 >= len(red) or not red[crossing + 1]:
         return None
+    # Past the line the margin is no longer to it: the line is behind, so the sample after the
+    # crossing reads "no red line ahead" (the margin's D+ maximum, the env's sentinel), as the
+    # env reports it; held at 0 instead, a clause on two samples at the line would catch the
+    # edit but never a real run, which is at the line for one sample only.
+    past = slice(crossing + 1, stop)
+    margin[past] = np.where(red[past], ctx.high[roles["stop_margin"]], margin[past])
+    light = ep[roles["light_red"]].copy()
+    light[past] = np.where(red[past], 0.0, light[past])
+    ep[roles["light_red"]] = light
+    ep[roles["stop_margin"]] = margin
     if "red_crossing" in roles:
         crossed = ep[roles["red_crossing"]].copy()
-        crossed[crossing:] = 1.0
+        crossed[crossing] = 1.0  # the env's flag marks the crossing, not what follows
         ep[roles["red_crossing"]] = crossed
     return ep
 

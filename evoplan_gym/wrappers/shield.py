@@ -101,6 +101,7 @@ __all__ = [
     "ShieldFault",
     "ShieldWrapper",
     "StopOnVetoWrapper",
+    "Substitute",
     "prior_bonus",
     "read_margin",
     "rescale",
@@ -118,6 +119,9 @@ OnFault = Literal["safe_action", "raise"]
 #: What each candidate plan does after its first step: ``hold`` the action, or take the env's
 #: ``safe`` action (a backup plan: "b now, and we can still stop after").
 Continuation = Literal["hold", "safe"]
+#: Which candidate replaces a vetoed action: the ``robust``-est (the paper's MPC), or the
+#: certified one ``nearest`` the proposed action in the action order (least intrusive).
+Substitute = Literal["robust", "nearest"]
 _IntArray = npt.NDArray[np.int64]
 _FloatArray = npt.NDArray[np.float64]
 
@@ -238,6 +242,7 @@ class ShieldConfig:
         calibration file (relative to the config file).
     :param on_fault: ``safe_action`` or ``raise`` on a predictor fault.
     :param continuation: ``hold`` or ``safe``: what a candidate plan does after its first step.
+    :param substitute: ``robust`` or ``nearest``: which candidate replaces a vetoed action.
     :param profiles: gate profile name -> imminence gate (signal -> threshold in its units), or
         ``null`` for no gate; :meth:`ShieldWrapper.from_config` picks one by name.
     """
@@ -252,6 +257,7 @@ class ShieldConfig:
     margin: float | str = 0.0
     on_fault: OnFault = "safe_action"
     continuation: Continuation = "hold"
+    substitute: Substitute = "robust"
     profiles: dict[str, dict[str, float] | None] = field(default_factory=lambda: {"default": None})
 
     def __post_init__(self) -> None:
@@ -491,6 +497,13 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         it. Where the action is a latched command (Driving's keywords), holding ACCELERATE for
         K steps overshoots any speed limit and holding COAST runs any red light ahead, so every
         forward keyword looks unsafe and the substitute (the most robust, the slowest) stalls.
+    :param substitute: ``"robust"`` (the most robust candidate, the paper's MPC) or
+        ``"nearest"``: among the certified candidates (decision robustness >= 0), the one whose
+        first action is nearest the proposed one in the action order, ties broken as
+        ``robust`` does; with none certified, the most robust. For action spaces ordered by
+        intensity (Driving's ACCELERATE, COAST, BRAKE, EMERGENCY_STOP): a vetoed COAST becomes
+        BRAKE when braking suffices, not always the emergency stop, which with
+        ``continuation="safe"`` is certified whenever anything is and the most robust.
     :raises TypeError: the env does not implement SignalPredictor, or its actions are not
         Discrete.
     :raises MissingSignalError: the formula names a signal the env does not provide.
@@ -515,6 +528,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         margin: float | str | os.PathLike[str] = 0.0,
         on_fault: OnFault = "safe_action",
         continuation: Continuation = "hold",
+        substitute: Substitute = "robust",
     ) -> None:
         super().__init__(env)
         self.predictor: SignalPredictor = find_signal_predictor(env)
@@ -545,7 +559,12 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             raise ValueError(
                 f"ShieldWrapper: continuation must be 'hold' or 'safe', got {continuation!r}"
             )
+        if substitute not in ("robust", "nearest"):
+            raise ValueError(
+                f"ShieldWrapper: substitute must be 'robust' or 'nearest', got {substitute!r}"
+            )
         self.alpha, self.epsilon = float(alpha), float(epsilon)
+        self.substitute: Substitute = substitute
         self.continuation: Continuation = continuation
         self.decision: Decision = decision
         self.on_fault: OnFault = on_fault
@@ -620,6 +639,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             "margin": resolve(config.margin) if isinstance(config.margin, str) else config.margin,
             "on_fault": config.on_fault,
             "continuation": config.continuation,
+            "substitute": config.substitute,
             "imminence": config.gate(profile),
         }
         for key in cls._unused_config_keys:
@@ -900,6 +920,10 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         if self.alpha > 0:
             prior = prior_bonus(self._probabilities(proposed), self.alpha, self.epsilon)
             keys[0] = keys[0] + prior[plans[:, 0] - int(self._space.start)]
+        certified = rho >= 0
+        if self.substitute == "nearest" and certified.any():
+            distance = np.abs(plans[:, 0] - self._actions[proposed]).astype(np.float64)
+            keys = [certified.astype(np.float64), -distance, *keys]
         best = _lexicographic_argmax(keys)
         return plans[best], float(rho[best]), per_clause[:, best]
 
@@ -1022,7 +1046,12 @@ class StopOnVetoWrapper(ShieldWrapper[ObsType]):
             continuation=continuation,
         )
 
-    _unused_config_keys: ClassVar[tuple[str, ...]] = ("alpha", "epsilon", "beam_width")
+    _unused_config_keys: ClassVar[tuple[str, ...]] = (
+        "alpha",
+        "epsilon",
+        "beam_width",
+        "substitute",
+    )
 
     def _substitute(
         self, proposed: int, plans: _IntArray, per_clause: _FloatArray, view: _View

@@ -245,10 +245,18 @@ def test_a_red_light_run_brings_the_stop_line_sooner_and_records_the_crossing() 
         assert held.any()
         # Further on at every held tick (1 s each), by the extra distance covered so far.
         extra = np.cumsum(np.where(held, ep["v"] - source["v"], 0.0))
-        expected = np.maximum(source["margin"] - extra, 0.0)
-        on_red = held & (source["red"] > 0.5)  # the margin to a red line; 200 past the light
-        np.testing.assert_allclose(ep["margin"][on_red], expected[on_red])
-        assert ep["crossed"].max() == 1.0  # held on at 10 m/s, it passes the line on red
+        ahead = source["margin"] - extra
+        on_red = held & (source["red"] > 0.5)
+        crossing = int(np.flatnonzero(on_red & (ahead < 0.0))[0])
+        before = on_red & (np.arange(len(ahead)) <= crossing)
+        np.testing.assert_allclose(ep["margin"][before], np.maximum(ahead, 0.0)[before])
+        # Past the line it lies behind: no red line ahead, as the env reports (its sentinel).
+        past = on_red & (np.arange(len(ahead)) > crossing)
+        assert past.any()
+        np.testing.assert_array_equal(ep["margin"][past], 200.0)
+        np.testing.assert_array_equal(ep["red"][past], 0.0)
+        # Held on at 10 m/s, it passes the line on red: the flag marks that sample only.
+        np.testing.assert_array_equal(np.flatnonzero(ep["crossed"]), [crossing])
 
 
 def test_generic_modes_edit_only_the_signals_the_formula_may_read() -> None:
