@@ -2,10 +2,11 @@
 # Demonstrations: python -m evoplan_gym.cli collect --env driving --split train --episodes 320 \
 #   --out results/mining_demos/driving_train.npz   (the expert, varied margins, both layouts)
 # Fit-for-use set: ... --split eval --episodes 80 --no-variation \
-#   --out results/mining_demos/driving_eval.npz   (the 40 eval routes of each layout)
+#   --out results/mining_demos/driving_eval_predictor_fix.npz   (the 40 eval routes of each
+#   layout, the current expert: with driving3's predictor fix, which changed its trajectories)
 name: driving_mined
 corpus: results/mining_demos/driving_train.npz
-validation: results/mining_demos/driving_eval.npz
+validation: results/mining_demos/driving_eval_predictor_fix.npz
 out: configs/formulas/driving_mined.stl
 report: results/mining_driving.json
 source: ExpertDriver with varied margins on Driving-v0 train routes, grid and single (evoplan collect)
