@@ -28,6 +28,7 @@ CONFIGS = Path(__file__).parents[2] / "configs" / "shield"
 ENV_IDS = {
     "crowdnav.yaml": "evoplan/CrowdNav-v0",
     "driving.yaml": "evoplan/Driving-v0",
+    "driving_mined.yaml": "evoplan/Driving-v0",
     "driving_nearest.yaml": "evoplan/Driving-v0",
     "driving_strict.yaml": "evoplan/Driving-v0",
 }
