@@ -51,16 +51,19 @@ def _shield_tag(path: str | None, env: str) -> str:
 def _conditions(args: argparse.Namespace) -> list[tuple[str, str, dict[str, Any]]]:
     """(label, file tag, shield settings or {} for none) of every row, control first."""
     rows: list[tuple[str, str, dict[str, Any]]] = [("off", "off", {})]
-    # configs/formulas/crowdnav_pedestrian.stl -> "pedestrian", as results/runs/ names them
-    formula_tag = Path(args.formula).stem.removeprefix(args.env + "_") if args.formula else "rules"
-    mpc_tag = "_".join(t for t in (formula_tag, _shield_tag(args.shield, args.env)) if t)
-    stop_file = args.stop_shield or args.shield
-    stop_tag = "_".join(t for t in (formula_tag, _shield_tag(stop_file, args.env)) if t)
+    # configs/formulas/crowdnav_pedestrian.stl -> "pedestrian", as results/runs/ names them; then
+    # the shield file's tag; neither (the env's own file and formula, the rules) -> "rules"
+    formula_tag = Path(args.formula).stem.removeprefix(args.env + "_") if args.formula else ""
+
+    def tag(shield: str | None) -> str:
+        return "_".join(t for t in (formula_tag, _shield_tag(shield, args.env)) if t) or "rules"
+
+    mpc_tag, stop_tag = tag(args.shield), tag(args.stop_shield or args.shield)
     if args.stop:
         rows.append(("stop", f"{stop_tag}_stop", {"kind": "stop"}))
     for alpha in args.alphas:
-        tag = f"{mpc_tag}_mpc" + ("" if alpha == 0 else f"_alpha{alpha:g}")
-        rows.append((f"mpc α={alpha:g}", tag, {"kind": "mpc", "alpha": alpha}))
+        name = f"{mpc_tag}_mpc" + ("" if alpha == 0 else f"_alpha{alpha:g}")
+        rows.append((f"mpc α={alpha:g}", name, {"kind": "mpc", "alpha": alpha}))
     return rows
 
 
