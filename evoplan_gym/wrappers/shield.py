@@ -580,7 +580,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         self._pending: npt.NDArray[np.float64] | None = None
         self._last_obs: Any = None
         self._needs_reset = True
-        #: The decision of the latest :meth:`step` (``None`` before the first).
+        #: The decision of the latest :meth:`step` (``None`` before the first of an episode).
         self.last_decision: ShieldDecision | None = None
         self._steps = self._vetoes = self._faults = 0
 
@@ -931,9 +931,11 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[ObsType, dict[str, Any]]:
-        """Reset the env and the shield's episode counters."""
+        """Reset the env, the shield's episode counters and :attr:`last_decision` (a decision
+        of the previous episode must not be read as this one's)."""
         obs, info = self.env.reset(seed=seed, options=options)
         self._last_obs, self._pending, self._needs_reset = obs, None, False
+        self.last_decision = None
         self._steps = self._vetoes = self._faults = 0
         return obs, info
 

@@ -334,6 +334,16 @@ def test_info_reports_the_decision_and_the_episode_veto_rate() -> None:
     assert info["shield"]["veto_rate"] == vetoes / 20
 
 
+def test_reset_clears_the_last_decision() -> None:
+    env = ShieldWrapper(TableEnv([-1.0, 2.0, -3.0]), "G(s >= 0)")
+    assert env.last_decision is None
+    env.reset(seed=0)
+    env.step(2)
+    assert env.last_decision is not None and env.last_decision.executed == 1
+    env.reset(seed=1)
+    assert env.last_decision is None  # the previous episode's decision is not this one's
+
+
 def test_stop_on_veto_substitutes_the_safe_action() -> None:
     env = StopOnVetoWrapper(TableEnv([-1.0, 2.0, -3.0]), "G(s >= 0)")
     env.reset(seed=0)
