@@ -9,7 +9,8 @@ all-obstacle clearance clauses (walls included) with pedestrian clauses, one is 
 Experiments:
 
 - ``effect``: a forward-biased policy (FORWARD 80% of steps, else a uniform action), 20 humans,
-  default shield settings (no gate), shield off / MPC with the paper's min rule / MPC with the
+  default shield settings (those of ``configs/shield/crowdnav.yaml``: horizon, continuation; no
+  gate), shield off / MPC with the paper's min rule / MPC with the
   clause-aware rule (the default); collisions whose cause is not ``human_into_static`` (the
   bar: clause-aware at most half of off) and veto rates.
 - ``gates``: the same policy and ``crowdnav_mixed``, clause-aware MPC, no gate / the former
@@ -28,12 +29,14 @@ Experiments:
     python benchmarks/shield_effect.py margin --episodes 60
 
 Results go to ``results/shield_<experiment>.json`` (summary and per-episode rows); finished
-episodes are checkpointed to ``results/raw/shield_<experiment>.jsonl``, so a rerun resumes.
+episodes are checkpointed to ``results/raw/shield_<experiment>_<config hash>.jsonl``, so a rerun
+with the same shield config resumes.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 from collections.abc import Callable, Iterator
@@ -110,18 +113,18 @@ def _policy(name: str, env: gym.Env[Any, Any], index: int) -> Callable[[Any], in
 
 
 def _shield(env: gym.Env[Any, Any], formula: str, shield: str, gate: str) -> gym.Env[Any, Any]:
-    """The shield of a task: "stop"/"mpc" are the shipped config, "min"/"clause" its rules."""
+    """The shield of a task: "stop"/"mpc" are the shipped config, "min"/"clause" its rules;
+    every one has the shipped config's settings (horizon, continuation) and the task's gate."""
     if shield == "off":
         return env
     if shield in ("stop", "mpc"):
         kind = StopOnVetoWrapper if shield == "stop" else ShieldWrapper
         return kind.from_config(env, SHIELD_CONFIG, profile=gate, formula=formula)
-    if gate == "default":
-        return ShieldWrapper.from_config(
-            env, SHIELD_CONFIG, profile=gate, formula=formula, decision=shield
-        )
-    imminence = FORMER_GATE if gate == "former" else None
-    return ShieldWrapper(env, formula, decision=shield, imminence=imminence)  # type: ignore[arg-type]
+    gates = {"none": None, "former": FORMER_GATE}
+    overrides = {} if gate == "default" else {"imminence": gates[gate]}
+    return ShieldWrapper.from_config(
+        env, SHIELD_CONFIG, formula=formula, decision=shield, **overrides
+    )
 
 
 def run_episode(task: Task, episode_id: str) -> dict[str, Any]:
@@ -264,7 +267,9 @@ def run_episodes(
     """Run (or resume) an episode experiment and write its results file (``effect``: only the
     ``formulas`` and ``rules`` named, beside shield off)."""
     picks = stratified("val_unseen", episodes)
-    checkpoint = Path(f"results/raw/shield_{experiment}.jsonl")
+    # Rows of another shield config (horizon, continuation, gates) must not be resumed.
+    config_sha = hashlib.sha256(Path(SHIELD_CONFIG).read_bytes()).hexdigest()[:12]
+    checkpoint = Path(f"results/raw/shield_{experiment}_{config_sha}.jsonl")
     checkpoint.parent.mkdir(parents=True, exist_ok=True)
     done: dict[Task, dict[str, Any]] = {}
     if checkpoint.exists():

@@ -115,9 +115,10 @@ PriorFn = Callable[[Any], npt.ArrayLike]
 Decision = Literal["clause", "min"]
 #: What a predictor fault does: execute ``safe_action`` and report it, or raise.
 OnFault = Literal["safe_action", "raise"]
-#: What each candidate plan does after its first step: ``hold`` the action, or take the env's
-#: ``safe`` action (a backup plan: "b now, and we can still stop after").
-Continuation = Literal["hold", "safe"]
+#: What each candidate plan does after its first step: ``hold`` the action, take the env's
+#: ``safe`` action (a backup plan: "b now, and we can still stop after"), or ``escape``: the
+#: backup plans, and the held ones too when no backup plan is certified.
+Continuation = Literal["hold", "safe", "escape"]
 _IntArray = npt.NDArray[np.int64]
 _FloatArray = npt.NDArray[np.float64]
 
@@ -237,7 +238,8 @@ class ShieldConfig:
         :func:`~evoplan_gym.wrappers.calibration.calibrate_shield`), or the path of a saved
         calibration file (relative to the config file).
     :param on_fault: ``safe_action`` or ``raise`` on a predictor fault.
-    :param continuation: ``hold`` or ``safe``: what a candidate plan does after its first step.
+    :param continuation: ``hold``, ``safe`` or ``escape``: what a candidate plan does after its
+        first step.
     :param profiles: gate profile name -> imminence gate (signal -> threshold in its units), or
         ``null`` for no gate; :meth:`ShieldWrapper.from_config` picks one by name.
     """
@@ -485,12 +487,18 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         predicted robustness is at least q; or the path of a calibration file.
     :param on_fault: ``"safe_action"`` (execute it, report ``info["shield"]["fault"]``) or
         ``"raise"`` (:class:`ShieldFault`).
-    :param continuation: ``"hold"`` (each candidate repeats its action for K steps) or
+    :param continuation: ``"hold"`` (each candidate repeats its action for K steps),
         ``"safe"`` (its action, then ``safe_action`` for the other K - 1): a backup-plan
         certificate, so an action is vetoed only when the safe action could no longer rescue
         it. Where the action is a latched command (Driving's keywords), holding ACCELERATE for
         K steps overshoots any speed limit and holding COAST runs any red light ahead, so every
         forward keyword looks unsafe and the substitute (the most robust, the slowest) stalls.
+        ``"escape"``: both plans of every action are predicted (one batched call); each action
+        is judged by its backup plan, as with ``safe``, unless no action's backup plan is
+        certified (stopping cannot avoid someone walking at the robot), and then by the better
+        of its two plans (the decision's keys): the robot may get out of the way instead of
+        freezing. From rest, one step and then a stop moves it a few centimetres, so ``safe``
+        alone pins a robot that a person is walking into.
     :raises TypeError: the env does not implement SignalPredictor, or its actions are not
         Discrete.
     :raises MissingSignalError: the formula names a signal the env does not provide.
@@ -541,9 +549,10 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             raise ValueError(
                 f"ShieldWrapper: on_fault must be 'safe_action' or 'raise', got {on_fault!r}"
             )
-        if continuation not in ("hold", "safe"):
+        if continuation not in ("hold", "safe", "escape"):
             raise ValueError(
-                f"ShieldWrapper: continuation must be 'hold' or 'safe', got {continuation!r}"
+                "ShieldWrapper: continuation must be 'hold', 'safe' or 'escape', got "
+                f"{continuation!r}"
             )
         self.alpha, self.epsilon = float(alpha), float(epsilon)
         self.continuation: Continuation = continuation
@@ -559,10 +568,16 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         self._space = space
         self._actions: _IntArray = np.arange(space.n, dtype=np.int64) + int(space.start)
         self._safe = _action_index(self.predictor.safe_action, space)
-        #: The candidate plans, one per action: held, or continued by the safe action.
-        self._held: _IntArray = np.repeat(self._actions[:, None], self.horizon, axis=1)
-        if continuation == "safe":
-            self._held[:, 1:] = self._actions[self._safe]
+        #: The candidate plans, one per action (held, or continued by the safe action), or two
+        #: per action for ``escape`` (the held ones first: row ``_safe`` is the held safe action).
+        held: _IntArray = np.repeat(self._actions[:, None], self.horizon, axis=1)
+        backup = held.copy()
+        backup[:, 1:] = self._actions[self._safe]
+        self._held: _IntArray = {
+            "hold": held,
+            "safe": backup,
+            "escape": np.concatenate([held, backup]),
+        }[continuation]
         self._names = tuple(sorted(self.formula.signals | set(self.imminence or ())))
         self._table = _ClauseTable(self._scored, self._names)
         self._all = np.ones(len(self.clauses), dtype=bool)
@@ -834,6 +849,10 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
     def _decide(self, index: int) -> ShieldDecision:
         per_clause, stacked = self._predict(self._held)
         view = self._view(per_clause)
+        plans = self._held
+        if len(plans) > len(self._actions):  # "escape": which plan judges each action
+            rows = self._escape_plans(per_clause, view)
+            plans, per_clause, stacked = plans[rows], per_clause[:, rows], stacked[:, rows]
         rho, _ = self._keys(per_clause, view)
         unavoidable = tuple(self._clause_texts[i] for i in np.flatnonzero(view.best < 0))
         enforced = (
@@ -853,7 +872,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
                 rho_proposed,
                 imminence,
                 imminent,
-                tuple(self._held[index].tolist()),
+                tuple(plans[index].tolist()),
                 unavoidable=unavoidable,
                 enforced=enforced,
                 clause_rho=tuple(per_clause[:, index].tolist()),
@@ -865,7 +884,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             per_clause[:, index] - self.margin,
             per_clause[:, index] - view.reference,
         )
-        chosen, rho_chosen, clause_rho = self._substitute(index, self._held, per_clause, view)
+        chosen, rho_chosen, clause_rho = self._substitute(index, plans, per_clause, view)
         return ShieldDecision(
             int(self._actions[index]),
             int(chosen[0]),
@@ -880,6 +899,23 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             enforced=enforced,
             clause_rho=tuple(clause_rho.tolist()),
         )
+
+    def _escape_plans(self, per_clause: _FloatArray, view: _View) -> _IntArray:
+        """For ``continuation="escape"``: the row of the plan that judges each action: its
+        backup plan while some backup plan is certified, else the better of its held and
+        backup plans by the decision's keys and the leximin tie-break."""
+        rho, keys = self._keys(per_clause, view)
+        n = len(self._actions)
+        if (rho[n:] >= 0).any():
+            return np.arange(n) + n
+        keys += _leximin(per_clause, view)
+        backup, tied = np.zeros(n, dtype=bool), np.ones(n, dtype=bool)
+        for key in keys:  # lexicographic: the backup plan wins only where strictly better
+            backup |= tied & (key[n:] > key[:n])
+            tied &= key[n:] == key[:n]
+            if not tied.any():
+                break
+        return np.arange(n) + n * backup
 
     def _substitute(
         self, proposed: int, plans: _IntArray, per_clause: _FloatArray, view: _View

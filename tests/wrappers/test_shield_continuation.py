@@ -47,7 +47,7 @@ def test_the_stop_baseline_and_the_config_take_it(tmp_path):
     shield = ShieldWrapper.from_config(env, config)
     assert shield.continuation == "safe"
     assert (shield._held[:, 1:] == STOP).all()
-    with pytest.raises(ValueError, match="continuation must be 'hold' or 'safe'"):
+    with pytest.raises(ValueError, match="continuation must be 'hold', 'safe' or 'escape'"):
         ShieldWrapper(env, FORMULA, continuation="brake")  # type: ignore[arg-type]
 
 
@@ -55,3 +55,58 @@ def test_hold_is_the_default():
     shield = ShieldWrapper(_corridor(3.0), FORMULA, horizon=4)
     assert shield.continuation == "hold"
     assert (shield._held == np.arange(3)[:, None]).all()
+
+
+def _approaching(gap: float, speed: float) -> CorridorEnv:
+    """The robot at rest, the obstacle ``gap`` m ahead and walking into it at ``speed`` m/s."""
+    env = _corridor(gap)
+    env._obstacle_v = -speed
+    return env
+
+
+def test_escape_continuation_certifies_an_escape_a_stop_after_one_step_cannot_make():
+    # Over K = 8 steps (0.8 s) the obstacle closes 0.4 m: standing, or one step BACK and then
+    # standing, ends inside 0.5 m; only backing away the whole time keeps the gap.
+    env = _approaching(0.7, 0.5)
+    backup = ShieldWrapper(env, FORMULA, horizon=8, continuation="safe").decide(BACK)
+    held = ShieldWrapper(env, FORMULA, horizon=8).decide(BACK)
+    escape = ShieldWrapper(env, FORMULA, horizon=8, continuation="escape").decide(BACK)
+    assert backup.vetoed and not held.vetoed
+    assert not escape.vetoed and escape.plan == (BACK,) * 8
+    assert escape.rho_proposed == pytest.approx(held.rho_proposed)
+    # Proposing STOP, the substitute is that escape, not the backup plans' least bad.
+    stop = ShieldWrapper(env, FORMULA, horizon=8, continuation="escape").decide(STOP)
+    assert stop.vetoed and stop.executed == BACK and stop.plan == (BACK,) * 8
+
+
+def test_escape_judges_by_the_backup_plan_while_one_is_certified():
+    env = _corridor(0.8)  # FORWARD held violates, FORWARD then STOP does not
+    escape = ShieldWrapper(env, FORMULA, horizon=5, continuation="escape").decide(FORWARD)
+    assert not escape.vetoed and escape.plan == (FORWARD, STOP, STOP, STOP, STOP)
+    # Held BACK keeps more clearance than any backup plan, but a backup plan is certified, so
+    # a vetoed action is replaced by a backup plan, not by driving on.
+    env = _corridor(0.52)
+    escape = ShieldWrapper(env, FORMULA, horizon=5, continuation="escape").decide(FORWARD)
+    assert escape.vetoed and escape.plan == (BACK, STOP, STOP, STOP, STOP)
+
+
+@pytest.mark.parametrize("gap", [0.3, 0.52, 0.55, 0.7, 0.8, 1.2, 3.0])
+@pytest.mark.parametrize("speed", [0.0, 0.5])
+@pytest.mark.parametrize("action", [STOP, FORWARD, BACK])
+def test_escape_is_safe_unless_no_backup_plan_is_certified(
+    gap: float, speed: float, action: int
+):
+    # One clause, so no unavoidable clause changes the view: while some action's backup plan
+    # is certified, "escape" decides as "safe"; otherwise an action's robustness is the max of
+    # its two plans', and it is vetoed exactly when both plans are.
+    env = _approaching(gap, speed)
+    held, backup, escape = (
+        ShieldWrapper(env, FORMULA, horizon=6, continuation=c).decide(action)
+        for c in ("hold", "safe", "escape")
+    )
+    safe = ShieldWrapper(env, FORMULA, horizon=6, continuation="safe")
+    if any(safe.decide(b).rho_proposed >= 0 for b in (STOP, FORWARD, BACK)):
+        assert escape == backup
+    else:
+        assert escape.rho_proposed == max(held.rho_proposed, backup.rho_proposed)
+        assert escape.vetoed == (held.vetoed and backup.vetoed)

@@ -1,7 +1,15 @@
 # ShieldWrapper settings for evoplan/CrowdNav-v0 (the paper's appendix "Shield mechanism"),
 # read strictly by ShieldWrapper.from_config(env, "configs/shield/crowdnav.yaml", profile=...).
 formula: ../formulas/crowdnav_mined_delta05.stl   # relative to this file: mined from the expert
-horizon: 5          # K, predicted steps per candidate (0.25 s each: 1.25 s ahead)
+# K, predicted steps per candidate (0.25 s each: 1.75 s ahead), from the robot's physics, not
+# tuned on eval episodes: one step of the action, then K - 1 = 6 of braking, and from cruise
+# (1.0 m/s at max_decel 0.7 m/s^2) the robot stops in 1.43 s <= 6 x 0.25 s.
+horizon: 7
+# Each candidate is its action once, then the safe action (STOP) for the rest: the certificate
+# "after this step I can still stop"; when no action's backup plan is certified (someone is
+# walking at the robot and stopping cannot avoid them), the held plans are candidates too, so
+# the robot can get out of the way instead of freezing.
+continuation: escape
 alpha: 0.0          # policy-prior weight; the paper uses 0.05 for a recurrent policy (PointNav)
 beam_width: null    # null: single-step MPC; 4 to search action sequences
 decision: clause    # unavoidable clauses (a wall inside a floor) do not mask avoidable ones
