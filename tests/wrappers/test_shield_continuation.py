@@ -93,9 +93,7 @@ def test_escape_judges_by_the_backup_plan_while_one_is_certified():
 @pytest.mark.parametrize("gap", [0.3, 0.52, 0.55, 0.7, 0.8, 1.2, 3.0])
 @pytest.mark.parametrize("speed", [0.0, 0.5])
 @pytest.mark.parametrize("action", [STOP, FORWARD, BACK])
-def test_escape_is_safe_unless_no_backup_plan_is_certified(
-    gap: float, speed: float, action: int
-):
+def test_escape_is_safe_unless_no_backup_plan_is_certified(gap: float, speed: float, action: int):
     # One clause, so no unavoidable clause changes the view: while some action's backup plan
     # is certified, "escape" decides as "safe"; otherwise an action's robustness is the max of
     # its two plans', and it is vetoed exactly when both plans are.
