@@ -116,9 +116,10 @@ PriorFn = Callable[[Any], npt.ArrayLike]
 Decision = Literal["clause", "min"]
 #: What a predictor fault does: execute ``safe_action`` and report it, or raise.
 OnFault = Literal["safe_action", "raise"]
-#: What each candidate plan does after its first step: ``hold`` the action, or take the env's
-#: ``safe`` action (a backup plan: "b now, and we can still stop after").
-Continuation = Literal["hold", "safe"]
+#: What each candidate plan does after its first step: ``hold`` the action, take the env's
+#: ``safe`` action (a backup plan: "b now, and we can still stop after"), or ``escape``: the
+#: backup plans, and the held ones too when no backup plan is certified.
+Continuation = Literal["hold", "safe", "escape"]
 #: Which candidate replaces a vetoed action: the ``robust``-est (the paper's MPC), or the
 #: certified one ``nearest`` the proposed action in the action order (least intrusive).
 Substitute = Literal["robust", "nearest"]
@@ -241,7 +242,8 @@ class ShieldConfig:
         :func:`~evoplan_gym.wrappers.calibration.calibrate_shield`), or the path of a saved
         calibration file (relative to the config file).
     :param on_fault: ``safe_action`` or ``raise`` on a predictor fault.
-    :param continuation: ``hold`` or ``safe``: what a candidate plan does after its first step.
+    :param continuation: ``hold``, ``safe`` or ``escape``: what a candidate plan does after its
+        first step.
     :param substitute: ``robust`` or ``nearest``: which candidate replaces a vetoed action.
     :param profiles: gate profile name -> imminence gate (signal -> threshold in its units), or
         ``null`` for no gate; :meth:`ShieldWrapper.from_config` picks one by name.
@@ -491,12 +493,18 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         predicted robustness is at least q; or the path of a calibration file.
     :param on_fault: ``"safe_action"`` (execute it, report ``info["shield"]["fault"]``) or
         ``"raise"`` (:class:`ShieldFault`).
-    :param continuation: ``"hold"`` (each candidate repeats its action for K steps) or
+    :param continuation: ``"hold"`` (each candidate repeats its action for K steps),
         ``"safe"`` (its action, then ``safe_action`` for the other K - 1): a backup-plan
         certificate, so an action is vetoed only when the safe action could no longer rescue
         it. Where the action is a latched command (Driving's keywords), holding ACCELERATE for
         K steps overshoots any speed limit and holding COAST runs any red light ahead, so every
         forward keyword looks unsafe and the substitute (the most robust, the slowest) stalls.
+        ``"escape"``: both plans of every action are predicted (one batched call); each action
+        is judged by its backup plan, as with ``safe``, unless no action's backup plan is
+        certified (stopping cannot avoid someone walking at the robot), and then by the better
+        of its two plans (the decision's keys): the robot may get out of the way instead of
+        freezing. From rest, one step and then a stop moves it a few centimetres, so ``safe``
+        alone pins a robot that a person is walking into.
     :param substitute: ``"robust"`` (the most robust candidate, the paper's MPC) or
         ``"nearest"``: among the certified candidates (decision robustness >= 0), the one whose
         first action is nearest the proposed one in the action order, ties broken as
@@ -555,9 +563,10 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             raise ValueError(
                 f"ShieldWrapper: on_fault must be 'safe_action' or 'raise', got {on_fault!r}"
             )
-        if continuation not in ("hold", "safe"):
+        if continuation not in ("hold", "safe", "escape"):
             raise ValueError(
-                f"ShieldWrapper: continuation must be 'hold' or 'safe', got {continuation!r}"
+                "ShieldWrapper: continuation must be 'hold', 'safe' or 'escape', got "
+                f"{continuation!r}"
             )
         if substitute not in ("robust", "nearest"):
             raise ValueError(
@@ -578,10 +587,16 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         self._space = space
         self._actions: _IntArray = np.arange(space.n, dtype=np.int64) + int(space.start)
         self._safe = _action_index(self.predictor.safe_action, space)
-        #: The candidate plans, one per action: held, or continued by the safe action.
-        self._held: _IntArray = np.repeat(self._actions[:, None], self.horizon, axis=1)
-        if continuation == "safe":
-            self._held[:, 1:] = self._actions[self._safe]
+        #: The candidate plans, one per action (held, or continued by the safe action), or two
+        #: per action for ``escape`` (the held ones first: row ``_safe`` is the held safe action).
+        held: _IntArray = np.repeat(self._actions[:, None], self.horizon, axis=1)
+        backup = held.copy()
+        backup[:, 1:] = self._actions[self._safe]
+        self._held: _IntArray = {
+            "hold": held,
+            "safe": backup,
+            "escape": np.concatenate([held, backup]),
+        }[continuation]
         self._names = tuple(sorted(self.formula.signals | set(self.imminence or ())))
         self._table = _ClauseTable(self._scored, self._names)
         self._all = np.ones(len(self.clauses), dtype=bool)
@@ -599,7 +614,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         self._pending: npt.NDArray[np.float64] | None = None
         self._last_obs: Any = None
         self._needs_reset = True
-        #: The decision of the latest :meth:`step` (``None`` before the first).
+        #: The decision of the latest :meth:`step` (``None`` before the first of an episode).
         self.last_decision: ShieldDecision | None = None
         self._steps = self._vetoes = self._faults = 0
 
@@ -854,6 +869,10 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
     def _decide(self, index: int) -> ShieldDecision:
         per_clause, stacked = self._predict(self._held)
         view = self._view(per_clause)
+        plans = self._held
+        if len(plans) > len(self._actions):  # "escape": which plan judges each action
+            rows = self._escape_plans(per_clause, view)
+            plans, per_clause, stacked = plans[rows], per_clause[:, rows], stacked[:, rows]
         rho, _ = self._keys(per_clause, view)
         unavoidable = tuple(self._clause_texts[i] for i in np.flatnonzero(view.best < 0))
         enforced = (
@@ -873,7 +892,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
                 rho_proposed,
                 imminence,
                 imminent,
-                tuple(self._held[index].tolist()),
+                tuple(plans[index].tolist()),
                 unavoidable=unavoidable,
                 enforced=enforced,
                 clause_rho=tuple(per_clause[:, index].tolist()),
@@ -885,7 +904,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             per_clause[:, index] - self.margin,
             per_clause[:, index] - view.reference,
         )
-        chosen, rho_chosen, clause_rho = self._substitute(index, self._held, per_clause, view)
+        chosen, rho_chosen, clause_rho = self._substitute(index, plans, per_clause, view)
         return ShieldDecision(
             int(self._actions[index]),
             int(chosen[0]),
@@ -900,6 +919,23 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             enforced=enforced,
             clause_rho=tuple(clause_rho.tolist()),
         )
+
+    def _escape_plans(self, per_clause: _FloatArray, view: _View) -> _IntArray:
+        """For ``continuation="escape"``: the row of the plan that judges each action: its
+        backup plan while some backup plan is certified, else the better of its held and
+        backup plans by the decision's keys and the leximin tie-break."""
+        rho, keys = self._keys(per_clause, view)
+        n = len(self._actions)
+        if (rho[n:] >= 0).any():
+            return np.arange(n) + n
+        keys += _leximin(per_clause, view)
+        backup, tied = np.zeros(n, dtype=bool), np.ones(n, dtype=bool)
+        for key in keys:  # lexicographic: the backup plan wins only where strictly better
+            backup |= tied & (key[n:] > key[:n])
+            tied &= key[n:] == key[:n]
+            if not tied.any():
+                break
+        return np.arange(n) + n * backup
 
     def _substitute(
         self, proposed: int, plans: _IntArray, per_clause: _FloatArray, view: _View
@@ -955,9 +991,11 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[ObsType, dict[str, Any]]:
-        """Reset the env and the shield's episode counters."""
+        """Reset the env, the shield's episode counters and :attr:`last_decision` (a decision
+        of the previous episode must not be read as this one's)."""
         obs, info = self.env.reset(seed=seed, options=options)
         self._last_obs, self._pending, self._needs_reset = obs, None, False
+        self.last_decision = None
         self._steps = self._vetoes = self._faults = 0
         return obs, info
 
