@@ -29,8 +29,9 @@ are the CrowdNav split's, with more robots drawn per episode
 (:mod:`~evoplan_gym.envs.multi_crowdnav.episodes`); ``reset(options={"episode_id": ...})`` picks
 one, ``{"episode": MultiEpisode(...)}`` scripts one, else the seed draws one.
 :meth:`MultiCrowdNavEnv.predict_signals` is the per-agent model a shield looks ahead with:
-constant-velocity humans, the agent's analytic rollout, and the other robots at constant
-velocity or, when given, under their already-chosen plans.
+constant-velocity humans, the agent's analytic rollout (sliding along walls as CrowdNav-v0's
+predictor does), and the other robots at constant velocity or, when given, under their
+already-chosen plans.
 """
 
 from __future__ import annotations
@@ -68,7 +69,13 @@ from evoplan_gym.envs.crowdnav.env import observation_space as crowdnav_observat
 from evoplan_gym.envs.crowdnav.episodes import EpisodeSet, load_split, world
 from evoplan_gym.envs.crowdnav.layout import WALL_RADIUS
 from evoplan_gym.envs.crowdnav.navgrid import DistanceFields
-from evoplan_gym.envs.crowdnav.robot import Action, RobotState, rollout, step_profiles
+from evoplan_gym.envs.crowdnav.robot import (
+    Action,
+    RobotState,
+    WallContact,
+    rollout,
+    step_profiles,
+)
 from evoplan_gym.envs.crowdnav.sensing import SIGNAL_NAMES, StaticScene, kinematic_signals
 from evoplan_gym.envs.multi_crowdnav.episodes import MultiEpisode, multi_episode
 from evoplan_gym.extras import require
@@ -328,6 +335,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         space.on_collision(_ROBOT, _ROBOT, begin=self._on_robot_robot)
         space.on_collision(_ROBOT, _WALL, begin=self._on_wall_begin, separate=self._on_wall_end)
         self.space = space
+        self._walls = WallContact.of(self.layout.segments, WALL_RADIUS, self.limits.radius, space)
         self._buffer = pymunk.batch.Buffer()
         pymunk.batch.get_space_bodies(space, pymunk.batch.BodyFields.BODY_ID, self._buffer)
         ids = np.frombuffer(self._buffer.int_buf(), dtype=np.uint64)
@@ -642,11 +650,14 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         }
 
     # ------------------------------------------------------------------ the predictive model
-    def _rollout(self, robots: np.ndarray, actions: np.ndarray) -> dict[str, np.ndarray]:
-        """Analytic rollout of robot ``robots[n]`` under ``actions[n]`` (N, K)."""
-        state = self.state
-        start = RobotState(*(getattr(state, f)[robots] for f in RobotState.__dataclass_fields__))
-        return rollout(self.limits, start, actions)
+    def _rollout(self, robot: int, actions: np.ndarray) -> dict[str, np.ndarray]:
+        """Analytic rollout of robot ``robot`` under each row of ``actions`` (N, K), sliding
+        along the walls as pymunk's contact makes it (CrowdNav-v0's predictor's rule)."""
+        state, n = self.state, len(actions)
+        start = RobotState(
+            *(np.repeat(getattr(state, f)[robot], n) for f in RobotState.__dataclass_fields__)
+        )
+        return rollout(self.limits, start, actions, self._walls, self._touching_walls[robot] > 0)
 
     def predict_signals(
         self,
@@ -673,7 +684,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         if actions.size and (actions.min() < 0 or actions.max() > 3):
             raise ValueError("actions must be in 0..3 (STOP/FORWARD/LEFT/RIGHT)")
         n, k = actions.shape
-        roll = self._rollout(np.full(n, i), actions)
+        roll = self._rollout(i, actions)
         h = self._h
         humans = self.bodies[:h]
         times = np.arange(1, k + 1) * self.limits.step_s
@@ -714,25 +725,17 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         times = np.arange(1, k + 1) * self.limits.step_s
         pos = rows[None, :, :2] + times[:, None, None] * rows[None, :, 2:]
         vel = np.broadcast_to(rows[None, :, 2:], pos.shape).copy()
-        planned = [
-            (column, list(plans[self.possible_agents[j]]))
-            for column, j in enumerate(others.tolist())
-            if self.possible_agents[j] in plans
-        ]
-        if planned:
-            sequences = np.array(
-                [
-                    (plan + [plan[-1]] * k)[:k] if plan else [self.safe_action] * k
-                    for _, plan in planned
-                ],
-                dtype=np.int64,
-            )
-            roll = self._rollout(others[[c for c, _ in planned]], sequences)
-            columns = [c for c, _ in planned]
-            pos[:, columns, 0], pos[:, columns, 1] = roll["x"].T, roll["y"].T
-            heading = roll["yaw"].T
-            vel[:, columns, 0] = roll["speed"].T * np.cos(heading)
-            vel[:, columns, 1] = roll["speed"].T * np.sin(heading)
+        for column, j in enumerate(others.tolist()):
+            plan = plans.get(self.possible_agents[j])
+            if plan is None:
+                continue
+            plan = list(plan)
+            sequence = (plan + [plan[-1]] * k)[:k] if plan else [self.safe_action] * k
+            roll = self._rollout(j, np.array([sequence], dtype=np.int64))
+            pos[:, column, 0], pos[:, column, 1] = roll["x"][0], roll["y"][0]
+            heading = roll["yaw"][0]
+            vel[:, column, 0] = roll["speed"][0] * np.cos(heading)
+            vel[:, column, 1] = roll["speed"][0] * np.sin(heading)
         return pos, vel
 
     # ------------------------------------------------------------------ rendering

@@ -118,6 +118,44 @@ def test_known_plans_predict_the_other_robot_exactly():
     assert blind["robot_clearance"][0, -1] > measured[-1] + 0.1
 
 
+def test_predictions_slide_along_walls_as_the_physics_does():
+    """Forward-biased plans with no humans run both robots into walls again and again; robot
+    0's prediction, robot 1's plan known, lands where the physics puts both: exactly against
+    one wall (pymunk's solver, as CrowdNav-v0's predictor reproduces it), within 1 cm once a
+    robot is in a corner."""
+    env = multi_crowdnav_v0.parallel_env(2, {"num_humans": 0, "split": "val_unseen"})
+    touching, compared = 0, 0
+    for seed in range(3):
+        env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        for t in range(200):
+            if t % 5 == 0:
+                plans = rng.choice(4, size=(2, 5), p=[0.05, 0.8, 0.075, 0.075])
+                predicted = env.predict_signals("robot_0", plans[:1], {"robot_1": plans[1]})
+                corner = False
+            k = t % 5
+            _, _, terminations, truncations, infos = env.step(
+                {"robot_0": int(plans[0, k]), "robot_1": int(plans[1, k])}
+            )
+            if any(terminations.values()) or any(truncations.values()):
+                break  # a robot-robot contact is physics the model does not simulate
+            corner = corner or bool(env._touching_walls.max() > 1)
+            signals = infos["robot_0"]["signals"]
+            for name in (
+                "speed",
+                "accel",
+                "min_clearance",
+                "front_obstacle_clearance",
+                "robot_clearance",
+            ):
+                assert predicted[name][0, k] == pytest.approx(
+                    signals[name], abs=1e-2 if corner else 1e-9
+                ), name
+            touching += bool(env._touching_walls.any())
+            compared += 1
+    assert compared >= 100 and touching > compared / 3  # the walls were in play
+
+
 def test_robot_signals_match_a_sampled_reference():
     rng = np.random.default_rng(3)
     pos, vel = rng.uniform(-3, 3, (50, 2)), rng.uniform(-1, 1, (50, 2))
