@@ -61,6 +61,8 @@ LABELS = (
     "priority_cautious",
     "priority_rotating",
     "priority_rounds2",
+    "priority_reactive",
+    "independent_reactive",
 )
 ENV_CONFIG = {"num_humans": 20}
 
@@ -78,6 +80,12 @@ def conditions(num_robots: int, policy: str, labels: Sequence[str]) -> dict[str,
         ),
         "priority_rounds2": MultiCondition(
             num_robots, ENV_CONFIG, policy, SHIELD, "priority", rounds=2
+        ),
+        "priority_reactive": MultiCondition(
+            num_robots, ENV_CONFIG, policy, SHIELD, "priority", reactive=True
+        ),
+        "independent_reactive": MultiCondition(
+            num_robots, ENV_CONFIG, policy, SHIELD, "independent", reactive=True
         ),
     }
     return {label: known[label] for label in labels}
@@ -130,20 +138,30 @@ def compare(common: dict[str, list[dict[str, Any]]], label: str, out: dict[str, 
         out["discordance"][f"{label}_vs_independent"] = discordance(
             common[label], common["independent"]
         )
+    if label == "priority_reactive" and "independent_reactive" in common:  # same human model
+        out["deltas"][f"{label}_vs_independent_reactive"] = multi_deltas(
+            common[label], common["independent_reactive"]
+        )
 
 
 def table(runs: Path, command: str) -> dict[str, Any]:
-    """Summaries and paired deltas on the episodes every complete run holds (those with the
-    most episodes); a run with fewer (stopped early) is compared on its own episodes."""
+    """Summaries and paired deltas on the episodes every run holds; a run that holds fewer of
+    them than the core runs (``off``, ``independent``, ``priority``) share (one started later
+    or stopped early) is compared on its own episodes among those."""
     records = {
         label: read_records(path)
         for label in LABELS
         if (path := runs / f"multi_crowdnav_ppo_{label}.jsonl").is_file()
     }
-    most = max(len(rs) for rs in records.values())
-    full = {k: v for k, v in records.items() if len(v) == most}
-    shared = set.intersection(*({r["episode_id"] for r in rs} for rs in full.values()))
-    common = {k: [r for r in v if r["episode_id"] in shared] for k, v in full.items()}
+    core = [label for label in LABELS[:3] if label in records]
+    if len(core) < 3:
+        raise FileNotFoundError(f"{runs}: the table needs the runs of {', '.join(LABELS[:3])}")
+    ids = {label: {r["episode_id"] for r in rs} for label, rs in records.items()}
+    shared = set.intersection(*(ids[label] for label in core))
+    if not shared:
+        raise ValueError(f"{runs}: the runs of {', '.join(core)} share no episode yet")
+    full = [label for label in records if shared <= ids[label]]
+    common = {k: [r for r in records[k] if r["episode_id"] in shared] for k in full}
     out: dict[str, Any] = {
         "command": command,
         "episodes": len(shared),
@@ -159,12 +177,11 @@ def table(runs: Path, command: str) -> dict[str, Any]:
     for label, rs in records.items():
         if label in full:
             continue
-        mine = {r["episode_id"] for r in rs}
-        part = {k: [r for r in records[k] if r["episode_id"] in mine] for k in full}
-        part[label] = rs
+        mine = ids[label] & shared
+        part = {k: [r for r in records[k] if r["episode_id"] in mine] for k in [*core, label]}
         entry: dict[str, Any] = {
-            "episodes": len(rs),
-            "layouts": len({r["stratum"] for r in rs}),
+            "episodes": len(mine),
+            "layouts": len({r["stratum"] for r in part[label]}),
             "summary": {k: multi_summary(v) for k, v in part.items()},
             "deltas": {},
             "discordance": {},
@@ -295,7 +312,11 @@ def evaluate(args: argparse.Namespace, command: str) -> None:
                 f"{time.perf_counter() - began:.1f} s",
                 flush=True,
             )
-        result = table(runs, command)
+        try:
+            result = table(runs, command)
+        except (FileNotFoundError, ValueError) as error:  # another process's runs not there yet
+            print(f"table not written yet: {error}", flush=True)
+            continue
         atomic_write(Path(args.out) / "multi_crowdnav.json", json.dumps(result, indent=2) + "\n")
         atomic_write(Path(args.out) / "multi_crowdnav.md", markdown(result))
     print(markdown(table(runs, command)))

@@ -40,7 +40,11 @@ def _eval(args: argparse.Namespace) -> int:
         from evoplan_gym.eval.multi import eval_command
 
         return eval_command(args)
-    multi_only = [f for f in ("num_robots", "shield_mode", "order") if getattr(args, f)]
+    multi_only = [
+        f
+        for f in ("num_robots", "shield_mode", "order", "rounds", "cautious", "reactive")
+        if getattr(args, f)
+    ]
     if multi_only:
         raise ValueError(f"--{multi_only[0].replace('_', '-')} is for --env multi_crowdnav only")
 
@@ -263,6 +267,25 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     multi.add_argument(
         "--order", choices=["fixed", "rotating"], help="the priority order (default fixed)"
+    )
+    multi.add_argument(
+        "--rounds",
+        type=int,
+        metavar="R",
+        help="the priority shield's decisions per robot each step (default 1; 2: every robot "
+        "decides again knowing every other robot's latest plan)",
+    )
+    multi.add_argument(
+        "--cautious",
+        action="store_true",
+        help="the priority shield takes the worse of a higher-priority robot's plan and "
+        "constant velocity",
+    )
+    multi.add_argument(
+        "--reactive",
+        action="store_true",
+        help="the shields predict the humans reacting to the other robots (the crowd's social "
+        "force) instead of walking on at constant velocity",
     )
     ev.set_defaults(run=_eval)
 

@@ -81,6 +81,8 @@ class MultiCondition:
     :param seed: base seed; an episode's seed is this plus its index in the split.
     :param cautious: the priority shield's ``cautious`` setting.
     :param rounds: the priority shield's decisions per robot each step.
+    :param reactive: the shields predict the humans reacting to the other robots (social
+        force) instead of at constant velocity.
     """
 
     num_robots: int = 4
@@ -93,6 +95,7 @@ class MultiCondition:
     seed: int = 0
     cautious: bool = False
     rounds: int = 1
+    reactive: bool = False
 
     def config(self) -> dict[str, Any]:
         return {"split": "val_unseen", **dict(self.env_config)}
@@ -116,6 +119,7 @@ class MultiCondition:
             order=self.order,
             cautious=self.cautious,
             rounds=self.rounds,
+            reactive=self.reactive,
         )
 
     def described(self) -> dict[str, Any]:
@@ -133,6 +137,8 @@ class MultiCondition:
                 shield["cautious"] = True
             if self.rounds != 1:
                 shield["rounds"] = self.rounds
+            if self.reactive:
+                shield["reactive"] = True
         return {
             "env_id": "multi_crowdnav_v0",
             "num_robots": self.num_robots,
@@ -381,8 +387,16 @@ def eval_command(args: Any) -> int:
     missing = [f"--{key}" for key in ("policy", "out") if getattr(args, key) is None]
     if missing:
         raise ValueError(f"{', '.join(missing)} required")
-    if (args.shield_mode is not None or args.order is not None) and args.shield is None:
-        raise ValueError("--shield-mode and --order set the shield: pass --shield F with them")
+    shield_flags = {
+        "--shield-mode": args.shield_mode is not None,
+        "--order": args.order is not None,
+        "--rounds": args.rounds is not None,
+        "--cautious": args.cautious,
+        "--reactive": args.reactive,
+    }
+    if args.shield is None and any(shield_flags.values()):
+        given = ", ".join(flag for flag, on in shield_flags.items() if on)
+        raise ValueError(f"{given} set the shield: pass --shield F with them")
     if args.shield_baseline is not None or args.formula is not None or args.alpha is not None:
         raise ValueError(
             "--env multi_crowdnav: --shield-baseline, --formula and --alpha are single-robot "
@@ -402,6 +416,9 @@ def eval_command(args: Any) -> int:
         order=args.order or "fixed",
         profile=args.profile or "default",
         seed=args.seed or 0,
+        cautious=args.cautious,
+        rounds=1 if args.rounds is None else args.rounds,
+        reactive=args.reactive,
     )
     result = run_multi_eval(condition, args.out, episodes=args.episodes, subset=args.subset)
     summary = multi_summary(result.records)

@@ -71,11 +71,12 @@ class _AgentView(gym.Env[np.ndarray, np.int64]):
         self.safe_action = env.safe_action
         self.plans: dict[str, Sequence[int]] = {}
         self.cautious = False
+        self.reactive = False
 
     def predict_signals(self, actions: np.ndarray) -> dict[str, np.ndarray]:
-        out = self.multi.predict_signals(self.agent, actions, self.plans)
+        out = self.multi.predict_signals(self.agent, actions, self.plans, self.reactive)
         if self.plans and self.cautious:  # the worse of the plans and constant velocity
-            blind = self.multi.predict_signals(self.agent, actions)
+            blind = self.multi.predict_signals(self.agent, actions, reactive=self.reactive)
             for name in ROBOT_SIGNALS:
                 out[name] = np.minimum(out[name], blind[name])
         return out
@@ -102,6 +103,10 @@ class MultiShield(BaseParallelWrapper):  # type: ignore[valid-type, misc]
     :param rounds: decisions per robot each step (the priority shield's): round 1 knows the
         plans chosen before it this step, each later round every other robot's latest plan;
         the last round's decision is executed.
+    :param reactive: each robot's prediction moves the humans by the crowd's social force,
+        reacting to the other robots where the prediction puts them (under the priority
+        shield: the known plans; see ``MultiCrowdNavEnv.predict_signals``), instead of at
+        constant velocity.
     :param shield_kwargs: :class:`ShieldWrapper`'s keyword arguments (``horizon``,
         ``imminence``, ``beam_width``, ``decision``, ``scales``, ``margin``, ``on_fault``, ...).
     """
@@ -117,15 +122,18 @@ class MultiShield(BaseParallelWrapper):  # type: ignore[valid-type, misc]
         order: Order = "fixed",
         cautious: bool = False,
         rounds: int = 1,
+        reactive: bool = False,
         **shield_kwargs: Any,
     ) -> None:
-        self._setup(env, order, cautious, rounds)
+        self._setup(env, order, cautious, rounds, reactive)
         self.shields = {
             agent: ShieldWrapper(view, formula, **shield_kwargs)
             for agent, view in self._views.items()
         }
 
-    def _setup(self, env: Any, order: Order, cautious: bool, rounds: int) -> None:
+    def _setup(
+        self, env: Any, order: Order, cautious: bool, rounds: int, reactive: bool
+    ) -> None:
         BaseParallelWrapper.__init__(self, env)
         if order not in ("fixed", "rotating"):
             raise ValueError(f"order must be 'fixed' or 'rotating', got {order!r}")
@@ -140,7 +148,7 @@ class MultiShield(BaseParallelWrapper):  # type: ignore[valid-type, misc]
         self.base = _multi_env(env)
         self._views = {agent: _AgentView(self.base, agent) for agent in self.base.possible_agents}
         for view in self._views.values():
-            view.cautious = cautious
+            view.cautious, view.reactive = cautious, bool(reactive)
         self._counts: dict[str, list[int]] = {}
         self._steps = 0
 
@@ -154,12 +162,13 @@ class MultiShield(BaseParallelWrapper):  # type: ignore[valid-type, misc]
         order: Order = "fixed",
         cautious: bool = False,
         rounds: int = 1,
+        reactive: bool = False,
         **overrides: Any,
     ) -> MultiShield:
         """The shields a ``configs/shield/*.yaml`` file describes (as
         :meth:`ShieldWrapper.from_config` reads it), with gate ``profile``."""
         shield = cls.__new__(cls)
-        shield._setup(env, order, cautious, rounds)
+        shield._setup(env, order, cautious, rounds, reactive)
         shield.shields = {
             agent: ShieldWrapper.from_config(view, path, profile=profile, **overrides)
             for agent, view in shield._views.items()

@@ -55,6 +55,7 @@ def test_runs_pair_resume_and_summarise(tmp_path: Path, capsys: pytest.CaptureFi
     ("extra", "message"),
     [
         (["--shield-mode", "priority"], "pass --shield F with them"),
+        (["--rounds", "2", "--reactive"], "--rounds, --reactive set the shield"),
         (["--alpha", "0.1"], "single-robot options"),
     ],
 )
@@ -82,9 +83,20 @@ def test_shield_settings_enter_the_condition_hash_only_when_set():
     assert "rounds" not in plain and "cautious" not in plain
     hashes = {
         canonical_sha256(MultiCondition(2, {"num_humans": 4}, "random", shield, **kw).described())
-        for kw in ({}, {"rounds": 2}, {"cautious": True}, {"order": "rotating"})
+        for kw in ({}, {"rounds": 2}, {"cautious": True}, {"order": "rotating"}, {"reactive": True})
     }
-    assert len(hashes) == 4
+    assert len(hashes) == 5
     assert MultiCondition(2, {}, "random", shield, rounds=2).described()["shield"]["rounds"] == 2
     env = MultiCondition(2, {"num_humans": 4}, "random", shield, rounds=2).make_env()
     assert env.rounds == 2 and env.joint
+
+
+def test_shield_flags_reach_the_records(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    shield = ["--shield", str(ROOT / "configs/shield/multi_crowdnav.yaml")]
+    out = tmp_path / "rounds.jsonl"
+    assert _eval(out, *shield, "--rounds", "2", "--reactive", "--cautious") == EXIT_OK
+    described = read_records(out)[0]["condition"]["shield"]
+    assert described["rounds"] == 2 and described["reactive"] and described["cautious"]
+    bad = tmp_path / "bad.jsonl"
+    assert _eval(bad, *shield, "--shield-mode", "independent", "--rounds", "2") == EXIT_BAD_INPUT
+    assert "rounds > 1 needs the priority shield" in capsys.readouterr().err

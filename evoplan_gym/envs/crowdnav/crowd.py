@@ -35,6 +35,7 @@ randomness in the model: episode scripts own all of it.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
@@ -262,6 +263,14 @@ class Crowd:
     def targets(self) -> FloatArray:
         """``(H, 2)`` the point each human is heading for (its spot, for a standing human)."""
         return self._target.copy()
+
+    def forecast(self) -> Crowd:
+        """A copy with its own route progress (targets, phases, legs), for looking ahead: its
+        :meth:`desired_velocities` over several steps leaves this crowd as it is."""
+        other = copy.copy(self)
+        other._phase, other._target = self._phase.copy(), self._target.copy()
+        other.legs_completed = self.legs_completed.copy()
+        return other
 
     def desired_velocities(
         self,

@@ -664,6 +664,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         agent: str,
         actions: np.ndarray,
         plans: Mapping[str, Sequence[int]] | None = None,
+        reactive: bool = False,
     ) -> dict[str, np.ndarray]:
         """Every signal of ``agent`` over the next K steps of each of its plans ``actions``
         (N, K), as :meth:`CrowdNavEnv.predict_signals` does for one robot.
@@ -672,6 +673,11 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
             higher-priority robot's chosen plan; shorter plans hold their last action); every
             other robot moves at constant velocity, as the humans do. Pure: nothing of the env
             changes.
+        :param reactive: the humans react to the other robots as the crowd does (its social
+            force, stepped K times from where everyone is, the other robots where ``plans`` or
+            constant velocity put them, ``agent`` at constant velocity, since the reaction to
+            each of its candidates would cost one crowd rollout each) instead of walking on at
+            constant velocity; constant velocity without a moving crowd.
         """
         if self.episode is None:
             raise RuntimeError("call reset() before predicting")
@@ -687,20 +693,19 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         roll = self._rollout(i, actions)
         h = self._h
         humans = self.bodies[:h]
-        times = np.arange(1, k + 1) * self.limits.step_s
-        future = humans[None, :, :2] + times[:, None, None] * humans[None, :, 2:]  # (K, H, 2)
+        others_pos, others_vel = self._others_future(i, k, plans or {})
+        if reactive and h and self.config.human_motion == "social_force":
+            future, future_vel = self._crowd_future(i, others_pos, others_vel)
+        else:
+            times = np.arange(1, k + 1) * self.limits.step_s
+            future = humans[None, :, :2] + times[:, None, None] * humans[None, :, 2:]  # (K, H, 2)
+            future_vel = np.broadcast_to(humans[:, 2:], future.shape)
         m = n * k
         out = rollout_signals(
-            self.scene,
-            self.limits,
-            roll,
-            future,
-            np.broadcast_to(humans[:, 2:], future.shape),
-            self.humans_radius,
+            self.scene, self.limits, roll, future, future_vel, self.humans_radius
         )
         x, y, yaw, speed = (roll[f].ravel() for f in ("x", "y", "yaw", "speed"))
         pos = np.stack([x, y], axis=1)
-        others_pos, others_vel = self._others_future(i, k, plans or {})
         pair = robot_signals(
             pos,
             speed[:, None] * np.stack([np.cos(yaw), np.sin(yaw)], axis=1),
@@ -715,6 +720,36 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
             name: np.asarray(out[name], dtype=np.float64).reshape(n, k)
             for name in SIGNAL_NAMES_MULTI
         }
+
+    def _crowd_future(
+        self, i: int, others_pos: np.ndarray, others_vel: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The humans' positions and velocities (K, H, 2) after each of K steps of the crowd's
+        social force (as :meth:`step` sets it; pymunk's contacts left out), with robot ``i`` at
+        constant velocity and the other running robots at ``others_pos``/``others_vel``
+        (K, R, 2, after each step)."""
+        h, k, step_s = self._h, len(others_pos), self.limits.step_s
+        crowd = self.crowd.forecast()
+        own = self.bodies[self._h + i]
+        others = self.bodies[self._h + self._others(i)]
+        robots_pos = np.concatenate([others[None, :, :2], others_pos[:-1]])  # at each step's start
+        robots_vel = np.concatenate([others[None, :, 2:], others_vel[:-1]])
+        pos, vel = self.bodies[:h, :2].copy(), self.bodies[:h, 2:].copy()
+        out_pos, out_vel = np.empty((k, h, 2)), np.empty((k, h, 2))
+        for t in range(k):
+            here = own[:2] + t * step_s * own[2:]
+            vel = crowd.desired_velocities(
+                pos,
+                vel,
+                np.concatenate([here[None], robots_pos[t]]),
+                np.concatenate([own[None, 2:], robots_vel[t]]),
+                self.limits.radius,
+                dt=step_s,
+            )
+            vel[self._start_delay_s > (self.steps + t) * step_s] = 0.0
+            pos = pos + step_s * vel
+            out_pos[t], out_vel[t] = pos, vel
+        return out_pos, out_vel
 
     def _others_future(
         self, i: int, k: int, plans: Mapping[str, Sequence[int]]
