@@ -174,7 +174,7 @@ def table(runs: Path, command: str) -> dict[str, Any]:
     for label in common:
         if label != "off":
             compare(common, label, out)
-    for label, rs in records.items():
+    for label in records:
         if label in full:
             continue
         mine = ids[label] & shared
@@ -278,6 +278,21 @@ def blocks(result: dict[str, Any]) -> list[str]:
     return lines
 
 
+def run_order(condition: MultiCondition, episodes: int) -> list[str]:
+    """``episodes`` drawn evenly over the layouts, taken layout by layout in turn (one episode
+    of each, then the next of each, ...): the episodes every run holds at any time are spread
+    over the layouts, not the first layouts' only."""
+    from evoplan_gym.eval.episodes import stratified
+
+    refs = stratified(catalogue(condition.make_env()).episodes, episodes, seed=0)
+    rank: Counter[str] = Counter()
+    order = []
+    for ref in refs:
+        order.append((rank[ref.stratum], ref.index, ref.episode_id))
+        rank[ref.stratum] += 1
+    return [episode_id for _, _, episode_id in sorted(order)]
+
+
 def evaluate(args: argparse.Namespace, command: str) -> None:
     import torch
 
@@ -285,18 +300,7 @@ def evaluate(args: argparse.Namespace, command: str) -> None:
     runs = Path(args.runs)
     runs.mkdir(parents=True, exist_ok=True)
     conds = conditions(args.num_robots, args.policy, args.conditions)
-    from evoplan_gym.eval.episodes import stratified
-
-    first = next(iter(conds.values()))
-    refs = stratified(catalogue(first.make_env()).episodes, args.episodes, seed=0)
-    # Layout by layout in turn (one episode of each, then the next of each, ...): the episodes
-    # every run holds at any time are spread over the layouts, not the first layouts' only.
-    rank: Counter[str] = Counter()
-    order = []
-    for ref in refs:
-        order.append((rank[ref.stratum], ref.index, ref.episode_id))
-        rank[ref.stratum] += 1
-    ids = [episode_id for _, _, episode_id in sorted(order)]
+    ids = run_order(next(iter(conds.values())), args.episodes)
     for start in range(0, len(ids), args.chunk):
         chunk = ids[start : start + args.chunk]
         for label, condition in conds.items():
@@ -416,6 +420,131 @@ def step_cost(args: argparse.Namespace, command: str) -> None:
         )
 
 
+#: Why a robot ended otherwise than at its goal (see `Causes`).
+CAUSES = (
+    "human: walked into the stopped robot",
+    "human: moving, vetoed in the last K steps",
+    "human: moving, no veto in the last K steps",
+    "timeout: waiting beside another robot",
+    "timeout: other",
+)
+
+
+class Causes:
+    """A step probe that says why each robot collided with a human or timed out.
+
+    A human collision is *stopped* when the robot's speed at the contact was under 5 cm/s
+    (the person walked into it), else *vetoed* or *not* by whether the shield vetoed in the
+    robot's last K steps (a late veto, or a person the prediction did not foresee); and
+    *near a neighbour* when that person (the one nearest the robot) was within 1 m of another
+    robot, surface to surface. A timeout is *waiting beside another robot* when the robot spent
+    most of its last 20 steps under 5 cm/s within 0.5 m of another robot.
+    """
+
+    def __init__(self, horizon: int = 5) -> None:
+        self.horizon = horizon
+        self.history: dict[str, list[tuple[bool, float, float]]] = {}
+        self.ends: list[dict[str, Any]] = []
+
+    def __call__(self, env: Any, terminations: Any, truncations: Any, infos: Any) -> None:
+        base = env.unwrapped
+        for agent, info in infos.items():
+            signals = info["signals"]
+            vetoed = bool(info.get("shield", {}).get("vetoed", False))
+            history = self.history.setdefault(agent, [])
+            history.append((vetoed, signals["speed"], signals["robot_clearance"]))
+            if terminations[agent] and info.get("collision_with") == "human":
+                self.ends.append({"agent": agent, **self._human(base, agent, history)})
+                history.clear()
+            elif truncations[agent]:
+                last = history[-20:]
+                waiting = sum(speed < 0.05 and gap < 0.5 for _, speed, gap in last)
+                cause = CAUSES[3] if waiting > len(last) / 2 else CAUSES[4]
+                self.ends.append({"agent": agent, "cause": cause, "near_neighbour": None})
+                history.clear()
+            elif terminations[agent]:
+                history.clear()
+
+    def _human(self, base: Any, agent: str, history: list[Any]) -> dict[str, Any]:
+        i, h = base.possible_agents.index(agent), base._h
+        speed = base._contact[i][1]
+        if speed < 0.05:
+            cause = CAUSES[0]
+        elif any(vetoed for vetoed, _, _ in history[-self.horizon :]):
+            cause = CAUSES[1]
+        else:
+            cause = CAUSES[2]
+        here = np.array([base.state.x[i], base.state.y[i]])
+        humans = base.bodies[:h, :2]
+        j = int(np.argmin(np.linalg.norm(humans - here, axis=1) - base.humans_radius))
+        others = [k for k in range(base.num_robots) if k != i]
+        gaps = (
+            np.linalg.norm(base.bodies[h + np.array(others), :2] - humans[j], axis=1)
+            - base.humans_radius[j]
+            - base.limits.radius
+        )
+        return {"cause": cause, "near_neighbour": bool(gaps.min() < 1.0)}
+
+
+def causes(args: argparse.Namespace, command: str) -> None:
+    """Replay the first ``--cause-episodes`` episodes of the run order under each condition of
+    ``--conditions``, checking each replay reproduces its record, and tabulate `Causes`."""
+    import torch
+
+    from evoplan_gym.eval.multi import MultiPolicy, run_multi_episode
+
+    torch.set_num_threads(1)
+    conds = conditions(args.num_robots, args.policy, args.conditions)
+    first = next(iter(conds.values()))
+    ids = run_order(first, args.episodes)[: args.cause_episodes]
+    out: dict[str, Any] = {"command": command, "episodes": len(ids), "conditions": {}}
+    for label, condition in conds.items():
+        env = condition.make_env()
+        refs = {ref.episode_id: ref for ref in catalogue(env).episodes}
+        recorded = {
+            r["episode_id"]: r
+            for r in read_records(Path(args.runs) / f"multi_crowdnav_ppo_{label}.jsonl")
+        }
+        policy = MultiPolicy(condition.policy, env)
+        probe = Causes()
+        reproduced = 0
+        for episode_id in ids:
+            ref = refs[episode_id]
+            result = run_multi_episode(env, policy, ref, condition.seed + ref.index, probe)
+            if episode_id in recorded:
+                if result["metrics"] != recorded[episode_id]["metrics"]:
+                    raise RuntimeError(f"{label} {episode_id}: the replay differs from its record")
+                reproduced += 1
+        tally = Counter(end["cause"] for end in probe.ends)
+        near = Counter(end["cause"] for end in probe.ends if end["near_neighbour"])
+        out["conditions"][label] = {
+            "robots": len(ids) * args.num_robots,
+            "reproduced_records": reproduced,
+            "causes": {cause: tally[cause] for cause in CAUSES},
+            "near_neighbour": {cause: near[cause] for cause in CAUSES[:3]},
+        }
+        print(label, out["conditions"][label], flush=True)
+    lines = [
+        f"Made by `{command}` ({len(ids)} episodes, the first of the run order, so spread over "
+        f"the layouts; {args.num_robots} robots x {args.policy}, 20 humans; every replay "
+        "reproduced its record where one exists). Why robots did not reach their goal "
+        "(`benchmarks/multi_crowdnav.py::Causes`); in brackets, the human collisions where that "
+        "person was within 1 m of another robot.",
+        "",
+        "| run | " + " | ".join(CAUSES) + " |",
+        "|---|" + "---|" * len(CAUSES),
+    ]
+    for label, entry in out["conditions"].items():
+        cells = [
+            f"{entry['causes'][c]}" + (f" ({entry['near_neighbour'][c]})" if k < 3 else "")
+            for k, c in enumerate(CAUSES)
+        ]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    atomic_write(Path(args.out) / "multi_crowdnav_causes.json", json.dumps(out, indent=2) + "\n")
+    atomic_write(Path(args.out) / "multi_crowdnav_causes.md", "\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=200, help="paired episodes (default 200)")
@@ -434,6 +563,13 @@ def main() -> None:
     )
     parser.add_argument("--step-cost", action="store_true", help="measure the step cost only")
     parser.add_argument(
+        "--causes",
+        action="store_true",
+        help="replay the first --cause-episodes of the run order under --conditions and say "
+        "why robots did not reach their goals",
+    )
+    parser.add_argument("--cause-episodes", type=int, default=60)
+    parser.add_argument(
         "--table-only", action="store_true", help="rewrite the tables from the run files; run none"
     )
     parser.add_argument("--cost-episodes", type=int, default=20)
@@ -445,6 +581,8 @@ def main() -> None:
     command = " ".join(["python benchmarks/multi_crowdnav.py", *sys.argv[1:]])
     if args.step_cost:
         step_cost(args, command)
+    elif args.causes:
+        causes(args, command)
     elif args.table_only:
         result = table(Path(args.runs), command)
         atomic_write(Path(args.out) / "multi_crowdnav.json", json.dumps(result, indent=2) + "\n")

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import time
 import types
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, cast
@@ -50,11 +50,14 @@ __all__ = [
     "MULTI_OUTCOMES",
     "MULTI_RATES",
     "MultiCondition",
+    "MultiPolicy",
     "MultiRunResult",
+    "StepHook",
     "catalogue",
     "eval_command",
     "multi_deltas",
     "multi_summary",
+    "run_multi_episode",
     "run_multi_eval",
 ]
 
@@ -223,8 +226,15 @@ class MultiPolicy:
         }
 
 
-def _run_episode(env: Any, policy: MultiPolicy, ref: EpisodeRef, seed: int) -> dict[str, Any]:
-    """Roll one episode out; the part of its record that the episode decides."""
+#: Called after every step with the env and what ``step`` returned (a benchmark's probe).
+StepHook = Callable[[Any, Mapping[str, bool], Mapping[str, bool], Mapping[str, Any]], None]
+
+
+def run_multi_episode(
+    env: Any, policy: MultiPolicy, ref: EpisodeRef, seed: int, on_step: StepHook | None = None
+) -> dict[str, Any]:
+    """Roll one episode out; the part of its record that the episode decides. ``on_step``
+    (env, terminations, truncations, infos) sees every step, changing nothing."""
     start = time.perf_counter()
     observations, _ = env.reset(seed=seed, options=ref.options)
     policy.reset()
@@ -235,6 +245,8 @@ def _run_episode(env: Any, policy: MultiPolicy, ref: EpisodeRef, seed: int) -> d
         live = {agent: observations[agent] for agent in env.agents}
         observations, _, terminations, truncations, infos = env.step(policy.act(live))
         steps += 1
+        if on_step is not None:
+            on_step(env, terminations, truncations, infos)
         for agent, info in infos.items():
             if "shield" in info:
                 shielded = True
@@ -326,7 +338,7 @@ def run_multi_eval(
                 condition=described,
                 condition_sha256=sha,
                 provenance=provenance,
-                result=_run_episode(env, policy, ref, seed),
+                result=run_multi_episode(env, policy, ref, seed),
             )
             writer.append(record)
             chosen.append(record)

@@ -131,9 +131,7 @@ class MultiShield(BaseParallelWrapper):  # type: ignore[valid-type, misc]
             for agent, view in self._views.items()
         }
 
-    def _setup(
-        self, env: Any, order: Order, cautious: bool, rounds: int, reactive: bool
-    ) -> None:
+    def _setup(self, env: Any, order: Order, cautious: bool, rounds: int, reactive: bool) -> None:
         BaseParallelWrapper.__init__(self, env)
         if order not in ("fixed", "rotating"):
             raise ValueError(f"order must be 'fixed' or 'rotating', got {order!r}")

@@ -139,3 +139,28 @@ def test_a_second_round_decides_knowing_every_other_robots_latest_plan():
         PriorityShield(_env(), ROBOTS, rounds=0)
     with pytest.raises(ValueError, match="rounds > 1 needs the priority shield"):
         IndependentShields(_env(), ROBOTS, rounds=2)
+
+
+def test_reactive_shields_predict_with_the_crowd_reacting():
+    """reactive=True: each robot's view predicts with the humans reacting (the env's
+    ``reactive`` prediction, the plans before it known); the decisions are ShieldWrapper's on
+    that view, and with a moving crowd they see other humans than constant velocity does."""
+    formula = "G(ped_clearance >= 0.4) & G(robot_clearance >= 0.4)"
+    reactive = PriorityShield(
+        multi_crowdnav_v0.parallel_env(3, {"num_humans": 20}), formula, reactive=True
+    )
+    actions = {"robot_0": 1, "robot_1": 1, "robot_2": 1}
+    reactive.reset(seed=4)
+    for _ in range(10):
+        reactive.step(actions)
+    got = reactive.decide(actions)
+    view = reactive._views["robot_2"]
+    assert view.reactive and view.plans == {a: got[a].plan for a in ("robot_0", "robot_1")}
+    plan = np.array([got["robot_2"].plan])
+    predicted = view.predict_signals(plan)["ped_clearance"]
+    np.testing.assert_array_equal(
+        predicted, reactive.base.predict_signals("robot_2", plan, view.plans, True)["ped_clearance"]
+    )
+    assert got["robot_2"] == ShieldWrapper(view, formula).decide(1)
+    blind = reactive.base.predict_signals("robot_2", plan, view.plans)["ped_clearance"]
+    assert not np.array_equal(predicted, blind)

@@ -701,9 +701,7 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
             future = humans[None, :, :2] + times[:, None, None] * humans[None, :, 2:]  # (K, H, 2)
             future_vel = np.broadcast_to(humans[:, 2:], future.shape)
         m = n * k
-        out = rollout_signals(
-            self.scene, self.limits, roll, future, future_vel, self.humans_radius
-        )
+        out = rollout_signals(self.scene, self.limits, roll, future, future_vel, self.humans_radius)
         x, y, yaw, speed = (roll[f].ravel() for f in ("x", "y", "yaw", "speed"))
         pos = np.stack([x, y], axis=1)
         pair = robot_signals(

@@ -156,6 +156,34 @@ def test_predictions_slide_along_walls_as_the_physics_does():
     assert compared >= 100 and touching > compared / 3  # the walls were in play
 
 
+def test_reactive_humans_follow_the_crowd_the_env_then_steps():
+    """With the humans stepped by the crowd's social force towards the robots where the
+    prediction puts them (robot 0 at rest, robot 1's plan known), robot 0's predicted
+    clearances are the stepped world's to 1 mm (pymunk's contacts between humans aside), where
+    constant velocity is off by decimetres; the prediction changes nothing, the walkers' route
+    progress included."""
+    env = multi_crowdnav_v0.parallel_env(2, {"num_humans": 20, "split": "val_unseen"})
+    worst_constant = 0.0
+    for seed in range(4):
+        env.reset(seed=seed)
+        for _ in range(12):  # the crowd gets going
+            env.step({"robot_0": 0, "robot_1": 1})
+        bodies, targets = env.bodies.copy(), env.crowd.targets
+        legs = env.crowd.legs_completed.copy()
+        plan = [1, 1, 2, 1, 1]
+        still = np.zeros((1, 5), np.int64)
+        reactive = env.predict_signals("robot_0", still, {"robot_1": plan}, reactive=True)
+        constant = env.predict_signals("robot_0", still, {"robot_1": plan})
+        assert (env.bodies == bodies).all() and (env.crowd.targets == targets).all()
+        assert (env.crowd.legs_completed == legs).all()
+        for k, action in enumerate(plan):
+            _, _, _, _, infos = env.step({"robot_0": 0, "robot_1": action})
+            measured = infos["robot_0"]["signals"]["ped_clearance"]
+            assert reactive["ped_clearance"][0, k] == pytest.approx(measured, abs=1e-3)
+            worst_constant = max(worst_constant, abs(constant["ped_clearance"][0, k] - measured))
+    assert worst_constant > 0.1
+
+
 def test_robot_signals_match_a_sampled_reference():
     rng = np.random.default_rng(3)
     pos, vel = rng.uniform(-3, 3, (50, 2)), rng.uniform(-1, 1, (50, 2))
