@@ -10,10 +10,13 @@ episodes every complete run holds (a run with fewer is tabulated on its own epis
 - ``results/multi_crowdnav_runs/multi_crowdnav_ppo_<condition>.jsonl``: the per-episode records
   (apart from ``results/runs/``, whose single-robot leaderboard reads all); conditions ``off``,
   ``independent``, ``priority`` (fixed order), ``priority_cautious``, ``priority_rotating``,
-  ``priority_rounds2`` (see ``conditions``);
+  ``priority_rounds2``, and ``priority_reactive`` / ``independent_reactive`` (the humans in each
+  prediction react to the other robots by the crowd's social force; see ``conditions``);
 - ``results/multi_crowdnav.json`` and ``.md``: rates, each paired difference with its 95% CI
   (McNemar on per-episode outcomes, paired bootstrap over episodes for per-robot rates), and
   where each priority shield's robots end otherwise than the independent shields' robots;
+- ``results/multi_crowdnav_causes.json`` and ``.md`` (``--causes``): why robots did not reach
+  their goals (`Causes`), replaying the first episodes of the run order;
 - ``results/multi_crowdnav_step_cost.json`` (``--step-cost``): ms per ``step`` of the 4-robot
   env against CrowdNav-v0's, both with 20 humans, the same seeded random actions, no policy,
   interleaved, by the wall clock and by the thread's CPU clock.
@@ -23,6 +26,8 @@ Usage::
     nice -n 10 python benchmarks/multi_crowdnav.py --step-cost
     nice -n 10 python benchmarks/multi_crowdnav.py --episodes 200
     nice -n 10 python benchmarks/multi_crowdnav.py --episodes 200 --conditions priority_rotating
+    nice -n 10 python benchmarks/multi_crowdnav.py --causes --episodes 1200 --cause-episodes 30 \
+        --conditions independent priority   # --episodes: the run order the records were made in
     python benchmarks/multi_crowdnav.py --table-only   # the tables from the run files present
 """
 
