@@ -150,9 +150,9 @@ def compare(common: dict[str, list[dict[str, Any]]], label: str, out: dict[str, 
 
 
 def table(runs: Path, command: str) -> dict[str, Any]:
-    """Summaries and paired deltas on the episodes every run holds; a run that holds fewer of
-    them than the core runs (``off``, ``independent``, ``priority``) share (one started later
-    or stopped early) is compared on its own episodes among those."""
+    """Summaries and paired deltas on the episodes every run holds; a run with under 80% of
+    the independent shields' episodes (one started later or stopped early) is left out of
+    those and compared on its own episodes among them."""
     records = {
         label: read_records(path)
         for label in LABELS
@@ -162,6 +162,11 @@ def table(runs: Path, command: str) -> dict[str, Any]:
     if len(core) < 3:
         raise FileNotFoundError(f"{runs}: the table needs the runs of {', '.join(LABELS[:3])}")
     ids = {label: {r["episode_id"] for r in rs} for label, rs in records.items()}
+    core += [
+        label
+        for label in records
+        if label not in core and len(ids[label]) >= 0.8 * len(ids["independent"])
+    ]
     shared = set.intersection(*(ids[label] for label in core))
     if not shared:
         raise ValueError(f"{runs}: the runs of {', '.join(core)} share no episode yet")
@@ -183,7 +188,7 @@ def table(runs: Path, command: str) -> dict[str, Any]:
         if label in full:
             continue
         mine = ids[label] & shared
-        part = {k: [r for r in records[k] if r["episode_id"] in mine] for k in [*core, label]}
+        part = {k: [r for r in records[k] if r["episode_id"] in mine] for k in [*LABELS[:3], label]}
         entry: dict[str, Any] = {
             "episodes": len(mine),
             "layouts": len({r["stratum"] for r in part[label]}),
