@@ -147,6 +147,9 @@ def compare(common: dict[str, list[dict[str, Any]]], label: str, out: dict[str, 
         out["deltas"][f"{label}_vs_independent_reactive"] = multi_deltas(
             common[label], common["independent_reactive"]
         )
+        out["discordance"][f"{label}_vs_independent_reactive"] = discordance(
+            common[label], common["independent_reactive"]
+        )
 
 
 def table(runs: Path, command: str) -> dict[str, Any]:
