@@ -213,7 +213,9 @@ def markdown(result: dict[str, Any]) -> str:
         "priority: fixed order, robot_0 first; priority_rotating: the first place moves on by "
         "one robot each step; priority_rounds2: every robot decides twice, the second time "
         "knowing every other robot's latest plan; priority_cautious: the worse of a "
-        "higher-priority robot's plan and constant velocity).",
+        "higher-priority robot's plan and constant velocity; *_reactive: the humans of each "
+        "prediction react to the other robots by the crowd's social force; every shield's "
+        "robots slide along walls in its predictions).",
         "",
         *blocks(result),
     ]
