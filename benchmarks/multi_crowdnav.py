@@ -10,10 +10,13 @@ episodes every complete run holds (a run with fewer is tabulated on its own epis
 - ``results/multi_crowdnav_runs/multi_crowdnav_ppo_<condition>.jsonl``: the per-episode records
   (apart from ``results/runs/``, whose single-robot leaderboard reads all); conditions ``off``,
   ``independent``, ``priority`` (fixed order), ``priority_cautious``, ``priority_rotating``,
-  ``priority_rounds2`` (see ``conditions``);
+  ``priority_rounds2``, and ``priority_reactive`` / ``independent_reactive`` (the humans in each
+  prediction react to the other robots by the crowd's social force; see ``conditions``);
 - ``results/multi_crowdnav.json`` and ``.md``: rates, each paired difference with its 95% CI
   (McNemar on per-episode outcomes, paired bootstrap over episodes for per-robot rates), and
   where each priority shield's robots end otherwise than the independent shields' robots;
+- ``results/multi_crowdnav_causes.json`` and ``.md`` (``--causes``): why robots did not reach
+  their goals (`Causes`), replaying the first episodes of the run order;
 - ``results/multi_crowdnav_step_cost.json`` (``--step-cost``): ms per ``step`` of the 4-robot
   env against CrowdNav-v0's, both with 20 humans, the same seeded random actions, no policy,
   interleaved, by the wall clock and by the thread's CPU clock.
@@ -23,6 +26,8 @@ Usage::
     nice -n 10 python benchmarks/multi_crowdnav.py --step-cost
     nice -n 10 python benchmarks/multi_crowdnav.py --episodes 200
     nice -n 10 python benchmarks/multi_crowdnav.py --episodes 200 --conditions priority_rotating
+    nice -n 10 python benchmarks/multi_crowdnav.py --causes --episodes 1200 --cause-episodes 30 \
+        --conditions independent priority   # --episodes: the run order the records were made in
     python benchmarks/multi_crowdnav.py --table-only   # the tables from the run files present
 """
 
@@ -61,6 +66,8 @@ LABELS = (
     "priority_cautious",
     "priority_rotating",
     "priority_rounds2",
+    "priority_reactive",
+    "independent_reactive",
 )
 ENV_CONFIG = {"num_humans": 20}
 
@@ -78,6 +85,12 @@ def conditions(num_robots: int, policy: str, labels: Sequence[str]) -> dict[str,
         ),
         "priority_rounds2": MultiCondition(
             num_robots, ENV_CONFIG, policy, SHIELD, "priority", rounds=2
+        ),
+        "priority_reactive": MultiCondition(
+            num_robots, ENV_CONFIG, policy, SHIELD, "priority", reactive=True
+        ),
+        "independent_reactive": MultiCondition(
+            num_robots, ENV_CONFIG, policy, SHIELD, "independent", reactive=True
         ),
     }
     return {label: known[label] for label in labels}
@@ -130,20 +143,38 @@ def compare(common: dict[str, list[dict[str, Any]]], label: str, out: dict[str, 
         out["discordance"][f"{label}_vs_independent"] = discordance(
             common[label], common["independent"]
         )
+    if label == "priority_reactive" and "independent_reactive" in common:  # same human model
+        out["deltas"][f"{label}_vs_independent_reactive"] = multi_deltas(
+            common[label], common["independent_reactive"]
+        )
+        out["discordance"][f"{label}_vs_independent_reactive"] = discordance(
+            common[label], common["independent_reactive"]
+        )
 
 
 def table(runs: Path, command: str) -> dict[str, Any]:
-    """Summaries and paired deltas on the episodes every complete run holds (those with the
-    most episodes); a run with fewer (stopped early) is compared on its own episodes."""
+    """Summaries and paired deltas on the episodes every run holds; a run with under 80% of
+    the independent shields' episodes (one started later or stopped early) is left out of
+    those and compared on its own episodes among them."""
     records = {
         label: read_records(path)
         for label in LABELS
         if (path := runs / f"multi_crowdnav_ppo_{label}.jsonl").is_file()
     }
-    most = max(len(rs) for rs in records.values())
-    full = {k: v for k, v in records.items() if len(v) == most}
-    shared = set.intersection(*({r["episode_id"] for r in rs} for rs in full.values()))
-    common = {k: [r for r in v if r["episode_id"] in shared] for k, v in full.items()}
+    core = [label for label in LABELS[:3] if label in records]
+    if len(core) < 3:
+        raise FileNotFoundError(f"{runs}: the table needs the runs of {', '.join(LABELS[:3])}")
+    ids = {label: {r["episode_id"] for r in rs} for label, rs in records.items()}
+    core += [
+        label
+        for label in records
+        if label not in core and len(ids[label]) >= 0.8 * len(ids["independent"])
+    ]
+    shared = set.intersection(*(ids[label] for label in core))
+    if not shared:
+        raise ValueError(f"{runs}: the runs of {', '.join(core)} share no episode yet")
+    full = [label for label in records if shared <= ids[label]]
+    common = {k: [r for r in records[k] if r["episode_id"] in shared] for k in full}
     out: dict[str, Any] = {
         "command": command,
         "episodes": len(shared),
@@ -156,15 +187,14 @@ def table(runs: Path, command: str) -> dict[str, Any]:
     for label in common:
         if label != "off":
             compare(common, label, out)
-    for label, rs in records.items():
+    for label in records:
         if label in full:
             continue
-        mine = {r["episode_id"] for r in rs}
-        part = {k: [r for r in records[k] if r["episode_id"] in mine] for k in full}
-        part[label] = rs
+        mine = ids[label] & shared
+        part = {k: [r for r in records[k] if r["episode_id"] in mine] for k in [*LABELS[:3], label]}
         entry: dict[str, Any] = {
-            "episodes": len(rs),
-            "layouts": len({r["stratum"] for r in rs}),
+            "episodes": len(mine),
+            "layouts": len({r["stratum"] for r in part[label]}),
             "summary": {k: multi_summary(v) for k, v in part.items()},
             "deltas": {},
             "discordance": {},
@@ -183,7 +213,9 @@ def markdown(result: dict[str, Any]) -> str:
         "priority: fixed order, robot_0 first; priority_rotating: the first place moves on by "
         "one robot each step; priority_rounds2: every robot decides twice, the second time "
         "knowing every other robot's latest plan; priority_cautious: the worse of a "
-        "higher-priority robot's plan and constant velocity).",
+        "higher-priority robot's plan and constant velocity; *_reactive: the humans of each "
+        "prediction react to the other robots by the crowd's social force; every shield's "
+        "robots slide along walls in its predictions).",
         "",
         *blocks(result),
     ]
@@ -261,6 +293,21 @@ def blocks(result: dict[str, Any]) -> list[str]:
     return lines
 
 
+def run_order(condition: MultiCondition, episodes: int) -> list[str]:
+    """``episodes`` drawn evenly over the layouts, taken layout by layout in turn (one episode
+    of each, then the next of each, ...): the episodes every run holds at any time are spread
+    over the layouts, not the first layouts' only."""
+    from evoplan_gym.eval.episodes import stratified
+
+    refs = stratified(catalogue(condition.make_env()).episodes, episodes, seed=0)
+    rank: Counter[str] = Counter()
+    order = []
+    for ref in refs:
+        order.append((rank[ref.stratum], ref.index, ref.episode_id))
+        rank[ref.stratum] += 1
+    return [episode_id for _, _, episode_id in sorted(order)]
+
+
 def evaluate(args: argparse.Namespace, command: str) -> None:
     import torch
 
@@ -268,18 +315,7 @@ def evaluate(args: argparse.Namespace, command: str) -> None:
     runs = Path(args.runs)
     runs.mkdir(parents=True, exist_ok=True)
     conds = conditions(args.num_robots, args.policy, args.conditions)
-    from evoplan_gym.eval.episodes import stratified
-
-    first = next(iter(conds.values()))
-    refs = stratified(catalogue(first.make_env()).episodes, args.episodes, seed=0)
-    # Layout by layout in turn (one episode of each, then the next of each, ...): the episodes
-    # every run holds at any time are spread over the layouts, not the first layouts' only.
-    rank: Counter[str] = Counter()
-    order = []
-    for ref in refs:
-        order.append((rank[ref.stratum], ref.index, ref.episode_id))
-        rank[ref.stratum] += 1
-    ids = [episode_id for _, _, episode_id in sorted(order)]
+    ids = run_order(next(iter(conds.values())), args.episodes)
     for start in range(0, len(ids), args.chunk):
         chunk = ids[start : start + args.chunk]
         for label, condition in conds.items():
@@ -295,7 +331,11 @@ def evaluate(args: argparse.Namespace, command: str) -> None:
                 f"{time.perf_counter() - began:.1f} s",
                 flush=True,
             )
-        result = table(runs, command)
+        try:
+            result = table(runs, command)
+        except (FileNotFoundError, ValueError) as error:  # another process's runs not there yet
+            print(f"table not written yet: {error}", flush=True)
+            continue
         atomic_write(Path(args.out) / "multi_crowdnav.json", json.dumps(result, indent=2) + "\n")
         atomic_write(Path(args.out) / "multi_crowdnav.md", markdown(result))
     print(markdown(table(runs, command)))
@@ -395,6 +435,131 @@ def step_cost(args: argparse.Namespace, command: str) -> None:
         )
 
 
+#: Why a robot ended otherwise than at its goal (see `Causes`).
+CAUSES = (
+    "human: walked into the stopped robot",
+    "human: moving, vetoed in the last K steps",
+    "human: moving, no veto in the last K steps",
+    "timeout: waiting beside another robot",
+    "timeout: other",
+)
+
+
+class Causes:
+    """A step probe that says why each robot collided with a human or timed out.
+
+    A human collision is *stopped* when the robot's speed at the contact was under 5 cm/s
+    (the person walked into it), else *vetoed* or *not* by whether the shield vetoed in the
+    robot's last K steps (a late veto, or a person the prediction did not foresee); and
+    *near a neighbour* when that person (the one nearest the robot) was within 1 m of another
+    robot, surface to surface. A timeout is *waiting beside another robot* when the robot spent
+    most of its last 20 steps under 5 cm/s within 0.5 m of another robot.
+    """
+
+    def __init__(self, horizon: int = 5) -> None:
+        self.horizon = horizon
+        self.history: dict[str, list[tuple[bool, float, float]]] = {}
+        self.ends: list[dict[str, Any]] = []
+
+    def __call__(self, env: Any, terminations: Any, truncations: Any, infos: Any) -> None:
+        base = env.unwrapped
+        for agent, info in infos.items():
+            signals = info["signals"]
+            vetoed = bool(info.get("shield", {}).get("vetoed", False))
+            history = self.history.setdefault(agent, [])
+            history.append((vetoed, signals["speed"], signals["robot_clearance"]))
+            if terminations[agent] and info.get("collision_with") == "human":
+                self.ends.append({"agent": agent, **self._human(base, agent, history)})
+                history.clear()
+            elif truncations[agent]:
+                last = history[-20:]
+                waiting = sum(speed < 0.05 and gap < 0.5 for _, speed, gap in last)
+                cause = CAUSES[3] if waiting > len(last) / 2 else CAUSES[4]
+                self.ends.append({"agent": agent, "cause": cause, "near_neighbour": None})
+                history.clear()
+            elif terminations[agent]:
+                history.clear()
+
+    def _human(self, base: Any, agent: str, history: list[Any]) -> dict[str, Any]:
+        i, h = base.possible_agents.index(agent), base._h
+        speed = base._contact[i][1]
+        if speed < 0.05:
+            cause = CAUSES[0]
+        elif any(vetoed for vetoed, _, _ in history[-self.horizon :]):
+            cause = CAUSES[1]
+        else:
+            cause = CAUSES[2]
+        here = np.array([base.state.x[i], base.state.y[i]])
+        humans = base.bodies[:h, :2]
+        j = int(np.argmin(np.linalg.norm(humans - here, axis=1) - base.humans_radius))
+        others = [k for k in range(base.num_robots) if k != i]
+        gaps = (
+            np.linalg.norm(base.bodies[h + np.array(others), :2] - humans[j], axis=1)
+            - base.humans_radius[j]
+            - base.limits.radius
+        )
+        return {"cause": cause, "near_neighbour": bool(gaps.min() < 1.0)}
+
+
+def causes(args: argparse.Namespace, command: str) -> None:
+    """Replay the first ``--cause-episodes`` episodes of the run order under each condition of
+    ``--conditions``, checking each replay reproduces its record, and tabulate `Causes`."""
+    import torch
+
+    from evoplan_gym.eval.multi import MultiPolicy, run_multi_episode
+
+    torch.set_num_threads(1)
+    conds = conditions(args.num_robots, args.policy, args.conditions)
+    first = next(iter(conds.values()))
+    ids = run_order(first, args.episodes)[: args.cause_episodes]
+    out: dict[str, Any] = {"command": command, "episodes": len(ids), "conditions": {}}
+    for label, condition in conds.items():
+        env = condition.make_env()
+        refs = {ref.episode_id: ref for ref in catalogue(env).episodes}
+        recorded = {
+            r["episode_id"]: r
+            for r in read_records(Path(args.runs) / f"multi_crowdnav_ppo_{label}.jsonl")
+        }
+        policy = MultiPolicy(condition.policy, env)
+        probe = Causes()
+        reproduced = 0
+        for episode_id in ids:
+            ref = refs[episode_id]
+            result = run_multi_episode(env, policy, ref, condition.seed + ref.index, probe)
+            if episode_id in recorded:
+                if result["metrics"] != recorded[episode_id]["metrics"]:
+                    raise RuntimeError(f"{label} {episode_id}: the replay differs from its record")
+                reproduced += 1
+        tally = Counter(end["cause"] for end in probe.ends)
+        near = Counter(end["cause"] for end in probe.ends if end["near_neighbour"])
+        out["conditions"][label] = {
+            "robots": len(ids) * args.num_robots,
+            "reproduced_records": reproduced,
+            "causes": {cause: tally[cause] for cause in CAUSES},
+            "near_neighbour": {cause: near[cause] for cause in CAUSES[:3]},
+        }
+        print(label, out["conditions"][label], flush=True)
+    lines = [
+        f"Made by `{command}` ({len(ids)} episodes, the first of the run order, so spread over "
+        f"the layouts; {args.num_robots} robots x {args.policy}, 20 humans; every replay "
+        "reproduced its record where one exists). Why robots did not reach their goal "
+        "(`benchmarks/multi_crowdnav.py::Causes`); in brackets, the human collisions where that "
+        "person was within 1 m of another robot.",
+        "",
+        "| run | " + " | ".join(CAUSES) + " |",
+        "|---|" + "---|" * len(CAUSES),
+    ]
+    for label, entry in out["conditions"].items():
+        cells = [
+            f"{entry['causes'][c]}" + (f" ({entry['near_neighbour'][c]})" if k < 3 else "")
+            for k, c in enumerate(CAUSES)
+        ]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    atomic_write(Path(args.out) / "multi_crowdnav_causes.json", json.dumps(out, indent=2) + "\n")
+    atomic_write(Path(args.out) / "multi_crowdnav_causes.md", "\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=200, help="paired episodes (default 200)")
@@ -413,6 +578,13 @@ def main() -> None:
     )
     parser.add_argument("--step-cost", action="store_true", help="measure the step cost only")
     parser.add_argument(
+        "--causes",
+        action="store_true",
+        help="replay the first --cause-episodes of the run order under --conditions and say "
+        "why robots did not reach their goals",
+    )
+    parser.add_argument("--cause-episodes", type=int, default=60)
+    parser.add_argument(
         "--table-only", action="store_true", help="rewrite the tables from the run files; run none"
     )
     parser.add_argument("--cost-episodes", type=int, default=20)
@@ -424,6 +596,8 @@ def main() -> None:
     command = " ".join(["python benchmarks/multi_crowdnav.py", *sys.argv[1:]])
     if args.step_cost:
         step_cost(args, command)
+    elif args.causes:
+        causes(args, command)
     elif args.table_only:
         result = table(Path(args.runs), command)
         atomic_write(Path(args.out) / "multi_crowdnav.json", json.dumps(result, indent=2) + "\n")

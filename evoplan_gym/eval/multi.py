@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import time
 import types
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, cast
@@ -50,11 +50,14 @@ __all__ = [
     "MULTI_OUTCOMES",
     "MULTI_RATES",
     "MultiCondition",
+    "MultiPolicy",
     "MultiRunResult",
+    "StepHook",
     "catalogue",
     "eval_command",
     "multi_deltas",
     "multi_summary",
+    "run_multi_episode",
     "run_multi_eval",
 ]
 
@@ -81,6 +84,8 @@ class MultiCondition:
     :param seed: base seed; an episode's seed is this plus its index in the split.
     :param cautious: the priority shield's ``cautious`` setting.
     :param rounds: the priority shield's decisions per robot each step.
+    :param reactive: the shields predict the humans reacting to the other robots (social
+        force) instead of at constant velocity.
     """
 
     num_robots: int = 4
@@ -93,6 +98,7 @@ class MultiCondition:
     seed: int = 0
     cautious: bool = False
     rounds: int = 1
+    reactive: bool = False
 
     def config(self) -> dict[str, Any]:
         return {"split": "val_unseen", **dict(self.env_config)}
@@ -116,6 +122,7 @@ class MultiCondition:
             order=self.order,
             cautious=self.cautious,
             rounds=self.rounds,
+            reactive=self.reactive,
         )
 
     def described(self) -> dict[str, Any]:
@@ -133,6 +140,8 @@ class MultiCondition:
                 shield["cautious"] = True
             if self.rounds != 1:
                 shield["rounds"] = self.rounds
+            if self.reactive:
+                shield["reactive"] = True
         return {
             "env_id": "multi_crowdnav_v0",
             "num_robots": self.num_robots,
@@ -217,8 +226,15 @@ class MultiPolicy:
         }
 
 
-def _run_episode(env: Any, policy: MultiPolicy, ref: EpisodeRef, seed: int) -> dict[str, Any]:
-    """Roll one episode out; the part of its record that the episode decides."""
+#: Called after every step with the env and what ``step`` returned (a benchmark's probe).
+StepHook = Callable[[Any, Mapping[str, bool], Mapping[str, bool], Mapping[str, Any]], None]
+
+
+def run_multi_episode(
+    env: Any, policy: MultiPolicy, ref: EpisodeRef, seed: int, on_step: StepHook | None = None
+) -> dict[str, Any]:
+    """Roll one episode out; the part of its record that the episode decides. ``on_step``
+    (env, terminations, truncations, infos) sees every step, changing nothing."""
     start = time.perf_counter()
     observations, _ = env.reset(seed=seed, options=ref.options)
     policy.reset()
@@ -229,6 +245,8 @@ def _run_episode(env: Any, policy: MultiPolicy, ref: EpisodeRef, seed: int) -> d
         live = {agent: observations[agent] for agent in env.agents}
         observations, _, terminations, truncations, infos = env.step(policy.act(live))
         steps += 1
+        if on_step is not None:
+            on_step(env, terminations, truncations, infos)
         for agent, info in infos.items():
             if "shield" in info:
                 shielded = True
@@ -320,7 +338,7 @@ def run_multi_eval(
                 condition=described,
                 condition_sha256=sha,
                 provenance=provenance,
-                result=_run_episode(env, policy, ref, seed),
+                result=run_multi_episode(env, policy, ref, seed),
             )
             writer.append(record)
             chosen.append(record)
@@ -381,8 +399,16 @@ def eval_command(args: Any) -> int:
     missing = [f"--{key}" for key in ("policy", "out") if getattr(args, key) is None]
     if missing:
         raise ValueError(f"{', '.join(missing)} required")
-    if (args.shield_mode is not None or args.order is not None) and args.shield is None:
-        raise ValueError("--shield-mode and --order set the shield: pass --shield F with them")
+    shield_flags = {
+        "--shield-mode": args.shield_mode is not None,
+        "--order": args.order is not None,
+        "--rounds": args.rounds is not None,
+        "--cautious": args.cautious,
+        "--reactive": args.reactive,
+    }
+    if args.shield is None and any(shield_flags.values()):
+        given = ", ".join(flag for flag, on in shield_flags.items() if on)
+        raise ValueError(f"{given} set the shield: pass --shield F with them")
     if args.shield_baseline is not None or args.formula is not None or args.alpha is not None:
         raise ValueError(
             "--env multi_crowdnav: --shield-baseline, --formula and --alpha are single-robot "
@@ -402,6 +428,9 @@ def eval_command(args: Any) -> int:
         order=args.order or "fixed",
         profile=args.profile or "default",
         seed=args.seed or 0,
+        cautious=args.cautious,
+        rounds=1 if args.rounds is None else args.rounds,
+        reactive=args.reactive,
     )
     result = run_multi_eval(condition, args.out, episodes=args.episodes, subset=args.subset)
     summary = multi_summary(result.records)
