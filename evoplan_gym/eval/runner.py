@@ -262,7 +262,11 @@ def _condition_record(
     """The condition as records carry it (the shield without its formula text: its hash)."""
     shield = None
     if condition.shield is not None:
-        shield = {k: v for k, v in dataclasses.asdict(condition.shield).items() if k != "formula"}
+        shield = {
+            k: v
+            for k, v in dataclasses.asdict(condition.shield).items()
+            if k != "formula" and not (k == "formula_scales" and v is None)
+        }
     return {
         "env_id": condition.env_id,
         "env_config": dict(condition.env_config),

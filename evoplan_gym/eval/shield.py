@@ -19,9 +19,13 @@ import gymnasium as gym
 from evoplan_gym.config import ConfigError, load_config
 from evoplan_gym.data import DATA_DIR
 from evoplan_gym.eval.records import file_sha256
-from evoplan_gym.formula_file import as_formula, formula_hash
+from evoplan_gym.formula_file import formula_hash
 from evoplan_gym.wrappers import ShieldConfig, ShieldWrapper, StopOnVetoWrapper
-from evoplan_gym.wrappers.shield import resolve_config_path, shield_config_path
+from evoplan_gym.wrappers.shield import (
+    formula_and_scales,
+    resolve_config_path,
+    shield_config_path,
+)
 
 __all__ = ["ShieldSpec", "shield_spec", "wrap_shield"]
 
@@ -39,6 +43,11 @@ class ShieldSpec:
         file's).
     :param imminence: the gate of ``profile`` (``None``: veto every predicted violation).
     :param alpha: the policy-prior weight (``None`` for ``stop``, which has no prior).
+    :param formula_scales: the ``# scales:`` header of a ``--formula`` file, which the shield
+        applies (the shield file's ``scales`` win per signal); ``None`` when the shield file's
+        own formula is used (its file's header applies, as it always did) and left out of the
+        records then. Runs made before a ``--formula`` file's header was read lack it, so they
+        do not resume into a scaled run.
     """
 
     kind: Literal["mpc", "stop"]
@@ -54,6 +63,7 @@ class ShieldSpec:
     alpha: float | None
     beam_width: int | None
     imminence: dict[str, float] | None
+    formula_scales: dict[str, float] | None = None
 
 
 def shield_spec(
@@ -81,7 +91,7 @@ def shield_spec(
             str(exc.args[0]), "profiles", "pass --profile with one of them", path
         ) from None
     source = formula if formula is not None else resolve_config_path(path, settings.formula)
-    parsed = as_formula(Path(source) if Path(source).is_file() else source)
+    parsed, header = formula_and_scales(source)  # a path, a shipped name or formula text
     if kind == "stop" and alpha is not None:
         raise ValueError("--alpha weighs the MPC substitute; --shield-baseline stop has none")
     return ShieldSpec(
@@ -98,6 +108,7 @@ def shield_spec(
         alpha=None if kind == "stop" else (settings.alpha if alpha is None else float(alpha)),
         beam_width=None if kind == "stop" else settings.beam_width,
         imminence=gate,
+        formula_scales={k: float(v) for k, v in header.items()} if formula is not None else None,
     )
 
 
@@ -114,7 +125,10 @@ def _shipped_name(source: str, kind: str, suffix: str) -> str:
 
 def wrap_shield(env: gym.Env[Any, Any], spec: ShieldSpec) -> ShieldWrapper[Any]:
     """``env`` under the shield ``spec`` describes (the config file plus its overrides)."""
-    overrides: dict[str, Any] = {"formula": spec.formula} if spec.formula_override else {}
+    overrides: dict[str, Any] = {}
+    if spec.formula_override:
+        own = load_config(shield_config_path(spec.config), ShieldConfig).scales
+        overrides = {"formula": spec.formula, "scales": {**(spec.formula_scales or {}), **own}}
     if spec.kind == "stop":
         return StopOnVetoWrapper.from_config(env, spec.config, profile=spec.profile, **overrides)
     return ShieldWrapper.from_config(

@@ -102,6 +102,7 @@ __all__ = [
     "ShieldWrapper",
     "StopOnVetoWrapper",
     "Substitute",
+    "formula_and_scales",
     "prior_bonus",
     "read_margin",
     "rescale",
@@ -341,10 +342,14 @@ def _action_index(action: object, space: gym.spaces.Discrete) -> int:
     return index
 
 
-def _formula_and_scales(
+def formula_and_scales(
     spec: Formula | str | os.PathLike[str],
 ) -> tuple[Formula, dict[str, str]]:
-    """The formula, and the ``# scales:`` header of its file (text ``name=value`` pairs)."""
+    """The formula ``spec`` names (see :func:`~evoplan_gym.formula_file.as_formula`), and the
+    ``# scales:`` header of its file, a shipped formula's too (text ``name=value`` pairs;
+    empty for a formula given as text)."""
+    if isinstance(spec, str) and is_name(spec.strip()):
+        spec = shipped_path("formulas", spec.strip())
     if isinstance(spec, os.PathLike) or (
         isinstance(spec, str) and (spec.strip().endswith(".stl") or os.path.isfile(spec.strip()))
     ):
@@ -546,7 +551,7 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
                 f"ShieldWrapper: env.action_space is {space!r}; the shield supports only "
                 "gymnasium.spaces.Discrete (continuous actions are out of scope for now)"
             )
-        self.formula, header_scales = _formula_and_scales(formula)
+        self.formula, header_scales = formula_and_scales(formula)
         available = tuple(self.predictor.signal_names)
         self.formula.require_signals(
             available, where=f"the signal_names of {type(self.predictor).__name__}"
