@@ -66,7 +66,7 @@ import math
 import numbers
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, ClassVar, Literal, SupportsFloat, TypeVar
 
@@ -213,8 +213,9 @@ class ShieldDecision:
     fault: str | None = None
 
     def as_info(self) -> dict[str, Any]:
-        """A plain dict for ``info["shield"]``."""
-        return asdict(self)
+        """A plain dict for ``info["shield"]``: shallow, since every field is immutable
+        (``dataclasses.asdict`` deep-copies each float of ``clause_rho``, every step)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 class ShieldFault(RuntimeError):
@@ -1039,6 +1040,8 @@ def _lexicographic_argmax(keys: list[_FloatArray]) -> int:
     """The first index maximising ``keys[0]``, ties broken by ``keys[1]``, and so on."""
     candidates = np.arange(len(keys[0]))
     for key in keys:
+        if len(candidates) == 1:
+            break  # the later keys only break ties
         values = key[candidates]
         candidates = candidates[values == values.max()]
     return int(candidates[0])
