@@ -7,6 +7,7 @@ inside the handlers, so ``evoplan --help`` stays fast.
 from __future__ import annotations
 
 import argparse
+import shlex
 from pathlib import Path
 from typing import Any
 
@@ -119,7 +120,7 @@ def _compare(args: argparse.Namespace) -> int:
     table = compare_runs(runs)
     labels = [] if args.labels is None else ["--labels", *args.labels]
     paper = ["--paper"] if args.paper else []
-    table["command"] = " ".join(["evoplan compare", *map(str, args.runs), *labels, *paper])
+    table["command"] = "evoplan compare " + shlex.join([*map(str, args.runs), *labels, *paper])
     quoted = paper_markdown(table["env_id"]) if args.paper else ""
     if args.paper:
         table["paper"] = paper_rows(table["env_id"])
@@ -147,7 +148,7 @@ def _leaderboard(args: argparse.Namespace) -> int:
         return EXIT_OK
     if not args.runs or args.out is None:
         raise ValueError("give RUN files or folders and --out DIR (or --check FILE)")
-    command = " ".join(["evoplan leaderboard", *map(str, args.runs), "--out", str(args.out)])
+    command = "evoplan leaderboard " + shlex.join([*map(str, args.runs), "--out", str(args.out)])
     result = build_leaderboard(args.runs, args.out, command=command)
     for board in result["boards"]:
         print(f"{board['env_id']}: {len(board['rows'])} runs on {board['episodes']} episodes")

@@ -109,6 +109,10 @@ class CrowdNavConfig:
     num_humans: int | None = None  # None: the episode's own humans; else 0–50, seeded edit
     inattentive_fraction: float | None = None  # None: the scripts' flags; else redrawn, 0–1
     human_motion: Literal["social_force", "static"] = "social_force"  # "static": humans hold still
+    # how predict_signals moves the humans: on at constant velocity, or by the crowd's own social
+    # force (their routes, their reaction to the robot held at constant velocity; a model of
+    # the simulated crowd, so an upper reference for a learned or constant-velocity predictor)
+    human_prediction: Literal["constant_velocity", "social_force"] = "constant_velocity"
     max_episode_steps: int = 500  # truncation (125 s of simulated time at 0.25 s a step)
     goal_radius: float = 0.5  # m, success when the robot's centre is this close to the goal
     goal_distance_scale: float = 20.0  # m, normalisation of the goal distance observation
@@ -199,6 +203,35 @@ def make_space(
         bodies.append(body)
         discs.append(disc)
     return space, bodies, discs
+
+
+def crowd_future(
+    crowd: Crowd,
+    humans: np.ndarray,
+    robots_pos: np.ndarray,
+    robots_vel: np.ndarray,
+    robot_radius: float,
+    waiting_until_s: np.ndarray,
+    elapsed_steps: int,
+    step_s: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The humans' positions and velocities (K, H, 2) after each of K steps of ``crowd``'s social
+    force, as a step of the env sets them (pymunk's contacts left out), from ``humans`` (H, 4:
+    position, velocity) with the robots at ``robots_pos`` / ``robots_vel`` (K, R, 2) at each
+    step's start; a timed crosser stands until its ``waiting_until_s``. ``crowd`` is not changed.
+    The one crowd forecast every CrowdNav-built env's predictions read."""
+    k, h = len(robots_pos), len(humans)
+    crowd = crowd.forecast()
+    pos, vel = humans[:, :2].copy(), humans[:, 2:].copy()
+    out_pos, out_vel = np.empty((k, h, 2)), np.empty((k, h, 2))
+    for t in range(k):
+        vel = crowd.desired_velocities(
+            pos, vel, robots_pos[t], robots_vel[t], robot_radius, dt=step_s
+        )
+        vel[waiting_until_s > (elapsed_steps + t) * step_s] = 0.0
+        pos = pos + step_s * vel
+        out_pos[t], out_vel[t] = pos, vel
+    return out_pos, out_vel
 
 
 def rollout_signals(
@@ -678,8 +711,23 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         """
         roll = self.predict_robot(actions)
         k = roll["x"].shape[1]
-        humans = self.bodies[:-1]
-        times = np.arange(1, k + 1) * self.limits.step_s
+        humans, step_s = self.bodies[:-1], self.limits.step_s
+        cfg = self.config
+        if cfg.human_prediction == "social_force" and cfg.human_motion == "social_force":
+            robot = self.bodies[-1]
+            ticks = np.arange(k)[:, None, None] * step_s
+            future, future_vel = crowd_future(
+                self.crowd,
+                humans,
+                robot[None, None, :2] + ticks * robot[None, None, 2:],  # at constant velocity
+                np.broadcast_to(robot[None, None, 2:], (k, 1, 2)),
+                self.limits.radius,
+                self._start_delay_s,
+                self.steps,
+                step_s,
+            )
+            return self.signals_along(roll, future, future_vel)
+        times = np.arange(1, k + 1) * step_s
         future = humans[None, :, :2] + times[:, None, None] * humans[None, :, 2:]  # (K, H, 2)
         return self.signals_along(roll, future, np.broadcast_to(humans[:, 2:], future.shape))
 

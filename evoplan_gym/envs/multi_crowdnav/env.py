@@ -60,6 +60,7 @@ from evoplan_gym.envs.crowdnav.env import (
     CrowdNavConfig,
     _distance_field,
     _resized_humans,
+    crowd_future,
     dict_observation,
     make_crowd,
     make_space,
@@ -726,28 +727,31 @@ class MultiCrowdNavEnv(_pettingzoo.ParallelEnv):  # type: ignore[name-defined]
         social force (as :meth:`step` sets it; pymunk's contacts left out), with robot ``i`` at
         constant velocity and the other running robots at ``others_pos``/``others_vel``
         (K, R, 2, after each step)."""
-        h, k, step_s = self._h, len(others_pos), self.limits.step_s
-        crowd = self.crowd.forecast()
+        k, step_s = len(others_pos), self.limits.step_s
         own = self.bodies[self._h + i]
         others = self.bodies[self._h + self._others(i)]
-        robots_pos = np.concatenate([others[None, :, :2], others_pos[:-1]])  # at each step's start
-        robots_vel = np.concatenate([others[None, :, 2:], others_vel[:-1]])
-        pos, vel = self.bodies[:h, :2].copy(), self.bodies[:h, 2:].copy()
-        out_pos, out_vel = np.empty((k, h, 2)), np.empty((k, h, 2))
-        for t in range(k):
-            here = own[:2] + t * step_s * own[2:]
-            vel = crowd.desired_velocities(
-                pos,
-                vel,
-                np.concatenate([here[None], robots_pos[t]]),
-                np.concatenate([own[None, 2:], robots_vel[t]]),
-                self.limits.radius,
-                dt=step_s,
-            )
-            vel[self._start_delay_s > (self.steps + t) * step_s] = 0.0
-            pos = pos + step_s * vel
-            out_pos[t], out_vel[t] = pos, vel
-        return out_pos, out_vel
+        ticks = np.arange(k)[:, None] * step_s
+        own_pos = own[None, :2] + ticks * own[None, 2:]  # robot i at constant velocity
+        robots_pos = np.concatenate(  # at each step's start, robot i first
+            [own_pos[:, None], np.concatenate([others[None, :, :2], others_pos[:-1]])], axis=1
+        )
+        robots_vel = np.concatenate(
+            [
+                np.broadcast_to(own[None, None, 2:], (k, 1, 2)),
+                np.concatenate([others[None, :, 2:], others_vel[:-1]]),
+            ],
+            axis=1,
+        )
+        return crowd_future(
+            self.crowd,
+            self.bodies[: self._h],
+            robots_pos,
+            robots_vel,
+            self.limits.radius,
+            self._start_delay_s,
+            self.steps,
+            step_s,
+        )
 
     def _others_future(
         self, i: int, k: int, plans: Mapping[str, Sequence[int]]

@@ -132,6 +132,33 @@ def test_frozen_humans_one_step_prediction_equals_the_stepped_env() -> None:
     assert checked >= 10
 
 
+def test_social_force_prediction_follows_the_crowd_the_env_then_steps() -> None:
+    """``human_prediction="social_force"``: with the robot at rest, the predicted clearances over
+    K steps are the stepped world's to 1 mm (pymunk's contacts between humans aside), where
+    constant velocity is off by decimetres; predicting changes nothing of the env, the walkers'
+    route progress included."""
+    worst_constant = 0.0
+    for seed in range(4):
+        env = make(num_humans=20, split="val_unseen", human_prediction="social_force")
+        plain = make(num_humans=20, split="val_unseen")
+        for e in (env, plain):
+            e.reset(seed=seed)
+            for _ in range(12):  # the crowd gets going; the robot stays at rest
+                e.step(int(Action.STOP))
+        bodies, targets = env.bodies.copy(), env.crowd.targets
+        legs = env.crowd.legs_completed.copy()
+        still = np.zeros((1, 5), np.int64)
+        predicted = env.predict_signals(still)
+        constant = plain.predict_signals(still)
+        assert (env.bodies == bodies).all() and (env.crowd.targets == targets).all()
+        assert (env.crowd.legs_completed == legs).all()
+        for k in range(5):
+            measured = env.step(int(Action.STOP))[4]["signals"]["ped_clearance"]
+            assert predicted["ped_clearance"][0, k] == pytest.approx(measured, abs=1e-3)
+            worst_constant = max(worst_constant, abs(constant["ped_clearance"][0, k] - measured))
+    assert worst_constant > 0.1
+
+
 def test_predicted_poses_slide_along_walls_as_the_physics_does() -> None:
     # Forward-biased plans with no humans run into walls again and again; each executed K-step
     # plan must land where the physics puts the robot, contacts included (single-wall contacts:
