@@ -4,7 +4,11 @@ Wrappers in this module (the paper's appendix "Shield mechanism"):
 
 - :class:`ShieldWrapper`: on veto, substitute the action that maximises predicted robustness
   plus an optional policy prior (``alpha``), by single-step MPC or by a beam search over action
-  sequences (``beam_width``).
+  sequences (``beam_width``). The prior ranks the certified candidates only: it keeps a stateful
+  policy on its own track among safe choices, but never trades a predicted violation for the
+  policy's preference (with the paper's unbounded trade, a scaled formula's small robustness
+  gaps lost to ``-4.6 alpha`` and α = 0.05 executed the vetoed action: PPO's agent-initiated
+  CT cut fell from 64% to 18% on val_unseen_120).
 - :class:`StopOnVetoWrapper`: the same veto, but always substitute the env's ``safe_action``; the
   baseline every figure reports beside the MPC shield, so its benefit over merely stopping shows.
 
@@ -233,7 +237,8 @@ class ShieldConfig:
 
     :param formula: an ``.stl`` path (relative to the config file) or formula text.
     :param horizon: K, the predicted steps per candidate.
-    :param alpha: weight of the policy prior (0: pure robustness argmax).
+    :param alpha: weight of the policy prior among certified candidates (0: pure robustness
+        argmax).
     :param epsilon: floor of ``pi(b)`` inside the log.
     :param beam_width: ``null``: single-step MPC; B: beam search over K-step sequences.
     :param decision: ``clause`` (clause-aware, the default) or ``min`` (the paper's rule);
@@ -470,14 +475,16 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
     docstring). The proposed action is vetoed when its robustness over those clauses, less
     ``margin``, is negative and, with an ``imminence`` gate, some gate signal's predicted
     minimum falls below its threshold. The substitute maximises
-    ``rho_b + alpha * log(max(epsilon, pi(b)))``, or, with ``beam_width``, the first action of
-    the best sequence found by a beam search.
+    ``rho_b + alpha * log(max(epsilon, pi(b)))`` over the certified candidates (``rho_b`` over
+    all when none is), or, with ``beam_width``, the first action of the best sequence found by
+    a beam search.
 
     :param env: a Discrete-action env implementing the SignalPredictor protocol (possibly
         wrapped; found with :func:`~evoplan_gym.predictor.find_signal_predictor`).
     :param formula: a :class:`~evoplan_gym.stl.Formula`, its text, or an ``.stl`` file path.
     :param horizon: K, the predicted steps per candidate.
-    :param alpha: weight of the policy prior (0: pure robustness argmax).
+    :param alpha: weight of the policy prior among certified candidates (0: pure robustness
+        argmax).
     :param epsilon: floor of ``pi(b)`` inside the log, bounding the prior's penalty.
     :param imminence: gate signal -> threshold (e.g. ``{"min_clearance": 0.3}``, in the
         signal's units); ``None`` vetoes every predicted violation. Gate profiles per env are
@@ -959,10 +966,11 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
             per_clause = np.concatenate([per_clause, beam_clauses], axis=1)
         rho, keys = self._keys(per_clause, view)
         keys += _leximin(per_clause, view)
-        if self.alpha > 0:
+        certified = rho >= 0
+        if self.alpha > 0 and certified.any():  # the prior ranks certified plans only
             prior = prior_bonus(self._probabilities(proposed), self.alpha, self.epsilon)
             keys[0] = keys[0] + prior[plans[:, 0] - int(self._space.start)]
-        certified = rho >= 0
+            keys = [certified.astype(np.float64), *keys]
         if self.substitute == "nearest" and certified.any():
             distance = np.abs(plans[:, 0] - self._actions[proposed]).astype(np.float64)
             keys = [certified.astype(np.float64), -distance, *keys]

@@ -239,36 +239,61 @@ def test_a_robustness_margin_beyond_the_prior_bound_always_wins(
 
 
 @given(
-    shared=st.floats(-3.0, -0.01),
-    worse=st.floats(-6.0, -3.01),
+    shared=st.floats(0.0, 3.0),
+    worse=st.floats(-6.0, -0.01),
     favourite=st.integers(1, 3),
     noise=st.lists(st.floats(0.0, 0.2), min_size=4, max_size=4),
 )
 def test_a_large_alpha_makes_the_policys_action_win_among_equal_rho(
     shared: float, worse: float, favourite: int, noise: list[float]
 ) -> None:
-    table = [worse, shared, shared, shared]  # actions 1..3 tie on rho; 0 is worse
+    table = [worse, shared, shared, shared]  # actions 1..3 are certified and tie; 0 is vetoed
     probabilities = np.array(noise)
     probabilities[favourite] = 0.9
     env = ShieldWrapper(TableEnv(table), "G(s >= 0)", alpha=100.0)
     env.reset(seed=0)
     env.set_action_probabilities(probabilities)
-    decision = env.decide(favourite)
+    decision = env.decide(0)
     assert decision.vetoed and decision.executed == favourite
     plain = ShieldWrapper(TableEnv(table), "G(s >= 0)")  # alpha = 0: the first of the ties
     plain.reset(seed=0)
-    assert plain.decide(favourite).executed == 1
+    assert plain.decide(0).executed == 1
+
+
+@given(
+    table=st.lists(st.floats(-5.0, 5.0), min_size=2, max_size=6),
+    alpha=st.floats(0.01, 100.0),
+    data=st.data(),
+)
+def test_the_prior_ranks_certified_plans_only(
+    table: list[float], alpha: float, data: st.DataObject
+) -> None:
+    """However strongly the policy prefers it, the prior never puts a plan predicted to
+    violate over a certified one; with none certified it does not weigh in (least violating)."""
+    n = len(table)
+    probabilities = data.draw(st.lists(st.floats(0.0, 1.0), min_size=n, max_size=n))
+    proposed = data.draw(st.integers(0, n - 1))
+    env = ShieldWrapper(TableEnv(table), "G(s >= 0)", alpha=alpha)
+    env.reset(seed=0)
+    env.set_action_probabilities(probabilities)
+    decision = env.decide(proposed)
+    if not decision.vetoed:
+        return
+    if max(table) >= 0:
+        assert table[decision.executed] >= 0
+    else:
+        assert decision.executed == int(np.argmax(table))
 
 
 def test_a_policy_without_probabilities_counts_as_one_hot() -> None:
-    env = ShieldWrapper(TableEnv([-2.0, -1.0, -1.0]), "G(s >= 0)", alpha=1.0)
+    env = ShieldWrapper(TableEnv([-2.0, 1.0, 1.0]), "G(s >= 0)", alpha=1.0)
     env.reset(seed=0)
-    assert env.decide(2).executed == 2  # ties on rho; the proposed action's prior is 1
+    assert env.decide(0).executed == 1  # ties on rho; the vetoed proposal's prior weighs nothing
     prior = ShieldWrapper(
-        TableEnv([-2.0, -1.0, -1.0]), "G(s >= 0)", alpha=1.0, prior=lambda obs: [0, 1, 0]
+        TableEnv([-2.0, 1.0, 1.0]), "G(s >= 0)", alpha=1.0, prior=lambda obs: [0, 0, 1]
     )
     prior.reset(seed=0)
-    assert prior.decide(2).executed == 1
+    assert prior.decide(0).executed == 2
 
 
 @settings(max_examples=60)
