@@ -43,6 +43,9 @@ For a Factory-v0 mission (:class:`~evoplan_gym.envs.factory.env.FactoryEnv`):
    substitutes put more than ``off_route_m`` off its route, or that has stopped making way, is
    grounded again from where the robot is (``reroute``, no failure fact, at most
    ``max_reroutes`` times); a turn on the spot the shield vetoes is tried the other way round.
+   A pick or drop is done when the env reports the box picked or delivered: a way back to the
+   waypoint that the shield's substitutes push off route, that stops making way or runs out of
+   steps is cut short there (the next move starts from where the robot is), not failed.
 
 Every decision is a JSON line in the decision log (``log_path``): plans, dispatches with their
 ρ, rejections and aborts with their failure facts (and whether a passing walker caused them),
@@ -697,7 +700,15 @@ class ExecutionLoop:
         failed, the failure facts. A move whose robot ends up more than ``off_route_m`` from
         its route (the shield substituted another action for a turn) or has not moved
         ``stuck_m`` in ``stuck_s`` (pressed against a shelf end) is ``off-route``: grounded
-        again from where the robot is, up to ``max_reroutes`` times, then failed."""
+        again from where the robot is, up to ``max_reroutes`` times, then failed.
+
+        A pick or drop is done once the env reports its effect (:meth:`_effect_done`): its
+        way back to the waypoint is only where the next move would start, and moves are
+        grounded from wherever the robot is. So when the way back is pushed off route, stops
+        making way or runs out of steps (a walker following the robot out of the station,
+        the shield driving it on), the step is committed there; judged by the whole motion,
+        the box would be in the robot while the plan still had it at the station, and every
+        later pick would fail at a spot the robot reaches."""
         env, config = self.env, self.config
         budget = 2 * len(motion.actions) + 40
         taken = 0
@@ -711,6 +722,7 @@ class ExecutionLoop:
         held = 0
         carrying = env.carrying
         on_move = step.action == "move"  # giving way and unshielded brakes: on moves only
+        effect = False  # a pick or drop the env has reported: only its way back is left
         for leg in motion.legs:
             dwelt = 0
             while self.ended is None:
@@ -750,7 +762,8 @@ class ExecutionLoop:
                     held = 0
                 self._step(action, brake=brake and on_move)
                 taken += 1
-                if reroute and self.ended is None:
+                effect = effect or (not on_move and self._effect_done(step, carrying))
+                if (reroute or effect) and self.ended is None:
                     here = env.robot_position()
                     trail.append((float(here[0]), float(here[1])))
                     off = float(np.min(np.hypot(*(leg.route - here).T))) > config.off_route_m
@@ -758,15 +771,28 @@ class ExecutionLoop:
                         config.stuck_m
                     )
                     if off or stuck:
+                        if effect:
+                            return self._way_back_cut(step, "off route" if off else "stuck")
                         return "off-route", []
                 if taken > budget:
+                    if effect:
+                        return self._way_back_cut(step, "step budget")
                     return "failed", self._failure_facts(step)
         if self.ended is not None:  # docking ended the episode: the last move is done
             return ("done" if self.env.mission_done else "failed"), []
-        if step.action == "pick" and env.carrying == carrying:
+        if not on_move and not self._effect_done(step, carrying):
             return "failed", self._failure_facts(step)
-        if step.action == "drop" and env.carrying is not None:
-            return "failed", self._failure_facts(step)
+        return "done", []
+
+    def _effect_done(self, step: PlanStep, carrying: str | None) -> bool:
+        """Whether the env has done the pick or drop ``step`` (``carrying``: the load before)."""
+        if step.action == "pick":
+            return carrying is None and self.env.carrying == step.args[1]
+        return carrying == step.args[1] and self.env.carrying is None
+
+    def _way_back_cut(self, step: PlanStep, why: str) -> tuple[Literal["done"], list[str]]:
+        """A pick or drop done whose way back to the waypoint was cut short (``why``)."""
+        self._record("way_back_cut", action=str(step), reason=why)
         return "done", []
 
     def _give_way(self, action: int) -> int:

@@ -109,6 +109,28 @@ def test_a_mission_with_no_admissible_plan_ends_with_the_proof(tmp_path):
     assert report.executed == [] and report.sim_time_s == 0.0
 
 
+def test_a_pick_whose_way_back_a_walker_cuts_short_is_committed(tmp_path):
+    """A walker coming along the north wall as the robot picks (inattentive: it keeps its line)
+    makes the shield drive the robot on along the wall instead of turning back into the aisle
+    (M2 seed 1's failure at 13 pedestrians). The box is in the robot: the pick is committed
+    where the way back was cut, and the next move starts from there. Judged by the whole
+    motion, the pick failed while the env held the box, and every later approach to the station
+    "failed" (no-safe-approach, waits doubling) until the mission's time limit."""
+    walker = HumanScript("walking", (20.0, 34.6), ((1.0, 34.6),), 0.9, False, -1, 0.25, 49.0)
+    env = FactoryEnv({"mission": "M1"})
+    log_path = tmp_path / "decisions.jsonl"
+    report = ExecutionLoop(env, LoopConfig(), log_path=log_path).run(
+        0, options={"workers": (walker,)}
+    )
+    log = [json.loads(line) for line in log_path.read_text().splitlines()]
+    cut = [e for e in log if e["event"] == "way_back_cut"]
+    assert report.success and report.failure_facts == []
+    assert [e["action"] for e in cut] == ["(pick robot1 box1 pick2 n2)"]  # the scenario bites
+    assert report.executed.count("(pick robot1 box1 pick2 n2)") == 1
+    task, state = replay(w.mission_path("M1"), report.executed)
+    assert task.is_goal(state)
+
+
 def test_failure_facts_expire_sooner_when_only_a_passing_walker_caused_them():
     """The documented expiry rule: ``passing_ttl_s`` for a walker's fact, ``fact_ttl_s`` for a
     standing blockage, each doubled every time the same fact comes back."""
