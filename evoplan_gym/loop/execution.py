@@ -720,7 +720,6 @@ class ExecutionLoop:
             taken += 1
         hold_steps = round(self.config.monitor_hold_s / env.limits.step_s)
         held = 0
-        carrying = env.carrying
         on_move = step.action == "move"  # giving way and unshielded brakes: on moves only
         effect = False  # a pick or drop the env has reported: only its way back is left
         for leg in motion.legs:
@@ -762,7 +761,7 @@ class ExecutionLoop:
                     held = 0
                 self._step(action, brake=brake and on_move)
                 taken += 1
-                effect = effect or (not on_move and self._effect_done(step, carrying))
+                effect = effect or (not on_move and self._effect_done(step))
                 if (reroute or effect) and self.ended is None:
                     here = env.robot_position()
                     trail.append((float(here[0]), float(here[1])))
@@ -780,15 +779,18 @@ class ExecutionLoop:
                     return "failed", self._failure_facts(step)
         if self.ended is not None:  # docking ended the episode: the last move is done
             return ("done" if self.env.mission_done else "failed"), []
-        if not on_move and not self._effect_done(step, carrying):
+        if not on_move and not self._effect_done(step):
             return "failed", self._failure_facts(step)
         return "done", []
 
-    def _effect_done(self, step: PlanStep, carrying: str | None) -> bool:
-        """Whether the env has done the pick or drop ``step`` (``carrying``: the load before)."""
-        if step.action == "pick":
-            return carrying is None and self.env.carrying == step.args[1]
-        return carrying == step.args[1] and self.env.carrying is None
+    def _effect_done(self, step: PlanStep) -> bool:
+        """Whether the env holds what the pick or drop ``step`` brings about: its box in the
+        robot, or delivered. Whenever the env did it: a robot stopping within reach of the
+        station during the wait before the approach (the shield may turn waiting into
+        driving on) picks the box there."""
+        return self.env.boxes.get(step.args[1]) == (
+            "robot" if step.action == "pick" else "delivered"
+        )
 
     def _way_back_cut(self, step: PlanStep, why: str) -> tuple[Literal["done"], list[str]]:
         """A pick or drop done whose way back to the waypoint was cut short (``why``)."""
