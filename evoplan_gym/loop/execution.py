@@ -46,10 +46,14 @@ For a Factory-v0 mission (:class:`~evoplan_gym.envs.factory.env.FactoryEnv`):
    A pick or drop is done when the env reports the box picked or delivered: a way back to the
    waypoint that the shield's substitutes push off route, that stops making way or runs out of
    steps is cut short there (the next move starts from where the robot is), not failed.
+   A robot that has stood still for ``make_room_s`` with someone inside its personal zone who
+   is not moving away (a worker waiting for the robot while it waits for them) makes room:
+   it steps aside through the shield to free space out of their way, and a move is grounded
+   again from there.
 
 Every decision is a JSON line in the decision log (``log_path``): plans, dispatches with their
 ρ, rejections and aborts with their failure facts (and whether a passing walker caused them),
-waits, expiries, reroutes, monitor holds and the final report.
+waits, expiries, reroutes, monitor holds, room made and the final report.
 
 The default formula is the hand-written pedestrian clearance formula
 ``configs/formulas/crowdnav_pedestrian.stl`` (clearance ≥ 0.4 m, front clearance ≥ 0.6 m, time
@@ -140,6 +144,10 @@ class LoopConfig:
     max_reroutes: int = 3  # groundings again of one action before it fails
     brake_margin: float = 0.3  # ρ now below which a move the shield refuses brakes to a stop
     follow_gap_m: float = 1.3  # m kept from someone walking the same way (personal zone 1.2)
+    personal_zone_m: float = 1.2  # m, Hall's personal zone: the room a stalled robot makes
+    # s a robot standing still waits with someone inside its personal zone not moving away
+    # before it makes room for them (0: never)
+    make_room_s: float = 3.0
     planner_time_limit_s: float = 10.0
     # plans as short as the planner's first that are weighed by their predicted trace's STL
     # score (the one with the most slack is taken; 0: the first plan as it comes)
@@ -157,14 +165,15 @@ class LoopConfig:
             "stuck_m",
             "stuck_s",
             "follow_gap_m",
+            "personal_zone_m",
         ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"LoopConfig.{name} must be > 0, got {getattr(self, name)}")
         counts = (self.max_replans, self.max_reroutes, self.slack_alternatives)
-        if min(self.max_wait_s, self.monitor_hold_s, *counts) < 0:
+        if min(self.max_wait_s, self.monitor_hold_s, self.make_room_s, *counts) < 0:
             raise ValueError(
-                "LoopConfig: max_wait_s, monitor_hold_s, max_replans, max_reroutes and "
-                "slack_alternatives must be >= 0"
+                "LoopConfig: max_wait_s, monitor_hold_s, make_room_s, max_replans, "
+                "max_reroutes and slack_alternatives must be >= 0"
             )
 
 
@@ -292,6 +301,7 @@ class ExecutionLoop:
         self.ended: tuple[bool, str] | None = None  # (terminated by the env, why) once over
         self._escape: int | None = None  # the turn that replaces a vetoed one (_escape_turn)
         self._vetoed: int | None = None  # the action the shield vetoed on the latest step
+        self._near: list[tuple[float, float, float, float]] = []  # per tick: _nearest()
         remaining: list[PlanStep] = []
         reason = ""
         try:
@@ -666,6 +676,8 @@ class ExecutionLoop:
         vetoed = bool(info["shield"]["vetoed"]) if "shield" in info else False
         self._rho_before = self._tick_rho()
         self._latest = info["signals"]
+        self._near.append(self._nearest())
+        del self._near[: -round(self.config.make_room_s / self.env.limits.step_s) - 1]
         if "collision_cause" in info:
             self._record("collision", cause=info["collision_cause"])
         self.measured_rho = min(self.measured_rho, self._tick_rho())
@@ -691,7 +703,102 @@ class ExecutionLoop:
 
     def _hold_until(self, until: float) -> None:
         while self.now < until and self.ended is None and self.now < self.config.max_time_s:
-            self._step(int(Action.STOP))
+            if not self._make_room("wait"):
+                self._step(int(Action.STOP))
+
+    def _nearest(self) -> tuple[float, float, float, float]:
+        """The measured clearance to the nearest person, the robot's x and y, and that person's
+        speed (0 with nobody on the floor)."""
+        here = self.env.robot_position()
+        people, velocities = self.env.human_states()
+        speed = 0.0
+        if len(people):
+            nearest = int(np.argmin(np.hypot(*(people - here).T) - self.env.humans_radius))
+            speed = float(np.hypot(*velocities[nearest]))
+        clearance = float(self._latest["ped_clearance"])
+        return clearance, float(here[0]), float(here[1]), speed
+
+    def _stalled(self) -> bool:
+        """Whether the robot and the nearest person have both stood still (slower than
+        ``STANDING_SPEED`` on average) for ``make_room_s``, that person inside the robot's
+        personal zone all along: not passing, not moving away.
+
+        A worker walking along a wall or into a station finds the stopped robot in the way and
+        waits for it, while the robot, held by the formula or waiting for its way to clear,
+        waits for the worker: both can stand there for the whole wait (25-30 s at 0.4-0.8 m
+        in M4 seed 0 and M5 seed 8 at 9-15 pedestrians)."""
+        window = round(self.config.make_room_s / self.env.limits.step_s)
+        if not self.config.make_room_s or len(self._near) <= window:
+            return False
+        moved = math.dist(self._near[0][1:3], self._near[-1][1:3])
+        return (
+            all(tick[0] < self.config.personal_zone_m for tick in self._near)
+            and moved < STANDING_SPEED * self.config.make_room_s
+            and float(np.mean([tick[3] for tick in self._near])) < STANDING_SPEED
+        )
+
+    def _make_room(self, during: str) -> bool:
+        """When :meth:`_stalled`, drive (through the shield) to a free spot within 2 m that puts
+        the most clearance, up to the personal zone, between the robot and the people, never
+        passing closer to anyone than the robot is now; of those, the one most out of the way
+        of the nearest person (aside from the line from them through the robot: they were
+        coming that way), then the nearest. Whether it moved.
+
+        Stepping aside breaks the wait: the worker walks on, and the action in hand is grounded
+        again from the new spot (a move) or tracked on (a pick or drop); backing off along
+        their line would keep the robot in their way."""
+        if not self._stalled():
+            return False
+        self._near = []
+        env, zone = self.env, self.config.personal_zone_m
+        people, _ = env.human_states()
+        here = env.robot_position()
+
+        def clearance(points: np.ndarray) -> np.ndarray:
+            gaps = np.hypot(*(points[:, None, :] - people[None, :, :]).transpose(2, 0, 1))
+            return np.min(gaps - env.humans_radius - env.limits.radius, axis=1)
+
+        now = float(clearance(here[None])[0])
+        nearest = people[int(np.argmin(np.hypot(*(people - here).T) - env.humans_radius))]
+        way = (here - nearest) / max(float(np.hypot(*(here - nearest))), 1e-9)
+        best: tuple[float, float, float, np.ndarray] | None = None
+        for reach in (0.5, 1.0, 1.5, 2.0):
+            for angle in np.linspace(0.0, 2.0 * math.pi, 16, endpoint=False):
+                target = here + reach * np.array([math.cos(angle), math.sin(angle)])
+                path = here + np.linspace(0.1, 1.0, 10)[:, None] * (target - here)
+                if not bool(np.all(navgrid().is_free(path))):
+                    continue
+                along = clearance(path)
+                if float(np.min(along)) < min(now, self.floor):
+                    continue
+                offset = target - nearest
+                aside = min(abs(float(offset[0] * way[1] - offset[1] * way[0])), zone)
+                key = (min(float(along[-1]), zone), aside, -reach)
+                if best is None or key > best[:3]:
+                    best = (*key, target)
+        if best is None or best[0] <= now + 0.1:
+            return False
+        goal, reach = best[3], -best[2]
+        route = np.stack([here, goal])
+        self._record(
+            "make_room",
+            during=during,
+            clearance=round(now, 3),
+            to=[round(float(v), 2) for v in goal],
+            expected=round(best[0], 3),
+        )
+        budget = round((reach / env.limits.cruise_speed + 4.0) / env.limits.step_s)
+        for _ in range(budget):
+            if self.ended is not None:
+                break
+            x, y, yaw, speed = (
+                float(v[0]) for v in (env.state.x, env.state.y, env.state.yaw, env.state.speed)
+            )
+            if speed < 0.05 and math.dist((x, y), goal) <= 0.3:
+                break
+            self._step(track_action(env.limits, (x, y, yaw, speed), route, stop=True))
+        self._near = []
+        return True
 
     def _execute(
         self, step: PlanStep, motion: MotionPlan, rerouted: int = 0
@@ -716,6 +823,8 @@ class ExecutionLoop:
         window = round(config.stuck_s / env.limits.step_s)
         trail: list[tuple[float, float]] = []
         for _ in range(motion.wait_steps):
+            if self._make_room("dispatch wait"):
+                break
             self._step(int(Action.STOP))
             taken += 1
         hold_steps = round(self.config.monitor_hold_s / env.limits.step_s)
@@ -725,6 +834,8 @@ class ExecutionLoop:
         for leg in motion.legs:
             dwelt = 0
             while self.ended is None:
+                if self._make_room(str(step)) and reroute:
+                    return "off-route", []
                 x, y, yaw, speed = (
                     float(v[0]) for v in (env.state.x, env.state.y, env.state.yaw, env.state.speed)
                 )

@@ -200,3 +200,30 @@ def test_the_robot_gives_way_to_people_walking_its_way(start, goal, speed, gives
     forward = int(Action.FORWARD)
     assert loop._give_way(forward) == (int(Action.STOP) if gives_way else forward)
     assert loop._give_way(int(Action.LEFT)) == int(Action.LEFT)  # only driving on is held back
+
+
+@pytest.mark.parametrize("make_room_s", [3.0, 0.0])
+def test_a_robot_held_up_beside_a_stalled_worker_makes_room(tmp_path, make_room_s):
+    """The deadlock of M4 seed 0 and M5 seed 8 at 9-15 pedestrians: the robot waits (here for
+    a failure fact to expire) with a worker standing 0.75 m in front of it who waits for the
+    robot. After ``make_room_s`` the robot steps aside, out of the worker's personal zone and
+    off the line from them through it; without it (0) both stand there for the whole wait."""
+    text = w.mission_problem(w.MISSIONS["M1"]).replace("(attached pick2 n2)", "")
+    path = tmp_path / "unreachable.pddl"
+    path.write_text(text)
+    x, y = w.WAYPOINTS[w.DOCK]
+    env = FactoryEnv({"mission": str(path), "human_motion": "static"})
+    loop = ExecutionLoop(env, LoopConfig(make_room_s=make_room_s))
+    loop.run(0, options={"workers": (parked(x + 1.25, y),)})  # no plan: the robot stays
+    assert loop._latest["ped_clearance"] == pytest.approx(0.75)
+    loop._hold_until(20.0)
+    made = [e for e in loop.log if e["event"] == "make_room"]
+    here = env.robot_position()
+    if not make_room_s:
+        assert made == [] and loop._latest["ped_clearance"] == pytest.approx(0.75)
+        assert env.metrics()["personal_frac"] == 1.0
+        return
+    assert len(made) == 1 and made[0]["t"] == pytest.approx(3.25)
+    assert loop._latest["ped_clearance"] >= loop.config.personal_zone_m
+    assert abs(here[1] - y) > 1.0  # aside, not backed off along the worker's line
+    assert env.metrics()["personal_frac"] < 0.4 and env.metrics()["collisions"] == 0

@@ -235,7 +235,9 @@ def plan_legs(
             if len(actions) > max_steps:
                 return None
             current = _advance(limits, current, np.array([action]))
-    return np.array(actions, dtype=np.int64)
+    # A robot already at the end of its legs (put there by the shield or by making room) holds
+    # still for a step: the motion's trace then has a sample to check.
+    return np.array(actions or [int(Action.STOP)], dtype=np.int64)
 
 
 def _advance(limits: DiffDriveLimits, state: RobotState, actions: np.ndarray) -> RobotState:
