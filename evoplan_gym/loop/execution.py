@@ -148,6 +148,9 @@ class LoopConfig:
     # s a robot standing still waits with someone inside its personal zone not moving away
     # before it makes room for them (0: never)
     make_room_s: float = 3.0
+    # s someone right behind the moving robot, within follow_gap_m, keeps up with it before it
+    # brakes to let them by (0: never); a walker met for a moment may not see it stop
+    held_up_s: float = 3.0
     planner_time_limit_s: float = 10.0
     # plans as short as the planner's first that are weighed by their predicted trace's STL
     # score (the one with the most slack is taken; 0: the first plan as it comes)
@@ -170,9 +173,10 @@ class LoopConfig:
             if not getattr(self, name) > 0:
                 raise ValueError(f"LoopConfig.{name} must be > 0, got {getattr(self, name)}")
         counts = (self.max_replans, self.max_reroutes, self.slack_alternatives)
-        if min(self.max_wait_s, self.monitor_hold_s, self.make_room_s, *counts) < 0:
+        waits = (self.max_wait_s, self.monitor_hold_s, self.make_room_s, self.held_up_s)
+        if min(*waits, *counts) < 0:
             raise ValueError(
-                "LoopConfig: max_wait_s, monitor_hold_s, make_room_s, max_replans, "
+                "LoopConfig: max_wait_s, monitor_hold_s, make_room_s, held_up_s, max_replans, "
                 "max_reroutes and slack_alternatives must be >= 0"
             )
 
@@ -302,6 +306,7 @@ class ExecutionLoop:
         self._escape: int | None = None  # the turn that replaces a vetoed one (_escape_turn)
         self._vetoed: int | None = None  # the action the shield vetoed on the latest step
         self._near: list[tuple[float, float, float, float]] = []  # per tick: _nearest()
+        self._held_up = 0  # ticks someone has kept up right behind the moving robot
         remaining: list[PlanStep] = []
         reason = ""
         try:
@@ -677,6 +682,7 @@ class ExecutionLoop:
         self._rho_before = self._tick_rho()
         self._latest = info["signals"]
         self._near.append(self._nearest())
+        self._held_up = self._held_up + 1 if self._kept_up_behind() else 0
         del self._near[: -round(self.config.make_room_s / self.env.limits.step_s) - 1]
         if "collision_cause" in info:
             self._record("collision", cause=info["collision_cause"])
@@ -747,7 +753,7 @@ class ExecutionLoop:
         Stepping aside breaks the wait: the worker walks on, and the action in hand is grounded
         again from the new spot (a move) or tracked on (a pick or drop); backing off along
         their line would keep the robot in their way."""
-        if not self._stalled():
+        if not (self._stalled() or self._held_up_long()):
             return False
         self._near = []
         env, zone = self.env, self.config.personal_zone_m
@@ -796,8 +802,11 @@ class ExecutionLoop:
             )
             if speed < 0.05 and math.dist((x, y), goal) <= 0.3:
                 break
-            self._step(track_action(env.limits, (x, y, yaw, speed), route, stop=True))
+            action = track_action(env.limits, (x, y, yaw, speed), route, stop=True)
+            given = self._give_way(action)
+            self._step(given, brake=given != action)
         self._near = []
+        self._held_up = 0
         return True
 
     def _execute(
@@ -911,13 +920,16 @@ class ExecutionLoop:
     def _give_way(self, action: int) -> int:
         """STOP instead of FORWARD for someone walking the same way: behind a walker within
         ``follow_gap_m`` ahead, or for a faster walker overtaking within it from behind or
-        beside.
+        beside; and STOP instead of any drive or turn of a moving robot :meth:`_held_up_long`.
 
         A robot catching up with a slower walker in an aisle would otherwise follow at the
         formula's front clearance (0.6 m), inside the personal zone (1.2 m) for the whole
         aisle; a walker only a little faster than the robot takes a whole aisle to overtake it.
         The robot drops back instead (the walker keeps going, the robot coasts to a stop and
         drives on once the gap has opened), or lets the faster one by."""
+        speed = float(self.env.state.speed[0])
+        if action != int(Action.STOP) and speed >= 0.05 and self._held_up_long():
+            return int(Action.STOP)
         if action != int(Action.FORWARD):
             return action
         people, velocities = self.env.human_states()
@@ -930,10 +942,42 @@ class ExecutionLoop:
         ahead = offsets @ heading >= distance * math.cos(math.radians(30.0))
         along = velocities @ heading  # each person's speed the robot's way
         following = ahead & (along >= STANDING_SPEED)
-        overtaken = ~ahead & (along > float(self.env.state.speed[0]) + STANDING_SPEED)
+        overtaken = ~ahead & (along > speed + STANDING_SPEED)
         if np.any(near & (following | overtaken)):
             return int(Action.STOP)
         return action
+
+    def _kept_up_behind(self) -> bool:
+        """Whether someone right behind the robot (within 30° of its back), within
+        ``follow_gap_m``, walks its way about as fast as it drives (or faster); once someone
+        has, a robot that has stopped stays followed while they stay there, not walking away
+        (they wait behind it)."""
+        speed = float(self.env.state.speed[0])
+        people, velocities = self.env.human_states()
+        if (speed < 0.05 and not self._held_up) or not len(people):
+            return False
+        here = self.env.robot_position()
+        yaw = float(self.env.state.yaw[0])
+        heading = np.array([math.cos(yaw), math.sin(yaw)])
+        offsets = people - here
+        distance = np.hypot(*offsets.T)
+        near = distance - self.env.humans_radius - self.env.limits.radius < self.config.follow_gap_m
+        behind = offsets @ heading <= -distance * math.cos(math.radians(30.0))
+        along = velocities @ heading
+        return bool(np.any(near & behind & (along >= speed - STANDING_SPEED)))
+
+    def _held_up_long(self) -> bool:
+        """Whether someone has kept up right behind the moving robot for ``held_up_s``.
+
+        A walker held up behind the robot walks at the robot's speed, not faster, so it is
+        never seen overtaking; and a turn (which slows the robot) is what the shield vetoes
+        with someone close behind, driving the robot on ahead of them instead (15 s at 0.75 m
+        along the south cross aisle in M4 seed 0 at 12 pedestrians). The robot brakes and
+        pulls aside (:meth:`_make_room`) to let them by: braking alone, it stood in their way
+        while they waited behind it. Not at once: braking for someone who fell in behind it a
+        moment ago had them walk into it (M4 seed 6)."""
+        ticks = self.config.held_up_s / self.env.limits.step_s
+        return bool(self.config.held_up_s) and self._held_up >= ticks
 
     def _escape_turn(self, action: int, speed: float) -> int:
         """Turn the other way round when the shield vetoed the tracker's turn on the spot.
