@@ -14,6 +14,7 @@ import re
 import numpy as np
 import pytest
 
+from evoplan_gym.envs.crowdnav.crowd import SocialForceParams
 from evoplan_gym.envs.crowdnav.episodes import HumanScript
 from evoplan_gym.envs.crowdnav.robot import Action
 from evoplan_gym.envs.factory import warehouse as w
@@ -227,3 +228,35 @@ def test_a_robot_held_up_beside_a_stalled_worker_makes_room(tmp_path, make_room_
     assert loop._latest["ped_clearance"] >= loop.config.personal_zone_m
     assert abs(here[1] - y) > 1.0  # aside, not backed off along the worker's line
     assert env.metrics()["personal_frac"] < 0.4 and env.metrics()["collisions"] == 0
+
+
+@pytest.mark.parametrize("held_up_s", [3.0, 0.0])
+def test_a_robot_someone_keeps_up_with_right_behind_it_pulls_aside(tmp_path, held_up_s):
+    """M4 seed 0 at 12 pedestrians: a faster worker walks 0.75 m behind the robot at its speed
+    (along a wall, so it cannot step round it: here no sidestep), the shield vetoes every turn
+    (slowing down with someone close behind) and the robot runs on ahead of them. After
+    ``held_up_s`` of that the robot brakes and makes room off their line, and they pass; without
+    it (0) they stay in its personal zone."""
+    text = w.mission_problem(w.MISSIONS["M1"]).replace("(attached pick2 n2)", "")
+    path = tmp_path / "unreachable.pddl"
+    path.write_text(text)
+    env = FactoryEnv({"mission": str(path), "social_force": SocialForceParams(sidestep=0.0)})
+    loop = ExecutionLoop(env, LoopConfig(held_up_s=held_up_s))
+    walker = HumanScript("walking", (0.5, 2.0), ((20.0, 2.0),), 1.2, True, -1, 0.25, 1.0)
+    loop.run(0, options={"workers": (walker,)})  # no plan: the loop's state is set up
+    forward, left, stop = int(Action.FORWARD), int(Action.LEFT), int(Action.STOP)
+    while loop.now < 8.0 and not loop._held_up_long():
+        assert loop._give_way(forward) == forward  # nobody ahead, nobody overtaking
+        loop._step(forward)
+    if not held_up_s:
+        assert loop._latest["ped_clearance"] < 0.8  # still right behind after 8 s
+        assert loop._make_room("test") is False
+        return
+    assert loop.now == pytest.approx(4.0)  # 3 s after the walker caught up
+    assert loop._give_way(forward) == loop._give_way(left) == stop
+    assert loop._make_room("test")
+    for _ in range(16):
+        loop._step(stop)
+    (walker_x, _), (robot_x, robot_y) = env.human_states()[0][0], env.robot_position()
+    assert walker_x > robot_x + 3.0 and abs(robot_y - 2.0) > 0.5  # aside, and passed
+    assert env.metrics()["collisions"] == 0
