@@ -953,9 +953,9 @@ class ExecutionLoop:
         has, a robot that has stopped stays followed while they stay there, not walking away
         (they wait behind it)."""
         speed = float(self.env.state.speed[0])
-        people, velocities = self.env.human_states()
-        if (speed < 0.05 and not self._held_up) or not len(people):
+        if speed < 0.05 and not self._held_up:
             return False
+        people, velocities = self.env.human_states()
         here = self.env.robot_position()
         yaw = float(self.env.state.yaw[0])
         heading = np.array([math.cos(yaw), math.sin(yaw)])
