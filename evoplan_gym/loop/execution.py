@@ -47,9 +47,10 @@ For a Factory-v0 mission (:class:`~evoplan_gym.envs.factory.env.FactoryEnv`):
    waypoint that the shield's substitutes push off route, that stops making way or runs out of
    steps is cut short there (the next move starts from where the robot is), not failed.
    A robot that has stood still for ``make_room_s`` with someone inside its personal zone who
-   is not moving away (a worker waiting for the robot while it waits for them) makes room:
-   it steps aside through the shield to free space out of their way, and a move is grounded
-   again from there.
+   is not moving away (a worker waiting for the robot while it waits for them; at a station,
+   also one walking round it) makes room: it steps aside through the shield to free space
+   out of their way, and a move is grounded again from there. So does a robot that someone
+   has kept up with right behind it for ``held_up_s`` (a walker it holds up), braking first.
 
 Every decision is a JSON line in the decision log (``log_path``): plans, dispatches with their
 ρ, rejections and aborts with their failure facts (and whether a passing walker caused them),
@@ -724,10 +725,16 @@ class ExecutionLoop:
         clearance = float(self._latest["ped_clearance"])
         return clearance, float(here[0]), float(here[1]), speed
 
-    def _stalled(self) -> bool:
+    def _stalled(self, station: bool = False) -> bool:
         """Whether the robot and the nearest person have both stood still (slower than
         ``STANDING_SPEED`` on average) for ``make_room_s``, that person inside the robot's
-        personal zone all along: not passing, not moving away.
+        personal zone all along: not passing, not moving away. At a ``station`` (a pick or
+        drop) the person may be walking: someone who stays inside the zone of a robot standing
+        at a station for that long walks round it, not past it (M3 seed 5 at 12 pedestrians: a
+        walker turning round at the north-east corner, where the robot stood on its way into
+        ``pick9``, circled it at 0.1-0.8 m for 17 s while the monitor held it). Not on a move:
+        stepping aside there for a walker turning round beside the robot sent M1 seed 9 into
+        the fact-expiry cycle between two aisles (2.10 x its pedestrian-free time).
 
         A worker walking along a wall or into a station finds the stopped robot in the way and
         waits for it, while the robot, held by the formula or waiting for its way to clear,
@@ -740,20 +747,21 @@ class ExecutionLoop:
         return (
             all(tick[0] < self.config.personal_zone_m for tick in self._near)
             and moved < STANDING_SPEED * self.config.make_room_s
-            and float(np.mean([tick[3] for tick in self._near])) < STANDING_SPEED
+            and (station or float(np.mean([tick[3] for tick in self._near])) < STANDING_SPEED)
         )
 
-    def _make_room(self, during: str) -> bool:
-        """When :meth:`_stalled`, drive (through the shield) to a free spot within 2 m that puts
-        the most clearance, up to the personal zone, between the robot and the people, never
-        passing closer to anyone than the robot is now; of those, the one most out of the way
-        of the nearest person (aside from the line from them through the robot: they were
-        coming that way), then the nearest. Whether it moved.
+    def _make_room(self, during: str, station: bool = False) -> bool:
+        """When :meth:`_stalled` (``station``: during a pick or drop) or :meth:`_held_up_long`,
+        drive (through the shield, giving way) to a free spot within 2 m that puts the most
+        clearance, up to the personal zone, between the robot and the people, never passing
+        closer to anyone than the robot is now; of those, the one most out of the way of the
+        nearest person (aside from the line from them through the robot: they were coming that
+        way), then the nearest. Whether it moved.
 
         Stepping aside breaks the wait: the worker walks on, and the action in hand is grounded
         again from the new spot (a move) or tracked on (a pick or drop); backing off along
         their line would keep the robot in their way."""
-        if not (self._stalled() or self._held_up_long()):
+        if not (self._stalled(station) or self._held_up_long()):
             return False
         self._near = []
         env, zone = self.env, self.config.personal_zone_m
@@ -843,7 +851,7 @@ class ExecutionLoop:
         for leg in motion.legs:
             dwelt = 0
             while self.ended is None:
-                if self._make_room(str(step)) and reroute:
+                if self._make_room(str(step), not on_move) and reroute:
                     return "off-route", []
                 x, y, yaw, speed = (
                     float(v[0]) for v in (env.state.x, env.state.y, env.state.yaw, env.state.speed)

@@ -260,3 +260,18 @@ def test_a_robot_someone_keeps_up_with_right_behind_it_pulls_aside(tmp_path, hel
     (walker_x, _), (robot_x, robot_y) = env.human_states()[0][0], env.robot_position()
     assert walker_x > robot_x + 3.0 and abs(robot_y - 2.0) > 0.5  # aside, and passed
     assert env.metrics()["collisions"] == 0
+
+
+def test_at_a_station_a_robot_makes_room_for_someone_walking_round_it_too():
+    """M3 seed 5 at 12 pedestrians: a walker circles the robot, held at a station, 0.1-0.8 m
+    away for 17 s. At a pick or drop, someone inside the personal zone of the robot standing
+    still for ``make_room_s`` counts as stalled whatever their speed; on a move only someone
+    standing does (a walker turning round beside it is about to walk off)."""
+    loop = ExecutionLoop(FactoryEnv({"mission": "M1"}))
+    window = round(loop.config.make_room_s / loop.env.limits.step_s)
+    for speed, on_move, at_station in [(1.0, False, True), (0.0, True, True)]:
+        loop._near = [(0.5, 39.4, 33.9, speed)] * (window + 1)  # the robot holds still
+        assert loop._stalled() is on_move
+        assert loop._stalled(station=True) is at_station
+    loop._near = [(1.5, 39.4, 33.9, 1.0)] * (window + 1)  # outside the personal zone
+    assert not loop._stalled(station=True)
