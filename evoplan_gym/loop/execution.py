@@ -940,13 +940,7 @@ class ExecutionLoop:
             return int(Action.STOP)
         if action != int(Action.FORWARD):
             return action
-        people, velocities = self.env.human_states()
-        here = self.env.robot_position()
-        yaw = float(self.env.state.yaw[0])
-        heading = np.array([math.cos(yaw), math.sin(yaw)])
-        offsets = people - here
-        distance = np.hypot(*offsets.T)
-        near = distance - self.env.humans_radius - self.env.limits.radius < self.config.follow_gap_m
+        offsets, distance, near, velocities, heading = self._around()
         ahead = offsets @ heading >= distance * math.cos(math.radians(30.0))
         along = velocities @ heading  # each person's speed the robot's way
         following = ahead & (along >= STANDING_SPEED)
@@ -954,6 +948,19 @@ class ExecutionLoop:
         if np.any(near & (following | overtaken)):
             return int(Action.STOP)
         return action
+
+    def _around(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """What the follow and give-way rules read: each person's offset from the robot, its
+        distance, whether they are within ``follow_gap_m`` (surface to surface), their
+        velocities, and the robot's heading."""
+        people, velocities = self.env.human_states()
+        here = self.env.robot_position()
+        yaw = float(self.env.state.yaw[0])
+        heading = np.array([math.cos(yaw), math.sin(yaw)])
+        offsets = people - here
+        distance = np.hypot(*offsets.T)
+        near = distance - self.env.humans_radius - self.env.limits.radius < self.config.follow_gap_m
+        return offsets, distance, near, velocities, heading
 
     def _kept_up_behind(self) -> bool:
         """Whether someone right behind the robot (within 30° of its back), within
@@ -963,13 +970,7 @@ class ExecutionLoop:
         speed = float(self.env.state.speed[0])
         if speed < 0.05 and not self._held_up:
             return False
-        people, velocities = self.env.human_states()
-        here = self.env.robot_position()
-        yaw = float(self.env.state.yaw[0])
-        heading = np.array([math.cos(yaw), math.sin(yaw)])
-        offsets = people - here
-        distance = np.hypot(*offsets.T)
-        near = distance - self.env.humans_radius - self.env.limits.radius < self.config.follow_gap_m
+        offsets, distance, near, velocities, heading = self._around()
         behind = offsets @ heading <= -distance * math.cos(math.radians(30.0))
         along = velocities @ heading
         return bool(np.any(near & behind & (along >= speed - STANDING_SPEED)))
