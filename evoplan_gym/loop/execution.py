@@ -720,10 +720,13 @@ class ExecutionLoop:
         people, velocities = self.env.human_states()
         speed = 0.0
         if len(people):
-            nearest = int(np.argmin(np.hypot(*(people - here).T) - self.env.humans_radius))
-            speed = float(np.hypot(*velocities[nearest]))
+            speed = float(np.hypot(*velocities[self._nearest_index(people, here)]))
         clearance = float(self._latest["ped_clearance"])
         return clearance, float(here[0]), float(here[1]), speed
+
+    def _nearest_index(self, people: np.ndarray, here: np.ndarray) -> int:
+        """The index of the person whose surface is nearest the point ``here``."""
+        return int(np.argmin(np.hypot(*(people - here).T) - self.env.humans_radius))
 
     def _stalled(self, station: bool = False) -> bool:
         """Whether the robot and the nearest person have both stood still (slower than
@@ -773,7 +776,7 @@ class ExecutionLoop:
             return np.min(gaps - env.humans_radius - env.limits.radius, axis=1)
 
         now = float(clearance(here[None])[0])
-        nearest = people[int(np.argmin(np.hypot(*(people - here).T) - env.humans_radius))]
+        nearest = people[self._nearest_index(people, here)]
         way = (here - nearest) / max(float(np.hypot(*(here - nearest))), 1e-9)
         best: tuple[float, float, float, np.ndarray] | None = None
         for reach in (0.5, 1.0, 1.5, 2.0):

@@ -967,13 +967,15 @@ class ShieldWrapper(gym.Wrapper[ObsType, np.int64, ObsType, np.int64]):
         rho, keys = self._keys(per_clause, view)
         keys += _leximin(per_clause, view)
         certified = rho >= 0
-        if self.alpha > 0 and certified.any():  # the prior ranks certified plans only
-            prior = prior_bonus(self._probabilities(proposed), self.alpha, self.epsilon)
-            keys[0] = keys[0] + prior[plans[:, 0] - int(self._space.start)]
-            keys = [certified.astype(np.float64), *keys]
-        if self.substitute == "nearest" and certified.any():
-            distance = np.abs(plans[:, 0] - self._actions[proposed]).astype(np.float64)
-            keys = [certified.astype(np.float64), -distance, *keys]
+        nearest = self.substitute == "nearest"
+        if certified.any() and (self.alpha > 0 or nearest):  # certified plans first, then:
+            front = [certified.astype(np.float64)]
+            if nearest:  # the first action nearest the proposed one
+                front.append(-np.abs(plans[:, 0] - self._actions[proposed]).astype(np.float64))
+            if self.alpha > 0:  # the prior ranks certified plans only
+                prior = prior_bonus(self._probabilities(proposed), self.alpha, self.epsilon)
+                keys[0] = keys[0] + prior[plans[:, 0] - int(self._space.start)]
+            keys = [*front, *keys]
         best = _lexicographic_argmax(keys)
         return plans[best], float(rho[best]), per_clause[:, best]
 
