@@ -27,6 +27,8 @@ Experiments:
     python benchmarks/shield_effect.py gates --episodes 120
     python benchmarks/shield_effect.py paired --episodes 60
     python benchmarks/shield_effect.py margin --episodes 60
+    python benchmarks/shield_effect.py effect --episodes 120 --formulas mixed mixed_sectors \
+        --rules clause --human-prediction turn_back   # people predicted turning back too
 
 Results go to ``results/shield_<experiment>.json`` (summary and per-episode rows); finished
 episodes are checkpointed to ``results/raw/shield_<experiment>_<config hash>.jsonl``, so a rerun
@@ -127,12 +129,14 @@ def _shield(env: gym.Env[Any, Any], formula: str, shield: str, gate: str) -> gym
     )
 
 
-def run_episode(task: Task, episode_id: str) -> dict[str, Any]:
-    """One episode; the returned row holds its outcome and the shield's veto and fault counts."""
+def run_episode(
+    task: Task, episode_id: str, prediction: str = "constant_velocity"
+) -> dict[str, Any]:
+    """One episode; the returned row holds its outcome and the shield's veto and fault counts.
+    ``prediction``: how the env predicts the humans (its ``human_prediction``)."""
     policy_name, formula_key, shield, gate, index, num_humans = task
-    env: gym.Env[Any, Any] = gym.make(
-        "evoplan/CrowdNav-v0", config={"split": "val_unseen", "num_humans": num_humans}
-    )
+    config = {"split": "val_unseen", "num_humans": num_humans, "human_prediction": prediction}
+    env: gym.Env[Any, Any] = gym.make("evoplan/CrowdNav-v0", config=config)
     formula = FORMULAS.get(formula_key, "configs/formulas/paper_scand.stl")
     env = _shield(env, formula, shield, gate)
     obs, _ = env.reset(seed=index, options={"episode_id": episode_id})
@@ -263,13 +267,16 @@ def run_episodes(
     episodes: int,
     formulas: tuple[str, ...] = tuple(FORMULAS),
     rules: tuple[str, ...] = ("min", "clause"),
+    prediction: str = "constant_velocity",
 ) -> None:
     """Run (or resume) an episode experiment and write its results file (``effect``: only the
-    ``formulas`` and ``rules`` named, beside shield off)."""
+    ``formulas`` and ``rules`` named, beside shield off; another ``prediction`` than constant
+    velocity: files named after it)."""
+    suffix = "" if prediction == "constant_velocity" else f"_{prediction}"
     picks = stratified("val_unseen", episodes)
     # Rows of another shield config (horizon, continuation, gates) must not be resumed.
     config_sha = hashlib.sha256(Path(SHIELD_CONFIG).read_bytes()).hexdigest()[:12]
-    checkpoint = Path(f"results/raw/shield_{experiment}_{config_sha}.jsonl")
+    checkpoint = Path(f"results/raw/shield_{experiment}{suffix}_{config_sha}.jsonl")
     checkpoint.parent.mkdir(parents=True, exist_ok=True)
     done: dict[Task, dict[str, Any]] = {}
     if checkpoint.exists():
@@ -279,7 +286,7 @@ def run_episodes(
     tasks = [task for task in _tasks(experiment, episodes, formulas, rules) if task not in done]
     with checkpoint.open("a", encoding="utf-8") as log:
         for task in tqdm(tasks, desc=experiment, unit="ep"):
-            row = run_episode(task, picks[task[4]])
+            row = run_episode(task, picks[task[4]], prediction)
             done[task] = row
             log.write(json.dumps({"task": list(task), **row}) + "\n")
             log.flush()
@@ -289,6 +296,8 @@ def run_episodes(
     command = f"python benchmarks/shield_effect.py {experiment} --episodes {episodes}"
     if experiment == "effect" and (formulas, rules) != (tuple(FORMULAS), ("min", "clause")):
         command += f" --formulas {' '.join(formulas)} --rules {' '.join(rules)}"
+    if suffix:
+        command += f" --human-prediction {prediction}"
     result = {
         "experiment": experiment,
         "command": command,
@@ -298,7 +307,7 @@ def run_episodes(
         "summary": summary,
         "rows": rows,
     }
-    atomic_write(f"results/shield_{experiment}.json", json.dumps(result, indent=1) + "\n")
+    atomic_write(f"results/shield_{experiment}{suffix}.json", json.dumps(result, indent=1) + "\n")
     _print(summary)
 
 
@@ -384,11 +393,23 @@ def main() -> None:
         default=["min", "clause"],
         help="effect only",
     )
+    parser.add_argument(
+        "--human-prediction",
+        choices=["constant_velocity", "turn_back", "social_force"],
+        default="constant_velocity",
+        help="the env's human_prediction (not the default: results/shield_<experiment>_<it>.json)",
+    )
     args = parser.parse_args()
     if args.experiment == "margin":
         run_margin(args.episodes)
     else:
-        run_episodes(args.experiment, args.episodes, tuple(args.formulas), tuple(args.rules))
+        run_episodes(
+            args.experiment,
+            args.episodes,
+            tuple(args.formulas),
+            tuple(args.rules),
+            args.human_prediction,
+        )
 
 
 if __name__ == "__main__":

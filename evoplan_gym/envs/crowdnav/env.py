@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any, Literal
@@ -109,10 +109,14 @@ class CrowdNavConfig:
     num_humans: int | None = None  # None: the episode's own humans; else 0–50, seeded edit
     inattentive_fraction: float | None = None  # None: the scripts' flags; else redrawn, 0–1
     human_motion: Literal["social_force", "static"] = "social_force"  # "static": humans hold still
-    # how predict_signals moves the humans: on at constant velocity, or by the crowd's own social
-    # force (their routes, their reaction to the robot held at constant velocity; a model of
-    # the simulated crowd, so an upper reference for a learned or constant-velocity predictor)
-    human_prediction: Literal["constant_velocity", "social_force"] = "constant_velocity"
+    # how predict_signals moves the humans: on at constant velocity; "turn_back": walking on,
+    # or turned back at any moment (stopping included) at the speed they lately walked, the
+    # signals the worst of those (what constant velocity misses most: a walker reversing at
+    # the end of a leg); or by the crowd's own social force (their routes, their reaction to
+    # the robot held at constant velocity; a model of the simulated crowd, an upper reference)
+    human_prediction: Literal["constant_velocity", "turn_back", "social_force"] = (
+        "constant_velocity"
+    )
     max_episode_steps: int = 500  # truncation (125 s of simulated time at 0.25 s a step)
     goal_radius: float = 0.5  # m, success when the robot's centre is this close to the goal
     goal_distance_scale: float = 20.0  # m, normalisation of the goal distance observation
@@ -266,6 +270,36 @@ def rollout_signals(
     out = {name: value.reshape(n, k) for name, value in world.items()}
     out.update(own)
     return {name: np.asarray(out[name], dtype=np.float64).reshape(n, k) for name in SIGNAL_NAMES}
+
+
+#: Where a ``"turn_back"`` prediction also puts a human ``t`` seconds ahead, as multiples of
+#: ``w t`` along its heading, ``w`` the fastest it walked lately: where it is if it turned back
+#: (then walking at ``-w``) at once, after a quarter, half or three quarters of ``t``, or never.
+#: A walker turning back at any moment is on the segment these points sample, so its worst
+#: point is (to a fifth of ``w t``) among them; one that stops or slows is on it too.
+TURN_BACK_FRACTIONS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+#: Steps of speed a ``"turn_back"`` prediction remembers (2 s): longer than a turn takes.
+_SPEED_MEMORY_STEPS = 8
+#: Signals where a larger value is the riskier one (every other world signal is a distance or
+#: a time, where a smaller one is).
+RISING_RISK = frozenset({"ped_approach_rate", "crowd_count"})
+
+
+def worst_case(predictions: Iterable[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """The elementwise riskiest value of each signal over several predictions of one plan batch
+    (the smallest distance or time, the largest approach rate or count). Every signal but
+    ``crowd_count`` is a minimum or maximum over people, so there it is each person's own worst
+    hypothesis; ``crowd_count`` is the largest count of any one prediction."""
+    worst: dict[str, np.ndarray] = {}
+    for prediction in predictions:
+        for name, value in prediction.items():
+            if name not in worst:
+                worst[name] = value.copy()
+            elif name in RISING_RISK:
+                np.maximum(worst[name], value, out=worst[name])
+            else:
+                np.minimum(worst[name], value, out=worst[name])
+    return worst
 
 
 def observation_space(config: CrowdNavConfig) -> spaces.Space[Any]:
@@ -457,6 +491,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         self._velocities = np.zeros((self._rows, 2))
         self._write_buffer = pymunk.batch.Buffer()  # wraps our array: never read into it
         self._robot_row = len(humans)
+        self._walked_speeds = np.zeros((_SPEED_MEMORY_STEPS, len(humans)))
         self._read_bodies()
 
     def human_states(self) -> tuple[np.ndarray, np.ndarray]:
@@ -489,11 +524,14 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
 
     # ------------------------------------------------------------------ stepping
     def _read_bodies(self) -> None:
-        """Refresh `self.bodies` from pymunk in one bulk call (after building and each step)."""
+        """Refresh `self.bodies` from pymunk in one bulk call (after building and each step),
+        and remember the humans' speeds of the last :data:`_SPEED_MEMORY_STEPS` steps."""
         self._buffer.clear()
         fields = pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.VELOCITY
         pymunk.batch.get_space_bodies(self.space, fields, self._buffer)
         self._bulk[:] = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 4)
+        self._walked_speeds = np.roll(self._walked_speeds, 1, axis=0)
+        self._walked_speeds[0] = np.hypot(self.bodies[:-1, 2], self.bodies[:-1, 3])
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         if self.episode is None:
@@ -705,8 +743,10 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
     def predict_signals(self, actions: np.ndarray) -> dict[str, np.ndarray]:
         """Every signal over the next K steps of each action sequence ``actions`` (N, K).
 
-        Constant-velocity humans and the robot's analytic kinematics with the walls' contact
-        (the robot slides along a wall, as in the physics, never through it); pymunk is not
+        Humans as ``config.human_prediction`` moves them (constant velocity by default; the
+        worst of that and :data:`TURN_BACK_FRACTIONS` with ``"turn_back"``) and the robot's
+        analytic kinematics with the walls' contact (the robot slides along a wall, as in the
+        physics, never through it); pymunk is not
         stepped and no state or RNG of the env changes. Contacts with humans are not simulated.
         """
         roll = self.predict_robot(actions)
@@ -727,9 +767,30 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
                 step_s,
             )
             return self.signals_along(roll, future, future_vel)
-        times = np.arange(1, k + 1) * step_s
-        future = humans[None, :, :2] + times[:, None, None] * humans[None, :, 2:]  # (K, H, 2)
+        times = np.arange(1, k + 1)[:, None, None] * step_s
+        if cfg.human_prediction == "turn_back":
+            return worst_case(self._turn_back_hypotheses(roll, times))
+        future = humans[None, :, :2] + times * humans[None, :, 2:]  # (K, H, 2)
         return self.signals_along(roll, future, np.broadcast_to(humans[:, 2:], future.shape))
+
+    def _turn_back_hypotheses(
+        self, roll: dict[str, np.ndarray], times: np.ndarray
+    ) -> Iterator[dict[str, np.ndarray]]:
+        """The signals along ``roll`` with the humans walking on at constant velocity, then at
+        each of :data:`TURN_BACK_FRACTIONS` of the way along their line at the fastest speed
+        each walked in the last :data:`_SPEED_MEMORY_STEPS` steps (one who is just turning
+        round walks slowly now, and fast again a second later). ``times`` (K, 1, 1), s."""
+        humans = self.bodies[:-1]
+        pos, vel = humans[None, :, :2], humans[None, :, 2:]
+        shape = (len(times), *vel.shape[1:])
+        yield self.signals_along(roll, pos + times * vel, np.broadcast_to(vel, shape))
+        speed = np.hypot(humans[:, 2], humans[:, 3])
+        walk = (self._walked_speeds.max(axis=0) / np.maximum(speed, 1e-9))[None, :, None] * vel
+        for fraction in TURN_BACK_FRACTIONS:
+            heading = walk if fraction == 1.0 else -walk
+            yield self.signals_along(
+                roll, pos + fraction * times * walk, np.broadcast_to(heading, shape)
+            )
 
     def signals_along(
         self, roll: dict[str, np.ndarray], humans_pos: np.ndarray, humans_vel: np.ndarray

@@ -17,7 +17,7 @@ from evoplan_gym.config import ConfigError
 from evoplan_gym.envs.crowdnav.env import COLLISION_CAUSES, CrowdNavEnv
 from evoplan_gym.envs.crowdnav.episodes import HumanScript
 from evoplan_gym.envs.crowdnav.robot import Action
-from evoplan_gym.envs.crowdnav.sensing import SIGNAL_NAMES
+from evoplan_gym.envs.crowdnav.sensing import KINEMATIC_SIGNALS, SIGNAL_NAMES
 from evoplan_gym.predictor import check_signal_predictor, find_signal_predictor
 from tests.helpers.crowdnav_scenarios import person
 
@@ -104,8 +104,9 @@ def test_signals_every_step_finite_and_complete() -> None:
         assert all(np.isfinite(v) for v in info["signals"].values())
 
 
-def test_the_predictor_protocol_holds() -> None:
-    env = gym.make(ENV_ID, config={"num_humans": 12})
+@pytest.mark.parametrize("prediction", ["constant_velocity", "turn_back", "social_force"])
+def test_the_predictor_protocol_holds(prediction: str) -> None:
+    env = gym.make(ENV_ID, config={"num_humans": 12, "human_prediction": prediction})
     predictor = find_signal_predictor(env)
     assert predictor.safe_action == Action.STOP
     check_signal_predictor(env, seed=0, horizon=5, num_steps=10)
@@ -157,6 +158,77 @@ def test_social_force_prediction_follows_the_crowd_the_env_then_steps() -> None:
             assert predicted["ped_clearance"][0, k] == pytest.approx(measured, abs=1e-3)
             worst_constant = max(worst_constant, abs(constant["ped_clearance"][0, k] - measured))
     assert worst_constant > 0.1
+
+
+def _optimism(env: CrowdNavEnv, steps: int, horizon: int = 7) -> list[float]:
+    """For each of ``steps`` steps of a robot at rest: how far the predicted ``ped_clearance``
+    of the next ``horizon`` steps exceeded the measured one at worst (> 0: optimistic)."""
+    predicted, measured = [], []
+    for _ in range(steps + horizon):
+        predicted.append(env.predict_signals(np.zeros((1, horizon), np.int64))["ped_clearance"][0])
+        measured.append(env.step(int(Action.STOP))[4]["signals"]["ped_clearance"])
+    return [max(predicted[t][k] - measured[t + k] for k in range(horizon)) for t in range(steps)]
+
+
+def test_turn_back_prediction_covers_a_walker_turning_round() -> None:
+    """``human_prediction="turn_back"``: a walker leaving a robot at rest, turning round at its
+    waypoint and at its start and coming back, is never predicted farther away than it then
+    is, through both turns, where constant velocity is optimistic by metres (it turns back
+    slowly: the remembered walking speed covers it re-accelerating)."""
+    worst = {}
+    for prediction in ("constant_velocity", "turn_back"):
+        env = make(split="val_unseen", human_prediction=prediction)
+        open_start(env)
+        scripted(env, person(ahead(env, 1.2), [ahead(env, 2.6)], speed=1.0))
+        worst[prediction] = max(_optimism(env, steps=17))
+    assert worst["turn_back"] <= 0.01
+    assert worst["constant_velocity"] > 1.0
+
+
+def test_turn_back_prediction_is_never_bolder_than_constant_velocity() -> None:
+    """Constant velocity is one of its hypotheses, so every distance and time it predicts is at
+    most constant velocity's and the approach rate at least; the robot's own signals are the
+    same; with everyone standing still it is constant velocity exactly. On the crowd of real
+    episodes it is optimistic at far fewer predicted ticks."""
+    rng = np.random.default_rng(0)
+    rising = {"ped_approach_rate", "crowd_count"}
+    for seed in range(3):
+        turn_back = make(num_humans=20, split="val_unseen", human_prediction="turn_back")
+        plain = make(num_humans=20, split="val_unseen")
+        for env in (turn_back, plain):
+            env.reset(seed=seed)
+        for _ in range(40):
+            plans = rng.integers(0, 4, size=(6, 7))
+            bold, careful = plain.predict_signals(plans), turn_back.predict_signals(plans)
+            for name in SIGNAL_NAMES:
+                if name in rising:
+                    assert (careful[name] >= bold[name]).all(), name
+                elif name in KINEMATIC_SIGNALS:
+                    assert (careful[name] == bold[name]).all(), name
+                else:
+                    assert (careful[name] <= bold[name]).all(), name
+            action = int(rng.choice(4, p=[0.1, 0.6, 0.15, 0.15]))
+            if any(env.step(action)[2] for env in (turn_back, plain)):
+                break
+    still = make(num_humans=20, split="val_unseen", human_motion="static")
+    still_turn_back = make(
+        num_humans=20, split="val_unseen", human_motion="static", human_prediction="turn_back"
+    )
+    for env in (still, still_turn_back):
+        env.reset(seed=1)
+        env.step(int(Action.FORWARD))
+    plans = rng.integers(0, 4, size=(6, 7))
+    for name, value in still.predict_signals(plans).items():
+        assert (still_turn_back.predict_signals(plans)[name] == value).all(), name
+    misses = {}
+    for prediction in ("constant_velocity", "turn_back"):
+        ticks = []
+        for seed in range(4):
+            env = make(num_humans=20, split="val_unseen", human_prediction=prediction)
+            env.reset(seed=seed)
+            ticks += _optimism(env, steps=40)
+        misses[prediction] = np.mean(np.array(ticks) > 0.05)
+    assert misses["turn_back"] < 0.5 * misses["constant_velocity"]
 
 
 def test_predicted_poses_slide_along_walls_as_the_physics_does() -> None:
