@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any, Literal
@@ -245,10 +245,12 @@ def rollout_signals(
     humans_pos: np.ndarray,
     humans_vel: np.ndarray,
     humans_radius: np.ndarray,
+    people: int | None = None,
 ) -> dict[str, np.ndarray]:
     """CrowdNav's signals (N, K) along a robot rollout ``roll`` (arrays (N, K)) with the humans
     at ``humans_pos`` and moving at ``humans_vel``, (K, H, 2) each: the one definition every
-    CrowdNav-built env's predictions read (the multi-robot env adds its robot-robot signals)."""
+    CrowdNav-built env's predictions read (the multi-robot env adds its robot-robot signals).
+    ``people``: see :meth:`~.sensing.StaticScene.signals` (several hypotheses of each person)."""
     n, k = roll["x"].shape
     m = n * k
     world = scene.signals(
@@ -258,6 +260,7 @@ def rollout_signals(
         np.broadcast_to(humans_pos, (n, *humans_pos.shape)).reshape(m, -1, 2),
         np.broadcast_to(humans_vel, (n, *humans_vel.shape)).reshape(m, -1, 2),
         humans_radius,
+        people,
     )
     own = kinematic_signals(
         limits,
@@ -280,26 +283,6 @@ def rollout_signals(
 TURN_BACK_FRACTIONS = (-1.0, -0.5, 0.0, 0.5, 1.0)
 #: Steps of speed a ``"turn_back"`` prediction remembers (2 s): longer than a turn takes.
 _SPEED_MEMORY_STEPS = 8
-#: Signals where a larger value is the riskier one (every other world signal is a distance or
-#: a time, where a smaller one is).
-RISING_RISK = frozenset({"ped_approach_rate", "crowd_count"})
-
-
-def worst_case(predictions: Iterable[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-    """The elementwise riskiest value of each signal over several predictions of one plan batch
-    (the smallest distance or time, the largest approach rate or count). Every signal but
-    ``crowd_count`` is a minimum or maximum over people, so there it is each person's own worst
-    hypothesis; ``crowd_count`` is the largest count of any one prediction."""
-    worst: dict[str, np.ndarray] = {}
-    for prediction in predictions:
-        for name, value in prediction.items():
-            if name not in worst:
-                worst[name] = value.copy()
-            elif name in RISING_RISK:
-                np.maximum(worst[name], value, out=worst[name])
-            else:
-                np.minimum(worst[name], value, out=worst[name])
-    return worst
 
 
 def observation_space(config: CrowdNavConfig) -> spaces.Space[Any]:
@@ -743,8 +726,8 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
     def predict_signals(self, actions: np.ndarray) -> dict[str, np.ndarray]:
         """Every signal over the next K steps of each action sequence ``actions`` (N, K).
 
-        Humans as ``config.human_prediction`` moves them (constant velocity by default; the
-        worst of that and :data:`TURN_BACK_FRACTIONS` with ``"turn_back"``) and the robot's
+        Humans as ``config.human_prediction`` moves them (constant velocity by default; with
+        ``"turn_back"`` the worst of that and :data:`TURN_BACK_FRACTIONS`) and the robot's
         analytic kinematics with the walls' contact (the robot slides along a wall, as in the
         physics, never through it); pymunk is not
         stepped and no state or RNG of the env changes. Contacts with humans are not simulated.
@@ -769,38 +752,48 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
             return self.signals_along(roll, future, future_vel)
         times = np.arange(1, k + 1)[:, None, None] * step_s
         if cfg.human_prediction == "turn_back":
-            return worst_case(self._turn_back_hypotheses(roll, times))
+            return self.signals_along(roll, *self._turn_back_humans(times))
         future = humans[None, :, :2] + times * humans[None, :, 2:]  # (K, H, 2)
         return self.signals_along(roll, future, np.broadcast_to(humans[:, 2:], future.shape))
 
-    def _turn_back_hypotheses(
-        self, roll: dict[str, np.ndarray], times: np.ndarray
-    ) -> Iterator[dict[str, np.ndarray]]:
-        """The signals along ``roll`` with the humans walking on at constant velocity, then at
-        each of :data:`TURN_BACK_FRACTIONS` of the way along their line at the fastest speed
-        each walked in the last :data:`_SPEED_MEMORY_STEPS` steps (one who is just turning
-        round walks slowly now, and fast again a second later). ``times`` (K, 1, 1), s."""
+    def _turn_back_humans(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The humans' positions and velocities (K, J H, 2) of a ``"turn_back"`` prediction,
+        ``times`` (K, 1, 1) s ahead: walking on at constant velocity, then each of
+        :data:`TURN_BACK_FRACTIONS` of the way along their line at the fastest speed each walked
+        in the last :data:`_SPEED_MEMORY_STEPS` steps (one who is just turning round walks
+        slowly now, and fast again a second later), J = 1 + len(TURN_BACK_FRACTIONS)."""
         humans = self.bodies[:-1]
-        pos, vel = humans[None, :, :2], humans[None, :, 2:]
-        shape = (len(times), *vel.shape[1:])
-        yield self.signals_along(roll, pos + times * vel, np.broadcast_to(vel, shape))
-        speed = np.hypot(humans[:, 2], humans[:, 3])
-        walk = (self._walked_speeds.max(axis=0) / np.maximum(speed, 1e-9))[None, :, None] * vel
-        for fraction in TURN_BACK_FRACTIONS:
-            heading = walk if fraction == 1.0 else -walk
-            yield self.signals_along(
-                roll, pos + fraction * times * walk, np.broadcast_to(heading, shape)
-            )
+        pos, vel = humans[:, :2], humans[:, 2:]
+        speed = np.hypot(vel[:, 0], vel[:, 1])
+        walk = (self._walked_speeds.max(axis=0) / np.maximum(speed, 1e-9))[:, None] * vel
+        fractions = np.array(TURN_BACK_FRACTIONS)[None, :, None, None]  # (1, J - 1, 1, 1)
+        positions = np.concatenate(
+            [(pos + times * vel)[:, None], pos + fractions * times[..., None] * walk], axis=1
+        )
+        heading = np.where(fractions[0] == 1.0, walk, -walk)  # turned back: walking at -w
+        velocities = np.concatenate([vel[None], heading])
+        k = len(times)
+        return positions.reshape(k, -1, 2), np.broadcast_to(
+            velocities.reshape(1, -1, 2), (k, velocities.shape[0] * len(humans), 2)
+        )
 
     def signals_along(
         self, roll: dict[str, np.ndarray], humans_pos: np.ndarray, humans_vel: np.ndarray
     ) -> dict[str, np.ndarray]:
         """Every signal along a robot rollout ``roll`` (arrays (N, K), see :meth:`predict_robot`)
         with the humans at ``humans_pos`` and moving at ``humans_vel``, (K, H, 2) each, at the K
-        ticks: the one definition of the signals every prediction of this env reads."""
-        out = rollout_signals(
-            self.scene, self.limits, roll, humans_pos, humans_vel, self.humans_radius
-        )
+        ticks: the one definition of the signals every prediction of this env reads. (K, J H, 2)
+        arrays hold J hypotheses of the H humans, one after the other: each signal is then the
+        worst over them (``crowd_count`` the first hypothesis's)."""
+        people = len(self.humans_radius)
+        hypotheses, rest = divmod(humans_pos.shape[1], max(people, 1))
+        if rest or humans_vel.shape != humans_pos.shape:
+            raise ValueError(
+                f"humans_pos and humans_vel must both be (K, J * {people}, 2), got "
+                f"{humans_pos.shape} and {humans_vel.shape}"
+            )
+        radius = np.tile(self.humans_radius, hypotheses) if hypotheses > 1 else self.humans_radius
+        out = rollout_signals(self.scene, self.limits, roll, humans_pos, humans_vel, radius, people)
         return {name: out[name] for name in SIGNAL_NAMES}
 
     # ------------------------------------------------------------------ rendering

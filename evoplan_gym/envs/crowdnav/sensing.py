@@ -74,9 +74,12 @@ def _sector(x: float, y: float, cm: float, cp: float) -> int:
     return 3 if u < 0.0 else 0
 
 
-@nb.njit((_F2, _F1, _F1, _F3, _F3, _F1, _F2, _F1), cache=True)
-def _world_signals(pos, yaw, speed, humans_pos, humans_vel, humans_radius, geometry, constants):
-    """Rows of `_WORLD_SIGNALS` (12, M) for each pose; see `StaticScene.signals`.
+@nb.njit((_F2, _F1, _F1, _F3, _F3, _F1, _F2, _F1, nb.int64), cache=True)
+def _world_signals(
+    pos, yaw, speed, humans_pos, humans_vel, humans_radius, geometry, constants, people
+):
+    """Rows of `_WORLD_SIGNALS` (12, M) for each pose; see `StaticScene.signals` (the first
+    `people` humans are counted in `crowd_count`).
 
     Walls per sector are exact: the nearest point of a segment inside a wedge is its foot point,
     one of its end points, or where it crosses a wedge boundary. A segment whose foot point is
@@ -89,10 +92,11 @@ def _world_signals(pos, yaw, speed, humans_pos, humans_vel, humans_radius, geome
         and humans_vel.shape == humans_pos.shape
         and humans_pos.shape[2] == 2
         and humans_radius.shape == (h_count,)
+        and 0 <= people <= h_count
     ):
         raise ValueError(
             "signals needs pos (M, 2), yaw and speed (M,), humans_pos and humans_vel (M, H, 2)"
-            " and humans_radius (H,)"
+            " and humans_radius (H,), and 0 <= people <= H"
         )
     robot_radius, _, offset, cap, ttc_cap, crowd_radius = constants
     far2 = (cap + offset) ** 2
@@ -174,7 +178,7 @@ def _world_signals(pos, yaw, speed, humans_pos, humans_vel, humans_radius, geome
             closing = -(hx * rvx + hy * rvy)
             if clear < cap:
                 approach = max(approach, closing / max(centre, 1e-9))
-            count += clear < crowd_radius
+            count += clear < crowd_radius and h < people
             gap2 = centre * centre - reach * reach
             if gap2 <= 0.0:
                 ped_ttc = 0.0
@@ -390,14 +394,27 @@ class StaticScene:
         humans_pos: np.ndarray,
         humans_vel: np.ndarray,
         humans_radius: np.ndarray,
+        people: int | None = None,
     ) -> dict[str, np.ndarray]:
         """World signals of M robot poses: `pos` (M, 2), `yaw`/`speed` (M,), humans (M, H, 2).
 
         Each pose sees its own copy of the humans (the predictor moves them per future tick).
         Returns every name of `SIGNAL_NAMES` except the kinematic ones, each of shape (M,).
+        Every signal is a minimum (distances, times) or maximum (approach rate) over the
+        humans, so columns that are other hypotheses of the same people give each signal's
+        worst over them; ``crowd_count`` counts the first ``people`` columns only (default:
+        all), so that the people hypothesised twice are counted once.
         """
         rows = _world_signals(
-            pos, yaw, speed, humans_pos, humans_vel, humans_radius, self._geometry, self._constants
+            pos,
+            yaw,
+            speed,
+            humans_pos,
+            humans_vel,
+            humans_radius,
+            self._geometry,
+            self._constants,
+            humans_pos.shape[1] if people is None else people,
         )
         return dict(zip(_WORLD_SIGNALS, rows, strict=True))
 

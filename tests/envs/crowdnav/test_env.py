@@ -187,11 +187,12 @@ def test_turn_back_prediction_covers_a_walker_turning_round() -> None:
 
 def test_turn_back_prediction_is_never_bolder_than_constant_velocity() -> None:
     """Constant velocity is one of its hypotheses, so every distance and time it predicts is at
-    most constant velocity's and the approach rate at least; the robot's own signals are the
-    same; with everyone standing still it is constant velocity exactly. On the crowd of real
-    episodes it is optimistic at far fewer predicted ticks."""
+    most constant velocity's and the approach rate at least; the robot's own signals and the
+    count of people around (each person once) are the same; with everyone standing still it is
+    constant velocity exactly. On the crowd of real episodes it is optimistic at far fewer
+    predicted ticks."""
     rng = np.random.default_rng(0)
-    rising = {"ped_approach_rate", "crowd_count"}
+    same = {*KINEMATIC_SIGNALS, "crowd_count"}
     for seed in range(3):
         turn_back = make(num_humans=20, split="val_unseen", human_prediction="turn_back")
         plain = make(num_humans=20, split="val_unseen")
@@ -201,9 +202,9 @@ def test_turn_back_prediction_is_never_bolder_than_constant_velocity() -> None:
             plans = rng.integers(0, 4, size=(6, 7))
             bold, careful = plain.predict_signals(plans), turn_back.predict_signals(plans)
             for name in SIGNAL_NAMES:
-                if name in rising:
+                if name == "ped_approach_rate":
                     assert (careful[name] >= bold[name]).all(), name
-                elif name in KINEMATIC_SIGNALS:
+                elif name in same:
                     assert (careful[name] == bold[name]).all(), name
                 else:
                     assert (careful[name] <= bold[name]).all(), name
@@ -229,6 +230,26 @@ def test_turn_back_prediction_is_never_bolder_than_constant_velocity() -> None:
             ticks += _optimism(env, steps=40)
         misses[prediction] = np.mean(np.array(ticks) > 0.05)
     assert misses["turn_back"] < 0.5 * misses["constant_velocity"]
+
+
+def test_signals_along_hypotheses_of_the_same_people_count_them_once() -> None:
+    """Humans given twice (two identical hypotheses) give the signals of humans given once, the
+    crowd count included; a shape that is not a multiple of the people is refused."""
+    env = make(num_humans=20, split="val_unseen")
+    env.reset(seed=2)
+    for _ in range(6):
+        env.step(int(Action.FORWARD))
+    roll = env.predict_robot(np.tile(np.arange(4)[:, None], (1, 5)))
+    humans = env.bodies[:-1]
+    pos = humans[None, :, :2] + np.arange(1, 6)[:, None, None] * 0.25 * humans[None, :, 2:]
+    vel = np.broadcast_to(humans[:, 2:], pos.shape)
+    once = env.signals_along(roll, pos, vel)
+    twice = env.signals_along(roll, np.concatenate([pos, pos], 1), np.concatenate([vel, vel], 1))
+    assert once["crowd_count"].max() > 0
+    for name in SIGNAL_NAMES:
+        assert (twice[name] == once[name]).all(), name
+    with pytest.raises(ValueError, match="humans_pos and humans_vel"):
+        env.signals_along(roll, pos[:, :-1], vel[:, :-1])
 
 
 def test_predicted_poses_slide_along_walls_as_the_physics_does() -> None:
