@@ -74,6 +74,7 @@ from evoplan_gym.envs.crowdnav.robot import (
 )
 from evoplan_gym.envs.crowdnav.sensing import (
     SIGNAL_NAMES,
+    WORLD_SIGNALS,
     SensorConfig,
     StaticScene,
     kinematic_signals,
@@ -253,7 +254,7 @@ def rollout_signals(
     ``people``: see :meth:`~.sensing.StaticScene.signals` (several hypotheses of each person)."""
     n, k = roll["x"].shape
     m = n * k
-    world = scene.signals(
+    world = scene.signal_rows(
         np.stack([roll["x"].ravel(), roll["y"].ravel()], axis=1),
         roll["yaw"].ravel(),
         roll["speed"].ravel(),
@@ -261,8 +262,8 @@ def rollout_signals(
         np.broadcast_to(humans_vel, (n, *humans_vel.shape)).reshape(m, -1, 2),
         humans_radius,
         people,
-    )
-    own = kinematic_signals(
+    ).reshape(-1, n, k)
+    out = kinematic_signals(
         limits,
         roll["speed"],
         roll["yaw_rate"],
@@ -270,9 +271,8 @@ def rollout_signals(
         roll["jerk"],
         roll["cmd_yaw_rate"],
     )
-    out = {name: value.reshape(n, k) for name, value in world.items()}
-    out.update(own)
-    return {name: np.asarray(out[name], dtype=np.float64).reshape(n, k) for name in SIGNAL_NAMES}
+    out.update(zip(WORLD_SIGNALS, world, strict=True))
+    return {name: out[name] for name in SIGNAL_NAMES}
 
 
 #: Where a ``"turn_back"`` prediction also puts a human ``t`` seconds ahead, as multiples of
@@ -716,12 +716,7 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
             )
         if actions.size and (actions.min() < 0 or actions.max() > 3):
             raise ValueError("actions must be in 0..3 (STOP/FORWARD/LEFT/RIGHT)")
-        n = len(actions)
-        state = self.state
-        start = RobotState(
-            *(np.repeat(getattr(state, f), n) for f in RobotState.__dataclass_fields__)
-        )
-        return rollout(self.limits, start, actions, self._walls, self._touching_walls > 0)
+        return rollout(self.limits, self.state, actions, self._walls, self._touching_walls > 0)
 
     def predict_signals(self, actions: np.ndarray) -> dict[str, np.ndarray]:
         """Every signal over the next K steps of each action sequence ``actions`` (N, K).
@@ -793,8 +788,9 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
                 f"{humans_pos.shape} and {humans_vel.shape}"
             )
         radius = np.tile(self.humans_radius, hypotheses) if hypotheses > 1 else self.humans_radius
-        out = rollout_signals(self.scene, self.limits, roll, humans_pos, humans_vel, radius, people)
-        return {name: out[name] for name in SIGNAL_NAMES}
+        return rollout_signals(
+            self.scene, self.limits, roll, humans_pos, humans_vel, radius, people
+        )
 
     # ------------------------------------------------------------------ rendering
     def render(self) -> np.ndarray | None:

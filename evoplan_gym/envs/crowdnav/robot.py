@@ -374,10 +374,13 @@ def rollout(
     contact the env's stepped robot lands on exactly these numbers. With ``walls`` the robot
     slides along them as pymunk's contact solver makes it (``touching``: the robot touched a
     wall at the end of the last real step); without, it passes through them. With ``walls``
-    every robot of ``state`` must start from the same pose (the env's, as in a prediction).
+    every robot of ``state`` must start from the same pose (the env's, as in a prediction). A
+    ``state`` of one robot starts every row of ``actions``.
     """
     actions = np.asarray(actions, dtype=np.int64)
     start = np.stack([state.x, state.y, state.yaw, state.speed, state.yaw_rate, state.accel])
+    if start.shape[1] == 1 and len(actions) != 1:
+        start = np.repeat(start, len(actions), axis=1)
     out = np.empty((7, *actions.shape))
     if walls is None:
         _rollout(start.astype(np.float64), actions, limits.kernel_limits, limits.substeps, out)

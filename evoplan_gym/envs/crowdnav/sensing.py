@@ -25,7 +25,14 @@ import numpy as np
 
 from evoplan_gym.envs.crowdnav.robot import DiffDriveLimits
 
-__all__ = ["KINEMATIC_SIGNALS", "SIGNAL_NAMES", "SensorConfig", "StaticScene", "kinematic_signals"]
+__all__ = [
+    "KINEMATIC_SIGNALS",
+    "SIGNAL_NAMES",
+    "WORLD_SIGNALS",
+    "SensorConfig",
+    "StaticScene",
+    "kinematic_signals",
+]
 
 #: Signals of the robot's own motion (they do not depend on the world around it).
 KINEMATIC_SIGNALS = ("speed", "yaw_rate", "accel", "jerk", "lat_accel", "cmd_steer")
@@ -45,8 +52,9 @@ SIGNAL_NAMES = (
     "ped_ttc",
     "crowd_count",
 )
-#: The rows of `_world_signals`' output, in this order.
-_WORLD_SIGNALS = SIGNAL_NAMES[len(KINEMATIC_SIGNALS) :]
+#: The signals of the world around the robot (every signal but its own motion's), in the order
+#: of `_world_signals`' output rows.
+WORLD_SIGNALS = SIGNAL_NAMES[len(KINEMATIC_SIGNALS) :]
 
 # One compiled signature per kernel: read-only any-layout arrays accept every caller's views
 # (strided slices of pymunk's buffer, broadcasts) without copies or extra specialisations.
@@ -78,7 +86,7 @@ def _sector(x: float, y: float, cm: float, cp: float) -> int:
 def _world_signals(
     pos, yaw, speed, humans_pos, humans_vel, humans_radius, geometry, constants, people
 ):
-    """Rows of `_WORLD_SIGNALS` (12, M) for each pose; see `StaticScene.signals` (the first
+    """Rows of `WORLD_SIGNALS` (12, M) for each pose; see `StaticScene.signals` (the first
     `people` humans are counted in `crowd_count`).
 
     Walls per sector are exact: the nearest point of a segment inside a wedge is its foot point,
@@ -405,7 +413,22 @@ class StaticScene:
         worst over them; ``crowd_count`` counts the first ``people`` columns only (default:
         all), so that the people hypothesised twice are counted once.
         """
-        rows = _world_signals(
+        rows = self.signal_rows(pos, yaw, speed, humans_pos, humans_vel, humans_radius, people)
+        return dict(zip(WORLD_SIGNALS, rows, strict=True))
+
+    def signal_rows(
+        self,
+        pos: np.ndarray,
+        yaw: np.ndarray,
+        speed: np.ndarray,
+        humans_pos: np.ndarray,
+        humans_vel: np.ndarray,
+        humans_radius: np.ndarray,
+        people: int | None = None,
+    ) -> np.ndarray:
+        """:meth:`signals` as one (len(WORLD_SIGNALS), M) array, rows in that order (a batch
+        reshapes it at once)."""
+        return _world_signals(
             pos,
             yaw,
             speed,
@@ -416,7 +439,6 @@ class StaticScene:
             self._constants,
             humans_pos.shape[1] if people is None else people,
         )
-        return dict(zip(_WORLD_SIGNALS, rows, strict=True))
 
     # ----------------------------------------------------------------- range rays
     def rays(
