@@ -169,6 +169,7 @@ def _demo(args: argparse.Namespace) -> int:
         episodes=args.episodes,
         workers=args.workers,
         gif=not args.no_gif,
+        human_prediction=args.human_prediction,
     )
     if result.interrupted:
         print("interrupted: run `evoplan demo` again (same flags) to resume")
@@ -380,4 +381,13 @@ def add_commands(groups: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     demo.add_argument("--workers", type=int, default=2, help="processes (default %(default)s)")
     demo.add_argument("--no-gif", action="store_true", help="skip the near-miss GIF")
+    demo.add_argument(
+        "--human-prediction",
+        choices=["constant_velocity", "turn_back", "social_force"],
+        default=DEFAULTS["human_prediction"],
+        help="how the shield predicts people: walking on at constant velocity (default), also "
+        "turned back at any moment (turn_back: fewer contacts the robot makes, more people "
+        "walking into it stopped), or by the simulated crowd's own model (social_force: a "
+        "reference a real robot does not have)",
+    )
     demo.set_defaults(run=_demo)

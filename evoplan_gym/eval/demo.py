@@ -192,22 +192,28 @@ def run_demo(
     workers: int = 2,
     gif: bool = True,
     progress: bool = True,
+    human_prediction: str = DEFAULTS["human_prediction"],
 ) -> DemoResult:
     """Run the demo into the folder ``out`` (created): see the module docstring.
 
     :param policy: a registered CrowdNav policy or a checkpoint path.
     :param formula: a shipped formula's name (``evoplan_gym.data``), an .stl path or formula text.
     :param episodes: a stratified draw over the val_unseen layouts.
+    :param human_prediction: how the shield's predictions move people (CrowdNav-v0's
+        ``human_prediction``: ``constant_velocity``, ``turn_back`` or ``social_force``).
     """
     out = Path(out)
     result = DemoResult(out)
     start = time.perf_counter()
+    other = human_prediction != DEFAULTS["human_prediction"]
+    shielded = {**_ENV_CONFIG, "human_prediction": human_prediction} if other else _ENV_CONFIG
     off = Condition(_ENV_ID, _ENV_CONFIG, policy)
-    on = Condition(_ENV_ID, _ENV_CONFIG, policy, shield_spec("crowdnav", formula=formula))
+    on = Condition(_ENV_ID, shielded, policy, shield_spec("crowdnav", formula=formula))
     name, formula_name = _slug(policy), _slug(formula)
+    predicted = f"_{human_prediction}" if other else ""
     paths = {
         "off": out / f"{name}_off.jsonl",
-        "on": out / f"{name}_{formula_name}_mpc.jsonl",
+        "on": out / f"{name}_{formula_name}{predicted}_mpc.jsonl",
     }
     runs = []
     for role, condition, label in (
@@ -228,6 +234,7 @@ def run_demo(
     table = compare_runs(runs)
     table["command"] = (
         f"evoplan demo --policy {policy} --formula {formula} --episodes {episodes} --out {out}"
+        + (f" --human-prediction {human_prediction}" if other else "")
     )
     result.table = table
     result.files["table_md"] = atomic_write(out / "table.md", format_markdown(table))

@@ -12,4 +12,5 @@ DEFAULTS: dict[str, Any] = {
     # mined from the expert's demonstrations at delta 0.05 (crowdnav_mined, at 0.01, vetoes nothing)
     "formula": "crowdnav_mined_delta05",
     "episodes": 180,  # 3 per val_unseen layout
+    "human_prediction": "constant_velocity",  # CrowdNav-v0's default, the paper's
 }

@@ -97,3 +97,22 @@ def test_demo_from_another_folder_writes_its_files(tmp_path: Path) -> None:
     assert [row["label"] for row in rows] == ["shield off", "shield on"]
     assert result.near_miss == pick_near_miss(off, on)
     assert ("gif" in result.files) == (result.near_miss is not None)
+
+
+def test_demo_with_people_predicted_turning_back_runs_the_shield_with_that_prediction(
+    tmp_path: Path,
+) -> None:
+    result = run_demo(
+        tmp_path / "demo",
+        policy="crowdnav-greedy",
+        episodes=2,
+        workers=1,
+        gif=False,
+        progress=False,
+        human_prediction="turn_back",
+    )
+    off, on = (read_records(result.files[k]) for k in ("off", "on"))
+    assert "turn_back" in result.files["on"].name
+    assert on[0]["condition"]["env_config"]["human_prediction"] == "turn_back"
+    assert "human_prediction" not in off[0]["condition"]["env_config"]  # unshielded: no prediction
+    assert result.table["command"].endswith("--human-prediction turn_back")
