@@ -724,8 +724,8 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         Humans as ``config.human_prediction`` moves them (constant velocity by default; with
         ``"turn_back"`` the worst of that and :data:`TURN_BACK_FRACTIONS`) and the robot's
         analytic kinematics with the walls' contact (the robot slides along a wall, as in the
-        physics, never through it); pymunk is not
-        stepped and no state or RNG of the env changes. Contacts with humans are not simulated.
+        physics, never through it); pymunk is not stepped and no state or RNG of the env
+        changes. Contacts with humans are not simulated.
         """
         roll = self.predict_robot(actions)
         k = roll["x"].shape[1]
