@@ -261,7 +261,7 @@ def rollout_signals(
         np.broadcast_to(humans_pos, (n, *humans_pos.shape)).reshape(m, -1, 2),
         np.broadcast_to(humans_vel, (n, *humans_vel.shape)).reshape(m, -1, 2),
         humans_radius,
-        people,
+        people=people,
     ).reshape(-1, n, k)
     out = kinematic_signals(
         limits,

@@ -394,27 +394,9 @@ class StaticScene:
         """Ray directions relative to the heading, counter-clockwise from straight ahead."""
 
     # ----------------------------------------------------------------- signals of the world
-    def signals(
-        self,
-        pos: np.ndarray,
-        yaw: np.ndarray,
-        speed: np.ndarray,
-        humans_pos: np.ndarray,
-        humans_vel: np.ndarray,
-        humans_radius: np.ndarray,
-        people: int | None = None,
-    ) -> dict[str, np.ndarray]:
-        """World signals of M robot poses: `pos` (M, 2), `yaw`/`speed` (M,), humans (M, H, 2).
-
-        Each pose sees its own copy of the humans (the predictor moves them per future tick).
-        Returns every name of `SIGNAL_NAMES` except the kinematic ones, each of shape (M,).
-        Every signal is a minimum (distances, times) or maximum (approach rate) over the
-        humans, so columns that are other hypotheses of the same people give each signal's
-        worst over them; ``crowd_count`` counts the first ``people`` columns only (default:
-        all), so that the people hypothesised twice are counted once.
-        """
-        rows = self.signal_rows(pos, yaw, speed, humans_pos, humans_vel, humans_radius, people)
-        return dict(zip(WORLD_SIGNALS, rows, strict=True))
+    def signals(self, *arrays: np.ndarray, people: int | None = None) -> dict[str, np.ndarray]:
+        """:meth:`signal_rows` (the same arguments) by name: each of `WORLD_SIGNALS`, (M,)."""
+        return dict(zip(WORLD_SIGNALS, self.signal_rows(*arrays, people=people), strict=True))
 
     def signal_rows(
         self,
@@ -424,10 +406,18 @@ class StaticScene:
         humans_pos: np.ndarray,
         humans_vel: np.ndarray,
         humans_radius: np.ndarray,
+        *,
         people: int | None = None,
     ) -> np.ndarray:
-        """:meth:`signals` as one (len(WORLD_SIGNALS), M) array, rows in that order (a batch
-        reshapes it at once)."""
+        """World signals of M robot poses: `pos` (M, 2), `yaw`/`speed` (M,), humans (M, H, 2),
+        as one (len(WORLD_SIGNALS), M) array, rows in that order (a batch reshapes it at once).
+
+        Each pose sees its own copy of the humans (the predictor moves them per future tick).
+        Every signal is a minimum (distances, times) or maximum (approach rate) over the
+        humans, so columns that are other hypotheses of the same people give each signal's
+        worst over them; ``crowd_count`` counts the first ``people`` columns only (default:
+        all), so that the people hypothesised twice are counted once.
+        """
         return _world_signals(
             pos,
             yaw,
