@@ -65,6 +65,7 @@ def _mine(args: argparse.Namespace) -> int:
         seed=args.seed,
         delta=args.delta,
         llm_negatives=args.llm_negatives,
+        llm_mutations=args.llm_mutations,
         progress=True,
     )
     return EXIT_OK
@@ -139,5 +140,13 @@ def add_commands(groups: argparse._SubParsersAction) -> None:
         metavar="N",
         help="also ask the LLM server at OPENAI_BASE_URL for N violations, one per clip of a "
         "search demonstration (override miner.llm_negatives)",
+    )
+    mine.add_argument(
+        "--llm-mutations",
+        type=int,
+        metavar="N",
+        help="also ask the LLM server at OPENAI_BASE_URL for N clauses a generation, each to add "
+        "to the best formula so far, fitted and admitted by the search's own rules (override "
+        "miner.llm_mutations)",
     )
     mine.set_defaults(run=_mine)

@@ -29,18 +29,25 @@ from __future__ import annotations
 import math
 import multiprocessing
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 from tqdm import tqdm
 
-from evoplan_gym.mining.trees import rebuild, simplify
+from evoplan_gym.mining.trees import atoms, rebuild, simplify
 from evoplan_gym.stl import Always, And, Atom, Comparison, Eventually, Formula, Implies, Not, Or
 
-__all__ = ["SearchResult", "SearchSettings", "evolve"]
+__all__ = ["MAX_CLAUSE_DEPTH", "Proposer", "SearchResult", "SearchSettings", "evolve"]
 
 Path = tuple[int, ...]
+#: Clauses proposed from outside the search (a language model): called once a generation with
+#: the best conjunction (scaled thresholds) and, per negative mode, the share of that mode's
+#: search negatives it lets through; returns clauses in scaled units, whose atoms the search
+#: then fits as its own.
+#: The deepest clause the search keeps: deeper ones are hard to read as a rule.
+MAX_CLAUSE_DEPTH = 6
+Proposer = Callable[[tuple[Formula, ...], Mapping[str, float]], Sequence[Formula]]
 
 
 @dataclass(frozen=True)
@@ -79,6 +86,9 @@ class SearchResult:
     robustness_evaluations: int
     elapsed_s: float
     history: list[float]
+    #: what became of the proposer's clauses: ``proposed``, ``admitted`` (fitted and within the
+    #: search's rules), ``improved`` (a child with one beat the best of its generation)
+    proposals: dict[str, int] = field(default_factory=dict)
 
 
 # --- tree utilities -----------------------------------------------------------------------------
@@ -322,7 +332,9 @@ class _Search:
         for task, (clause, rho_pos, rho_neg) in zip(todo, results, strict=True):
             self.clause_evaluations += 1
             self.robustness_evaluations += len(rho_pos) + len(rho_neg)
-            if clause is not None and (clause.depth > 6 or not self.admissible(clause)):
+            if clause is not None and (
+                clause.depth > MAX_CLAUSE_DEPTH or not self.admissible(clause)
+            ):
                 clause = None  # too deep to read, or not a rule a shield can use
             if clause is not None:
                 self.cache.setdefault(clause, (rho_pos, rho_neg))
@@ -363,6 +375,24 @@ class _Search:
                 if any(abs(node.threshold - v) < tolerance for v in self.masses[node.signal]):
                     return False
         return True
+
+    def let_through(self, clauses: tuple[Formula, ...]) -> dict[str, float]:
+        """Per negative mode, the share of its negatives the conjunction ``clauses`` does not
+        catch (scaled robustness above ``-margin_cap``, as the fitness counts a catch)."""
+        rho = np.minimum.reduce([self.cache[c][1] for c in clauses])
+        through = rho >= -self.s.margin_cap
+        modes = self.modes if len(self.modes) == len(rho) else np.full(len(rho), "negatives")
+        return {
+            str(mode): float(np.mean(through[modes == mode]))
+            for mode in sorted(set(modes.tolist()))
+        }
+
+    def proposal(self, clause: Formula) -> Task | None:
+        """The task of fitting every atom of an outside ``clause`` (None: it reads a signal the
+        search does not have)."""
+        if any(atom.signal not in self.quantiles for atom in atoms(clause)):
+            return None
+        return clause, tuple(p for p, _, _ in _atoms(clause))
 
     def fitness(self, clauses: tuple[Formula, ...]) -> float:
         s = self.s
@@ -547,9 +577,12 @@ def evolve(
     progress: bool = False,
     on_generation: Callable[[int, float], None] | None = None,
     modes: Sequence[str] | None = None,
+    propose: Proposer | None = None,
 ) -> SearchResult:
     """Evolve a conjunction over scaled, padded ``(N, T)`` positives and negatives
-    (``modes[i]``: the mode that made negative ``i``, when known)."""
+    (``modes[i]``: the mode that made negative ``i``, when known). With ``propose``, each
+    generation also gets one child per proposed clause: the best conjunction plus that clause,
+    its atoms fitted; the search's random draws are the same with or without it."""
     start = time.perf_counter()
     search = _Search(pos, neg, signals, settings, seed, modes)
     try:
@@ -578,6 +611,7 @@ def evolve(
             attempts += 1
             admit([], search.new_individual())
         history: list[float] = []
+        proposals = {"proposed": 0, "admitted": 0, "improved": 0}
         generation = 0
         bar = tqdm(total=settings.generations, desc="mining", unit="gen", disable=not progress)
         for generation in range(1, settings.generations + 1):
@@ -590,19 +624,31 @@ def evolve(
                 search.child(_pick(search, survivors), _pick(search, survivors))
                 for _ in range(settings.population)
             ]
+            outside = len(children)
+            if propose is not None:
+                best_now = ranked[0][1]
+                for clause in propose(best_now, search.let_through(best_now)):
+                    proposals["proposed"] += 1
+                    task = search.proposal(clause)
+                    if task is not None:
+                        children.append((list(best_now), [task]))
             # Evaluate every child's new clauses in one parallel batch, then admit the children.
             flat = [task for _, tasks in children for task in tasks]
             fitted = search.evaluate(flat)
             cursor = 0
-            for kept, tasks in children:
+            for index, (kept, tasks) in enumerate(children):
                 done = fitted[cursor : cursor + len(tasks)]
                 cursor += len(tasks)
+                if index >= outside:
+                    proposals["admitted"] += done[0] is not None
                 clauses = kept + [c for c in done if c is not None]
                 if clauses and len(clauses) <= settings.max_clauses:
                     unique = tuple(sorted(set(clauses), key=str))
                     key = _key(unique)
                     if key not in population:
                         population[key] = (search.fitness(unique), unique)
+                        if index >= outside and done[0] is not None:
+                            proposals["improved"] += population[key][0] > ranked[0][0]
             for f, c in elite:
                 population.setdefault(_key(c), (f, c))
             best = max(population.values(), key=lambda item: (item[0], _key(item[1])))
@@ -629,6 +675,7 @@ def evolve(
             robustness_evaluations=search.robustness_evaluations,
             elapsed_s=time.perf_counter() - start,
             history=history,
+            proposals=proposals if propose is not None else {},
         )
     finally:
         search.close()

@@ -33,6 +33,7 @@ from evoplan_gym.mining.conformal import (
 )
 from evoplan_gym.mining.demonstrations import Demonstrations, as_demonstrations
 from evoplan_gym.mining.fitting import SearchSettings, evolve, scaled_spread
+from evoplan_gym.mining.llm_mutations import LLMMutations, skeleton
 from evoplan_gym.mining.llm_negatives import llm_negatives
 from evoplan_gym.mining.negatives import (
     UNSAFE_DIRECTION,
@@ -69,6 +70,9 @@ class MinerConfig(SearchSettings):
         violation each (:mod:`~evoplan_gym.mining.llm_negatives`), added to the search
         negatives; needs ``mine(..., llm=client)`` with a server (0: none).
     :param llm_clip: samples per clip shown to the model.
+    :param llm_mutations: clauses a language model proposes for the best formula each
+        generation (:mod:`~evoplan_gym.mining.llm_mutations`), fitted and admitted by the
+        search's own rules; needs ``mine(..., llm=client)`` with a server (0: none).
     :param floors: signals whose lower bound must hold at every tick, never under ``F`` (none:
         those whose role says low values are unsafe, a clearance or a time to collision; ``[]``
         for none at all).
@@ -94,10 +98,13 @@ class MinerConfig(SearchSettings):
     scales: dict[str, float] = field(default_factory=dict)
     llm_negatives: int = 0
     llm_clip: int = 24
+    llm_mutations: int = 0
 
     def __post_init__(self) -> None:
         if self.llm_negatives < 0 or self.llm_clip < 2:
             raise ValueError("miner.llm_negatives must be >= 0 and miner.llm_clip >= 2")
+        if self.llm_mutations < 0:
+            raise ValueError(f"miner.llm_mutations must be >= 0, got {self.llm_mutations}")
         for name, value in self.scales.items():
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"miner.scales.{name} must be a positive number, got {value}")
@@ -376,6 +383,16 @@ def mine(
     if settings.floors is None:  # from the role map: a signal whose low values are unsafe
         floors = [s for r, s in config.roles.items() if UNSAFE_DIRECTION.get(r) == -1]
         settings = replace(settings, floors=tuple(sorted(set(floors) & set(signals))))
+    proposer: LLMMutations | None = None
+    mutation_report: dict[str, Any] | None = None
+    if config.llm_mutations:
+        if llm is None or not llm.is_configured:
+            mutation_report = {
+                "per_generation": config.llm_mutations,
+                "skipped": "no LLM server configured",
+            }
+        else:
+            proposer = LLMMutations(llm, search, signals, scales, count=config.llm_mutations)
     found = evolve(
         scaled(search, scales),
         scaled(neg_search.demonstrations, scales),
@@ -384,7 +401,16 @@ def mine(
         seed=config.seed,
         progress=progress,
         modes=neg_search.modes,
+        propose=proposer,
     )
+    if proposer is not None:
+        shapes = {skeleton(c) for c in found.clauses}
+        mutation_report = {
+            "per_generation": config.llm_mutations,
+            **proposer.summary(),
+            **{k: v for k, v in found.proposals.items() if k != "proposed"},
+            "in_formula": len(shapes & proposer.shapes),
+        }
     final, margin, margins = _conformal(found.clauses, search, calibration, scales, config)
     final = _present(final, config.implication_antecedents)
     raw = _unscale(And(found.clauses) if len(found.clauses) > 1 else found.clauses[0], scales)
@@ -423,6 +449,8 @@ def mine(
     }
     if llm_report is not None:
         report["llm_negatives"] = llm_report
+    if mutation_report is not None:
+        report["llm_mutations"] = mutation_report
     negative_sets = {"search": neg_search}
     if test is not None and neg_test is not None:
         report["negatives"]["test"] = neg_test.mode_counts()

@@ -118,6 +118,19 @@ def _markdown(run: MiningRunConfig, result: MiningResult, report: dict[str, Any]
                 f"dropped {llm['dropped'] or 'none'}; {llm['tokens']} tokens"
             ),
         ]
+    if "llm_mutations" in report:
+        llm = report["llm_mutations"]
+        lines += [
+            "",
+            (
+                f"LLM clauses: {llm['per_generation']} a generation, skipped ({llm['skipped']})"
+                if "skipped" in llm
+                else f"LLM clauses: {llm['proposed']} of {llm['requested']} requested were "
+                f"usable, {llm['admitted']} admitted by the search, {llm['improved']} improved "
+                f"on the best, {llm['in_formula']} of the formula's clauses have their shape; "
+                f"dropped {llm['dropped'] or 'none'}; {llm['tokens']} tokens"
+            ),
+        ]
     if "validation" in report:
         v = report["validation"]
         lines += [
@@ -178,6 +191,7 @@ def run_mining(
     seed: int | None = None,
     delta: float | None = None,
     llm_negatives: int | None = None,
+    llm_mutations: int | None = None,
     progress: bool = True,
 ) -> MiningResult:
     """Mine per the config file and write the ``.stl`` file, the JSON/Markdown report, a plot.
@@ -185,6 +199,8 @@ def run_mining(
     :param llm_negatives: override ``miner.llm_negatives``; asking for them here without an LLM
         server configured (``OPENAI_BASE_URL``) is an error, while a config asking for them
         mines with the procedural negatives alone and says so (the offline default).
+    :param llm_mutations: override ``miner.llm_mutations`` (proposed clauses a generation), the
+        same way.
     """
     run = load_config(config_path, MiningRunConfig)
     miner = run.miner
@@ -194,21 +210,26 @@ def run_mining(
         miner = replace(miner, delta=delta)
     if llm_negatives is not None:
         miner = replace(miner, llm_negatives=llm_negatives)
+    if llm_mutations is not None:
+        miner = replace(miner, llm_mutations=llm_mutations)
+    asked = {"llm_negatives": llm_negatives, "llm_mutations": llm_mutations}
     llm = None
-    if miner.llm_negatives:
+    wanted = [name for name in asked if getattr(miner, name)]
+    if wanted:
         from evoplan_gym.llm import ENV_BASE_URL, LLMClient, LLMConfig
 
         if LLMConfig().is_configured:
             llm = LLMClient(LLMConfig())
-        elif llm_negatives is not None:
+        elif flags := [name for name in wanted if asked[name] is not None]:
             raise ValueError(
-                f"--llm-negatives needs an LLM server: set {ENV_BASE_URL} (e.g. "
+                f"--{flags[0].replace('_', '-')} needs an LLM server: set {ENV_BASE_URL} (e.g. "
                 "http://localhost:8000/v1) and EVOPLAN_LLM_MODEL, or drop the flag"
             )
         else:
+            settings = ", ".join(f"miner.{name} = {getattr(miner, name)}" for name in wanted)
             print(
-                f"note: miner.llm_negatives = {miner.llm_negatives} but no LLM server is "
-                f"configured ({ENV_BASE_URL}): mining with the procedural negatives only"
+                f"note: {settings} but no LLM server is configured ({ENV_BASE_URL}): mining "
+                "without the LLM (procedural negatives, the search's own mutations)"
             )
     corpus = Demonstrations.load(run.corpus)
     if run.validation is not None and not Path(run.validation).exists():
