@@ -9,9 +9,7 @@ import json
 import re
 
 import numpy as np
-import pytest
 
-from evoplan_gym.cli import main
 from evoplan_gym.llm import LLMClient, LLMConfig
 from evoplan_gym.mining import MinerConfig, mine
 from evoplan_gym.mining import synthetic as planted
@@ -85,9 +83,8 @@ def test_junk_and_failed_requests_are_counted_and_leave_the_search_as_it_was(ser
     assert asked.formula == mine(positives, config=MinerConfig(**SMALL)).formula
 
 
-def test_without_a_server_the_miner_does_not_ask_and_says_so(
-    tmp_path, monkeypatch: pytest.MonkeyPatch, capsys
-) -> None:
+def test_without_a_server_the_miner_does_not_ask_and_says_so() -> None:
+    # (the command line without a server: tests/mining/test_llm_negatives.py, both options)
     positives = _planted(160)
     offline = mine(positives, config=MinerConfig(**SMALL, llm_mutations=2))
     assert offline.report["llm_mutations"] == {
@@ -95,12 +92,3 @@ def test_without_a_server_the_miner_does_not_ask_and_says_so(
         "skipped": "no LLM server configured",
     }
     assert offline.formula == mine(positives, config=MinerConfig(**SMALL)).formula
-    monkeypatch.delenv("OPENAI_BASE_URL", raising=False)
-    positives.save(tmp_path / "demos.npz")
-    config = tmp_path / "mine.yaml"
-    config.write_text(
-        f"name: tiny\ncorpus: {tmp_path / 'demos.npz'}\nout: {tmp_path / 'tiny.stl'}\n"
-        f"report: {tmp_path / 'tiny.json'}\nminer: {json.dumps(SMALL)}\n"
-    )
-    assert main(["mine", "--config", str(config), "--llm-mutations", "2"]) == 2
-    assert "--llm-mutations needs an LLM server: set OPENAI_BASE_URL" in capsys.readouterr().err

@@ -115,19 +115,21 @@ def test_the_miner_adds_them_to_the_search_negatives_only_with_a_server(server) 
     assert LLM_MODE not in offline.negatives["search"].modes
 
 
-def test_asking_for_them_on_the_command_line_without_a_server_names_the_fix(
-    tmp_path, monkeypatch: pytest.MonkeyPatch, capsys
+@pytest.mark.parametrize("option", ["llm_negatives", "llm_mutations"])
+def test_asking_for_llm_help_on_the_command_line_without_a_server_names_the_fix(
+    option: str, tmp_path, monkeypatch: pytest.MonkeyPatch, capsys
 ) -> None:
     monkeypatch.delenv("OPENAI_BASE_URL", raising=False)
     _planted(160).save(tmp_path / "demos.npz")
     config = tmp_path / "mine.yaml"
     config.write_text(
         f"name: tiny\ncorpus: {tmp_path / 'demos.npz'}\nout: {tmp_path / 'tiny.stl'}\n"
-        f"report: {tmp_path / 'tiny.json'}\nminer: {json.dumps({**SMALL, 'llm_negatives': 2})}\n"
+        f"report: {tmp_path / 'tiny.json'}\nminer: {json.dumps({**SMALL, option: 2})}\n"
     )
-    assert main(["mine", "--config", str(config), "--llm-negatives", "2"]) == 2
-    assert "--llm-negatives needs an LLM server: set OPENAI_BASE_URL" in capsys.readouterr().err
-    # the config alone asking for them: the offline default mines, and the report says so
+    flag = "--" + option.replace("_", "-")
+    assert main(["mine", "--config", str(config), flag, "2"]) == 2
+    assert f"{flag} needs an LLM server: set OPENAI_BASE_URL" in capsys.readouterr().err
+    # the config alone asking for it: the offline default mines, and the report says so
     assert main(["mine", "--config", str(config)]) == 0
     assert "no LLM server is configured" in capsys.readouterr().out
-    assert "skipped" in json.loads((tmp_path / "tiny.json").read_text())["llm_negatives"]
+    assert "skipped" in json.loads((tmp_path / "tiny.json").read_text())[option]
