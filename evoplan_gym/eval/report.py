@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from evoplan_gym.atomic_io import atomic_write
-from evoplan_gym.envs.crowdnav.env import COLLISION_CAUSES
+from evoplan_gym.envs.crowdnav.env import COLLISION_CAUSES, PREDICTION_KEYS
 from evoplan_gym.eval.records import plain, read_records
 from evoplan_gym.eval.stats import (
     crowdnav_deltas,
@@ -89,12 +89,28 @@ def common_episodes(runs: Sequence[Run]) -> tuple[list[Run], dict[str, int]]:
     return kept, dropped
 
 
+def _same_world(run: Run, other: Run) -> bool:
+    """Whether the two runs' envs simulate the same world: the same resolved config, or the same
+    overrides but for keys that change only what a shield reads (``human_prediction``), under
+    the same package version (so the same defaults)."""
+    a, b = run.condition, other.condition
+    if a["env_config_sha256"] == b["env_config_sha256"]:
+        return True
+    world = [{k: v for k, v in c["env_config"].items() if k not in PREDICTION_KEYS} for c in (a, b)]
+    versions = {r.records[0]["provenance"]["package_version"] for r in (run, other)}
+    return a["env_id"] == b["env_id"] and world[0] == world[1] and len(versions) == 1
+
+
 def _matching_control(run: Run, runs: Sequence[Run]) -> Run | None:
-    """The unshielded run of the same env config, policy and seed as ``run``, if any."""
-    same = ("env_config_sha256", "policy", "policy_sha256", "seed")
+    """The unshielded run of the same world (env config), policy and seed as ``run``, if any."""
+    same = ("policy", "policy_sha256", "seed")
     for other in runs:
         unshielded = other is not run and other.condition["shield"] is None
-        if unshielded and all(other.condition[key] == run.condition[key] for key in same):
+        if (
+            unshielded
+            and all(other.condition[key] == run.condition[key] for key in same)
+            and _same_world(run, other)
+        ):
             return other
     return None
 

@@ -3,7 +3,9 @@ and a bad submission is refused with the line and the field named."""
 
 from __future__ import annotations
 
+import copy
 import csv
+import dataclasses
 import json
 import re
 import subprocess
@@ -167,3 +169,35 @@ def test_two_policies_off_and_shielded_each_pair_with_their_own_off_run() -> Non
     # two policies' off runs alone: the second compares against the first
     pair = compare_runs(load_runs([RUNS / f"{name}.jsonl" for name in names[::2]]))["runs"]
     assert [row["control"] for row in pair] == [None, "crowdnav_ppo_off"]
+
+
+def _with_env_config(run, **overrides):  # type: ignore[no-untyped-def]
+    """``run`` as if made with these ``--env-config`` overrides (another resolved config)."""
+    records = [copy.deepcopy(r) for r in run.records]
+    for record in records:
+        record["condition"]["env_config"].update(overrides)
+        record["condition"]["env_config_sha256"] = f"another config: {overrides}"
+    return dataclasses.replace(run, records=records)
+
+
+def test_a_shield_predicting_otherwise_pairs_with_the_same_world_unshielded() -> None:
+    """A shielded run whose env config differs from its policy's unshielded run only in how the
+    env predicts people (``human_prediction``: what the shield reads, not the world) is paired
+    with that run; one that differs in the world (``num_humans``) is not."""
+    names = [
+        "crowdnav_ppo_off",
+        "crowdnav_ppo_pedestrian_mpc",
+        "crowdnav_bc_off",
+        "crowdnav_bc_pedestrian_mpc",
+    ]
+    runs, _ = common_episodes(load_runs([RUNS / f"{name}.jsonl" for name in names]))
+    predicting = [
+        _with_env_config(run, human_prediction="turn_back") if "mpc" in run.label else run
+        for run in runs
+    ]
+    control = {row["label"]: row["control"] for row in compare_runs(predicting)["runs"]}
+    assert control["crowdnav_bc_pedestrian_mpc"] == "crowdnav_bc_off"
+    assert control["crowdnav_ppo_pedestrian_mpc"] == "crowdnav_ppo_off"
+    other_world = [_with_env_config(run, num_humans=20) if run is runs[3] else run for run in runs]
+    control = {row["label"]: row["control"] for row in compare_runs(other_world)["runs"]}
+    assert control["crowdnav_bc_pedestrian_mpc"] == "crowdnav_ppo_off"  # no BC run of that world

@@ -275,6 +275,9 @@ def rollout_signals(
     return {name: out[name] for name in SIGNAL_NAMES}
 
 
+#: Config keys that change only the env's predictions (what a shield reads), never the world it
+#: simulates: an unshielded run is the same whatever their values.
+PREDICTION_KEYS = frozenset({"human_prediction"})
 #: Where a ``"turn_back"`` prediction also puts a human ``t`` seconds ahead, as multiples of
 #: ``w t`` along its heading, ``w`` the fastest it walked lately: where it is if it turned back
 #: (then walking at ``-w``) at once, after a quarter, half or three quarters of ``t``, or never.
