@@ -9,10 +9,17 @@ import sys
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import pytest
 
 from evoplan_gym.eval.records import RecordFileError, read_records
-from evoplan_gym.eval.runner import Condition, EvalConfig, condition_from_config, run_eval
+from evoplan_gym.eval.runner import (
+    Condition,
+    EvalConfig,
+    condition_from_config,
+    load_eval_config,
+    run_eval,
+)
 from evoplan_gym.eval.stats import driving_summary
 from evoplan_gym.formula_file import formula_hash, load_formula
 
@@ -184,3 +191,15 @@ def test_expert_on_the_wrong_env_is_a_clear_error(tmp_path: Path) -> None:
         run_eval(
             Condition(GREEDY.env_id, GREEDY.env_config, "ppo"), tmp_path / "y.jsonl", episodes=1
         )
+
+
+@pytest.mark.parametrize(
+    "path", sorted((ROOT / "configs" / "eval").glob("*.yaml")), ids=lambda p: p.name
+)
+def test_every_shipped_eval_config_loads_and_names_a_condition(path: Path) -> None:
+    """The strict loader reads each ``configs/eval`` file and its condition resolves (env,
+    shield and formula files found): a user's ``evoplan eval --config`` starts."""
+    config = load_eval_config(path, {})
+    condition = condition_from_config(config)
+    assert condition.env_id in gym.registry and condition.policy == config.policy
+    assert str(config.out).startswith("results/")
