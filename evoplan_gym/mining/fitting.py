@@ -41,12 +41,12 @@ from evoplan_gym.stl import Always, And, Atom, Comparison, Eventually, Formula, 
 __all__ = ["MAX_CLAUSE_DEPTH", "Proposer", "SearchResult", "SearchSettings", "evolve"]
 
 Path = tuple[int, ...]
+#: The deepest clause the search keeps: deeper ones are hard to read as a rule.
+MAX_CLAUSE_DEPTH = 6
 #: Clauses proposed from outside the search (a language model): called once a generation with
 #: the best conjunction (scaled thresholds) and, per negative mode, the share of that mode's
 #: search negatives it lets through; returns clauses in scaled units, whose atoms the search
 #: then fits as its own.
-#: The deepest clause the search keeps: deeper ones are hard to read as a rule.
-MAX_CLAUSE_DEPTH = 6
 Proposer = Callable[[tuple[Formula, ...], Mapping[str, float]], Sequence[Formula]]
 
 
