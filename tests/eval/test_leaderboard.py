@@ -151,13 +151,17 @@ def test_driving_board_beside_crowdnav(tmp_path: Path) -> None:
     }
 
 
+#: Two policies, each unshielded and under the MPC shield.
+TWO_POLICIES = [
+    "crowdnav_ppo_off",
+    "crowdnav_ppo_pedestrian_mpc",
+    "crowdnav_bc_off",
+    "crowdnav_bc_pedestrian_mpc",
+]
+
+
 def test_two_policies_off_and_shielded_each_pair_with_their_own_off_run() -> None:
-    names = [
-        "crowdnav_ppo_off",
-        "crowdnav_ppo_pedestrian_mpc",
-        "crowdnav_bc_off",
-        "crowdnav_bc_pedestrian_mpc",
-    ]
+    names = TWO_POLICIES
     runs, _ = common_episodes(load_runs([RUNS / f"{name}.jsonl" for name in names]))
     control = {row["label"]: row["control"] for row in compare_runs(runs)["runs"]}
     assert control == {
@@ -184,13 +188,7 @@ def test_a_shield_predicting_otherwise_pairs_with_the_same_world_unshielded() ->
     """A shielded run whose env config differs from its policy's unshielded run only in how the
     env predicts people (``human_prediction``: what the shield reads, not the world) is paired
     with that run; one that differs in the world (``num_humans``) is not."""
-    names = [
-        "crowdnav_ppo_off",
-        "crowdnav_ppo_pedestrian_mpc",
-        "crowdnav_bc_off",
-        "crowdnav_bc_pedestrian_mpc",
-    ]
-    runs, _ = common_episodes(load_runs([RUNS / f"{name}.jsonl" for name in names]))
+    runs, _ = common_episodes(load_runs([RUNS / f"{name}.jsonl" for name in TWO_POLICIES]))
     predicting = [
         _with_env_config(run, human_prediction="turn_back") if "mpc" in run.label else run
         for run in runs

@@ -218,19 +218,34 @@ def test_the_prior_term_is_bounded(
     assert np.all(bonus >= alpha * math.log(epsilon) - 1e-12)
 
 
-@given(
-    table=st.lists(st.floats(-5.0, 5.0), min_size=2, max_size=6),
-    alpha=st.floats(0.01, 2.0),
-    data=st.data(),
-)
-def test_a_robustness_margin_beyond_the_prior_bound_always_wins(
-    table: list[float], alpha: float, data: st.DataObject
-) -> None:
-    n = len(table)
-    probabilities = data.draw(st.lists(st.floats(0.0, 1.0), min_size=n, max_size=n))
+def _prior_shield(
+    table: list[float], alpha: float, probabilities: list[float] | np.ndarray
+) -> ShieldWrapper:
+    """A reset shield over ``TableEnv(table)`` with the policy prior ``probabilities`` at
+    weight ``alpha``."""
     env = ShieldWrapper(TableEnv(table), "G(s >= 0)", alpha=alpha)
     env.reset(seed=0)
     env.set_action_probabilities(probabilities)
+    return env
+
+
+@st.composite
+def _tables_with_a_prior(
+    draw: st.DrawFn, max_alpha: float
+) -> tuple[list[float], float, list[float]]:
+    """A table of 2-6 actions' robustness, a prior weight and the policy's probabilities."""
+    table = draw(st.lists(st.floats(-5.0, 5.0), min_size=2, max_size=6))
+    alpha = draw(st.floats(0.01, max_alpha))
+    n = len(table)
+    return table, alpha, draw(st.lists(st.floats(0.0, 1.0), min_size=n, max_size=n))
+
+
+@given(case=_tables_with_a_prior(2.0))
+def test_a_robustness_margin_beyond_the_prior_bound_always_wins(
+    case: tuple[list[float], float, list[float]],
+) -> None:
+    table, alpha, probabilities = case
+    env = _prior_shield(table, alpha, probabilities)
     decision = env.decide(int(np.argmin(table)))
     best = max(table)
     margin = -alpha * math.log(0.01)  # the prior's largest possible effect
@@ -250,9 +265,7 @@ def test_a_large_alpha_makes_the_policys_action_win_among_equal_rho(
     table = [worse, shared, shared, shared]  # actions 1..3 are certified and tie; 0 is vetoed
     probabilities = np.array(noise)
     probabilities[favourite] = 0.9
-    env = ShieldWrapper(TableEnv(table), "G(s >= 0)", alpha=100.0)
-    env.reset(seed=0)
-    env.set_action_probabilities(probabilities)
+    env = _prior_shield(table, 100.0, probabilities)
     decision = env.decide(0)
     assert decision.vetoed and decision.executed == favourite
     plain = ShieldWrapper(TableEnv(table), "G(s >= 0)")  # alpha = 0: the first of the ties
@@ -260,22 +273,16 @@ def test_a_large_alpha_makes_the_policys_action_win_among_equal_rho(
     assert plain.decide(0).executed == 1
 
 
-@given(
-    table=st.lists(st.floats(-5.0, 5.0), min_size=2, max_size=6),
-    alpha=st.floats(0.01, 100.0),
-    data=st.data(),
-)
+@given(case=_tables_with_a_prior(100.0), data=st.data())
 def test_the_prior_ranks_certified_plans_only(
-    table: list[float], alpha: float, data: st.DataObject
+    case: tuple[list[float], float, list[float]], data: st.DataObject
 ) -> None:
     """However strongly the policy prefers it, the prior never puts a plan predicted to
     violate over a certified one; with none certified it does not weigh in (least violating)."""
+    table, alpha, probabilities = case
     n = len(table)
-    probabilities = data.draw(st.lists(st.floats(0.0, 1.0), min_size=n, max_size=n))
     proposed = data.draw(st.integers(0, n - 1))
-    env = ShieldWrapper(TableEnv(table), "G(s >= 0)", alpha=alpha)
-    env.reset(seed=0)
-    env.set_action_probabilities(probabilities)
+    env = _prior_shield(table, alpha, probabilities)
     decision = env.decide(proposed)
     if not decision.vetoed:
         return
