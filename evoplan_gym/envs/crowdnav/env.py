@@ -477,7 +477,9 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
         self._velocities = np.zeros((self._rows, 2))
         self._write_buffer = pymunk.batch.Buffer()  # wraps our array: never read into it
         self._robot_row = len(humans)
+        # the humans' speeds of the last steps, a ring (only "turn_back" predictions read it)
         self._walked_speeds = np.zeros((_SPEED_MEMORY_STEPS, len(humans)))
+        self._speed_reads = 0
         self._read_bodies()
 
     def human_states(self) -> tuple[np.ndarray, np.ndarray]:
@@ -511,13 +513,16 @@ class CrowdNavEnv(gym.Env[Any, np.int64]):
     # ------------------------------------------------------------------ stepping
     def _read_bodies(self) -> None:
         """Refresh `self.bodies` from pymunk in one bulk call (after building and each step),
-        and remember the humans' speeds of the last :data:`_SPEED_MEMORY_STEPS` steps."""
+        and, for a ``"turn_back"`` prediction, remember the humans' speeds of the last
+        :data:`_SPEED_MEMORY_STEPS` steps."""
         self._buffer.clear()
         fields = pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.VELOCITY
         pymunk.batch.get_space_bodies(self.space, fields, self._buffer)
         self._bulk[:] = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, 4)
-        self._walked_speeds = np.roll(self._walked_speeds, 1, axis=0)
-        self._walked_speeds[0] = np.hypot(self.bodies[:-1, 2], self.bodies[:-1, 3])
+        if self.config.human_prediction == "turn_back":
+            row = self._walked_speeds[self._speed_reads % _SPEED_MEMORY_STEPS]
+            np.hypot(self.bodies[:-1, 2], self.bodies[:-1, 3], out=row)
+            self._speed_reads += 1
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         if self.episode is None:
