@@ -28,8 +28,10 @@ red-light run only if the line is passed while the light stays red (reaching it 
 green is what the demonstrator does), a tailgate below the demonstrator's own smallest time
 headway, a ttc squeeze below its smallest time to collision and never closing in faster than
 the own speed, a density mismatch well below the closest the demonstrator came in a crowd that
-thin. Generic modes edit only the signals the formula may
-read (``signals``): an edit of another one is nothing the formula could catch.
+thin, a speeding stretch further over a known limit than the demonstrator went. Generic modes
+edit only the signals the formula may read (``signals``): an edit of another one is nothing the
+formula could catch. A signal constant in D+ (a flag that never fires) is exceeded by its
+magnitude's share, at least 1, instead of its (zero) range.
 ``hold``, ``time_shift`` and ``pairing_shuffle`` are **probes**, not violations: every sample
 they produce is a demonstrator's sample of the same or another episode, retimed or rejoined,
 and nothing makes the result unsafe (a speed profile held for 3 s, or joined with another
@@ -109,6 +111,7 @@ UNSAFE_DIRECTION: dict[str, int] = {
     "ped_ttc": -1,
     "lead_gap": -1,
     "ttc": -1,
+    "stop_margin": -1,  # closer to the red line than ever is past it; farther is no violation
 }
 
 
@@ -136,7 +139,10 @@ class _Context:
     editable: list[str]  # the signals generic modes edit (those the formula may read)
 
     def spread(self, name: str) -> float:
-        return max(self.high[name] - self.low[name], 1e-9)
+        """The signal's D+ range; for a signal constant in D+ (a flag that never fires) its
+        magnitude, at least 1, so an edit "beyond the range" is one by a visible amount."""
+        width = self.high[name] - self.low[name]
+        return width if width > 0 else max(abs(self.high[name]), 1.0)
 
     def unsafe_direction(self, name: str) -> int | None:
         """+1 / -1 when the signal's role says which way is unsafe, else None."""
@@ -255,12 +261,15 @@ def _speeding(rng: np.random.Generator, ep: Episode, ctx: _Context) -> Episode |
     speed = ep[ctx.roles["speed"]].copy()
     seg = _segment(rng, len(speed), 6, 20)
     factor = 1.0 + rng.uniform(0.3, 0.8) * _bump(seg.stop - seg.start)
-    # Over the limit where a limit is known; else over the fastest the demonstrator went (a
-    # slow stretch sped up to a speed it drives at is no violation).
-    share = 0.5 if "speed_over_limit" in ctx.roles else 1.0
-    floor = share * ctx.high[ctx.roles["speed"]]
+    # Over the limit where a limit is known (further over it than the demonstrator went);
+    # else over the fastest it went (a slow stretch sped up to a speed it drives at, or still
+    # within the limit, is no violation).
+    over = ctx.roles.get("speed_over_limit")
+    floor = (0.5 if over else 1.0) * ctx.high[ctx.roles["speed"]]
     speed[seg] = np.maximum(speed[seg], floor) * factor
     _set_speed(ep, ctx, speed)
+    if over and ep[over][seg].max() <= ctx.high[over]:
+        return None  # sped up but within the limit as the demonstrator kept it: no violation
     return ep
 
 

@@ -28,10 +28,11 @@ from evoplan_gym.atomic_io import atomic_write
 from evoplan_gym.config import load_config
 from evoplan_gym.formula_file import save_formula
 from evoplan_gym.mining.demonstrations import Demonstrations
-from evoplan_gym.mining.miner import MinerConfig, MiningResult, mine, to_scaled
+from evoplan_gym.mining.miner import MinerConfig, MiningResult, mine, scaled, to_scaled
 from evoplan_gym.mining.negatives import VIOLATION_MODES
+from evoplan_gym.stl import Formula
 
-__all__ = ["MiningRunConfig", "run_mining", "validation_rates"]
+__all__ = ["MiningRunConfig", "held_out_robustness", "run_mining", "validation_rates"]
 
 
 @dataclass(frozen=True)
@@ -153,22 +154,31 @@ def _markdown(run: MiningRunConfig, result: MiningResult, report: dict[str, Any]
     return "\n".join(lines) + "\n"
 
 
+def held_out_robustness(result: MiningResult, formula: Formula) -> tuple[np.ndarray, np.ndarray]:
+    """Scaled robustness of ``formula`` (raw units) on the held-out positives and negatives
+    (calibration and search ones without a test split): what the report's plot shows. The
+    scaled formula is evaluated on the scaled signals, the units the search worked in."""
+    test = result.splits.get("test", result.splits["calibration"])
+    negatives = result.negatives.get("test", result.negatives["search"]).demonstrations
+    inner = to_scaled(formula, result.scales)
+    pos = test.with_signals(scaled(test, result.scales)).robustness(inner)
+    neg = negatives.with_signals(scaled(negatives, result.scales)).robustness(inner)
+    return pos, neg
+
+
 def _plot(result: MiningResult, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    test = result.splits.get("test", result.splits["calibration"])
-    negatives = result.negatives.get("test", result.negatives["search"]).demonstrations
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
     for ax, (title, formula) in zip(
         axes, (("mined Φ_mob", result.formula), ("envelope baseline", result.baseline)), strict=True
     ):
-        scaled_pos = test.robustness(to_scaled(formula, result.scales))
-        scaled_neg = negatives.robustness(to_scaled(formula, result.scales))
-        low = float(np.percentile(np.concatenate([scaled_pos, scaled_neg]), 1))
-        high = float(np.percentile(np.concatenate([scaled_pos, scaled_neg]), 99))
+        scaled_pos, scaled_neg = held_out_robustness(result, formula)
+        low, high = np.percentile(np.concatenate([scaled_pos, scaled_neg]), [1, 99]).tolist()
+        low, high = min(low, -0.05), max(high, 0.05)  # both sides of 0, never an empty range
         bins = np.linspace(low, high, 50)
         for values, label in ((scaled_pos, "D+ (held out)"), (scaled_neg, "D− (held out)")):
             ax.hist(np.clip(values, low, high), bins, alpha=0.6, density=True, label=label)

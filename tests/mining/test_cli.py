@@ -48,6 +48,24 @@ def test_mine_writes_the_formula_file_with_its_metadata_and_the_report(tmp_path)
     assert (tmp_path / "mining_tiny.md").exists() and (tmp_path / "mining_tiny.png").exists()
 
 
+def test_the_report_plot_shows_the_reports_satisfaction() -> None:
+    """The plot's held-out robustness (scaled formula on scaled signals) is >= 0 exactly where
+    the report counts a trace as satisfied: a scaled formula read on raw signals (the plot's
+    old bug) put every held-out positive below 0 while the report had 98% satisfied."""
+    from evoplan_gym.mining import MinerConfig, mine
+    from evoplan_gym.mining.run import held_out_robustness
+
+    rng = np.random.default_rng(0)
+    corpus = Demonstrations.from_episodes(planted.positives(rng, 160, (20, 40)))
+    result = mine(corpus, config=MinerConfig(seed=0, population=10, generations=3, max_pairs=8))
+    assert set(result.scales.values()) != {1.0}  # the units differ, or this proves nothing
+    pos, neg = held_out_robustness(result, result.formula)
+    test = result.report["test"]
+    assert len(pos) == test["positives"] and len(neg) == test["negatives"]
+    assert np.mean(pos >= 0) == test["positives_satisfied"] > 0.9
+    assert np.mean(neg >= 0) == test["negatives_satisfied"]
+
+
 def test_a_config_typo_is_named(tmp_path, capsys) -> None:
     config = tmp_path / "bad.yaml"
     config.write_text("name: x\ncorpus: a.npz\nout: b.stl\nreport: c.json\nminer: {sed: 0}\n")

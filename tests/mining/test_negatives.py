@@ -203,6 +203,50 @@ def test_range_exceedance_goes_the_unsafe_way_of_a_signals_role() -> None:
             assert got_high > high and got_low >= low
 
 
+def test_past_the_red_line_is_the_unsafe_way_of_a_stop_margin() -> None:
+    """A stop margin beyond the demonstrator's largest (200 m: no red light ahead) is no
+    violation; one below its smallest (past the line) is."""
+    positives = _drive()
+    low, high = positives.signal_range("margin")
+    negatives = generate_negatives(
+        positives, roles=DRIVE_ROLES, count=200, seed=5, modes=["range_exceedance"]
+    )
+    got_low, got_high = negatives.demonstrations.signal_range("margin")
+    assert got_low < low and got_high <= high
+
+
+def test_a_signal_constant_in_the_demonstrations_is_exceeded_by_a_visible_amount() -> None:
+    """A flag that never fires in D+ (range [0, 0]) is raised to 0.1 or more, not by 1e-10
+    (which the report then counted as a violation every formula let through)."""
+    positives = _drive()
+    flag = {"flag": np.zeros(60)}
+    positives = Demonstrations.from_episodes(
+        [{**positives.episode(i), **flag} for i in range(len(positives))], sample_period_s=1.0
+    )
+    negatives = generate_negatives(
+        positives, count=100, seed=2, modes=["range_exceedance"], signals=["flag"]
+    )
+    peaks = negatives.demonstrations.signals["flag"].max(axis=1)
+    assert len(peaks) == 100 and peaks.min() >= 0.1 * 0.9  # the bump's peak sample
+
+
+def test_speeding_under_a_known_limit_ends_over_the_limit_as_never_demonstrated() -> None:
+    """With the speed limit known, a sped-up stretch that stays within what the demonstrator
+    drove over the limit is no violation: every edit ends further over it."""
+    positives = _drive()
+    over = {"over": positives.signals["v"] - 12.0}  # a 12 m/s limit, never exceeded in D+
+    positives = positives.with_signals({**positives.signals, **over})
+    roles = {**DRIVE_ROLES, "speed_over_limit": "over"}
+    negatives = generate_negatives(positives, roles=roles, count=50, seed=3, modes=["speeding"])
+    _, most = positives.signal_range("over")
+    demos = negatives.demonstrations
+    assert len(demos) == 50
+    for i in range(len(demos)):
+        ep = demos.episode(i)
+        assert ep["over"].max() > most
+        np.testing.assert_allclose(ep["over"], ep["v"] - 12.0)  # the limit moves with it
+
+
 def test_close_pass_keeps_cruising_where_the_demonstrator_slowed_for_a_person() -> None:
     positives = _crowd()
     negatives = generate_negatives(
