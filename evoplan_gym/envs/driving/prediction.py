@@ -5,10 +5,12 @@
 The ego follows its route's lane centres under the exact keyword latch and P-controller
 (:mod:`~evoplan_gym.envs.driving.vehicles`); every other vehicle keeps its velocity (a straight
 line: a cut-in drifting into the ego's lane becomes the lead, a crossing car counts while it is
-on a route lane) but holds at a red stop line as the NPCs do, and a follower (behind the ego on
-its route) stays behind it, as the NPCs' IDM keeps it: at constant velocity it would drive
-through a braking ego and become a lead at a negative gap, so braking would look unsafe. Lights
-and walkers follow their exact schedules. The signals are the env's own
+on a route lane), or, if it is braking, keeps braking as hard until it stands (a lead braking
+hard, held at constant velocity, looked 4-5 m farther one second on than it then was, and the
+shield certified a COAST into it), and holds at a red stop line as the NPCs do; a follower
+(behind the ego on its route) stays behind it, as the NPCs' IDM keeps it: at constant velocity
+it would drive through a braking ego and become a lead at a negative gap, so braking would look
+unsafe. Lights and walkers follow their exact schedules. The signals are the env's own
 (:mod:`~evoplan_gym.envs.driving.signals`), tick by tick for all N plans at once, reduced as the
 env reduces them.
 """
@@ -105,10 +107,16 @@ def _traffic(
     speeds = np.array([v.speed for v in others], dtype=np.float64)
     travel = speeds * elapsed[:, None]  # (ticks, vehicles), m along the heading
     moving = np.broadcast_to(speeds, travel.shape).copy()
+    braking = _braking(others, speeds, elapsed)
+    if braking is not None:
+        index, brake_travel, brake_speed = braking
+        travel[:, index], moving[:, index] = brake_travel, brake_speed
     held = _held_at_lights(env, others, elapsed)
     if held is not None:
         index, held_travel, held_speed = held
-        travel[:, index], moving[:, index] = held_travel, held_speed
+        sooner = held_travel < travel[:, index]  # whichever stops it first: the line or braking
+        travel[:, index] = np.where(sooner, held_travel, travel[:, index])
+        moving[:, index] = np.where(sooner, held_speed, moving[:, index])
     frames = TrafficFrames.of_vehicles(
         env.geometry, others, positions + travel[..., None] * directions, moving
     )
@@ -117,6 +125,26 @@ def _traffic(
     if follower.any():
         frames.on_lane[:, follower, :] = False
     return frames
+
+
+def _braking(
+    others: list[Vehicle], speeds: npt.NDArray[np.float64], elapsed: npt.NDArray[np.float64]
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64], npt.NDArray[np.float64]] | None:
+    """For the vehicles of ``others`` that are braking: their indices, and their travel (m)
+    and speed (m/s) per tick if they keep braking as hard until they stand (``None`` if none
+    is). The deceleration is the one each showed over the last simulation tick (what a
+    tracker reads off two velocity readings); a vehicle speeding up is kept at constant
+    velocity. Ticks are taken as highway-env steps a vehicle: it moves at its speed, then
+    the speed changes."""
+    accel = np.array([float(v.action.get("acceleration", 0.0)) for v in others])
+    index = np.flatnonzero((accel < 0.0) & (speeds > 0.0))
+    if not len(index):
+        return None
+    dt = float(elapsed[0])
+    start = np.arange(len(elapsed))[:, None] * dt  # each tick's start, s
+    during = np.maximum(speeds[index] + accel[index] * start, 0.0)  # (ticks, braking)
+    travel = np.cumsum(during * dt, axis=0)
+    return index, travel, np.maximum(speeds[index] + accel[index] * (start + dt), 0.0)
 
 
 def _held_at_lights(

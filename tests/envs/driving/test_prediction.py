@@ -124,3 +124,29 @@ def test_a_follower_stays_behind_a_braking_ego():
         assert info["signals"]["lead_gap"] == predicted["lead_gap"][0, k] == 100.0
     heading = np.array([np.cos(env.ego.heading), np.sin(env.ego.heading)])
     assert np.dot(follower.position - env.ego.position, heading) < 0  # still behind
+
+
+
+def test_a_braking_lead_is_predicted_to_keep_braking():
+    """A lead braking hard (a ``lead_brake`` event brakes at 7 m/s², here 3): the model takes
+    the deceleration it showed over the last tick on, and lands on the env's gaps; at constant
+    velocity the gap two seconds on is metres too wide (a COAST into it looked safe)."""
+    env = DrivingEnv(config=EMPTY)
+    route = quiet_route(env.routes[0])
+    env.reset(seed=0, options={"route": route})
+    lead = env.add_vehicle(env.geometry.lanes[0], route.start_m + 40.0, 12.0)
+    lead.forced_acceleration = -3.0
+    env.step(C)  # one decision: the lead has shown its braking, 9 m/s now
+    assert lead.action["acceleration"] == -3.0 and lead.speed > 8.0
+    plan = np.array([[C, C]])  # it is still moving 2 s on
+    predicted = env.predict_signals(plan)["lead_gap"][0]
+    lead.action["acceleration"] = 0.0  # as if it had not braked: constant velocity
+    constant = env.predict_signals(plan)["lead_gap"][0]
+    lead.action["acceleration"] = -3.0
+    gaps = []
+    for action in plan[0]:
+        _, _, terminated, _, info = env.step(action)
+        assert not terminated
+        gaps.append(info["signals"]["lead_gap"])
+    np.testing.assert_allclose(predicted, gaps, atol=TOLERANCE)
+    assert constant[1] - gaps[1] > 2.5  # 3.0 m here, at the decision's closest tick
