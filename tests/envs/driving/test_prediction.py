@@ -126,7 +126,6 @@ def test_a_follower_stays_behind_a_braking_ego():
     assert np.dot(follower.position - env.ego.position, heading) < 0  # still behind
 
 
-
 def test_a_braking_lead_is_predicted_to_keep_braking():
     """A lead braking hard (a ``lead_brake`` event brakes at 7 m/s², here 3): the model takes
     the deceleration it showed over the last tick on, and lands on the env's gaps; at constant
