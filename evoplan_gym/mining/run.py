@@ -154,6 +154,10 @@ def _markdown(run: MiningRunConfig, result: MiningResult, report: dict[str, Any]
     return "\n".join(lines) + "\n"
 
 
+#: Scaled robustness within which the report plot's axis is linear (a hundredth of a spread).
+_LINEAR_WITHIN = 0.01
+
+
 def held_out_robustness(result: MiningResult, formula: Formula) -> tuple[np.ndarray, np.ndarray]:
     """Scaled robustness of ``formula`` (raw units) on the held-out positives and negatives
     (calibration and search ones without a test split): what the report's plot shows. The
@@ -179,13 +183,22 @@ def _plot(result: MiningResult, path: Path) -> None:
         scaled_pos, scaled_neg = held_out_robustness(result, formula)
         low, high = np.percentile(np.concatenate([scaled_pos, scaled_neg]), [1, 99]).tolist()
         low, high = min(low, -0.05), max(high, 0.05)  # both sides of 0, never an empty range
-        bins = np.linspace(low, high, 50)
+
+        # Symmetric-log bins: positives sit within a few hundredths above 0 while violations
+        # reach -10 and below, so linear bins put every positive in one bar.
+        def squash(x: np.ndarray) -> np.ndarray:
+            return np.sign(x) * np.log1p(np.abs(x) / _LINEAR_WITHIN)
+
+        edges = np.linspace(squash(np.array(low)), squash(np.array(high)), 60)
+        bins = np.sign(edges) * np.expm1(np.abs(edges)) * _LINEAR_WITHIN
         for values, label in ((scaled_pos, "D+ (held out)"), (scaled_neg, "D− (held out)")):
-            ax.hist(np.clip(values, low, high), bins, alpha=0.6, density=True, label=label)
+            share = np.full(len(values), 1.0 / max(len(values), 1))
+            ax.hist(np.clip(values, low, high), bins, weights=share, alpha=0.6, label=label)
+        ax.set_xscale("symlog", linthresh=_LINEAR_WITHIN)
         ax.axvline(0.0, color="k", lw=1)
         ax.set_title(title)
-        ax.set_xlabel("scaled robustness ρ̃")
-    axes[0].set_ylabel("density")
+        ax.set_xlabel("scaled robustness ρ̃ (symmetric log)")
+    axes[0].set_ylabel("share of traces")
     axes[0].legend()
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
