@@ -35,6 +35,7 @@ from evoplan_gym.eval.report import (
 )
 from evoplan_gym.eval.runner import Condition, run_eval
 from evoplan_gym.eval.shield import shield_spec
+from evoplan_gym.eval.stats import crowdnav_deltas, driving_deltas
 
 ENVS: dict[str, tuple[str, str, str, tuple[str | None, ...]]] = {
     # short name: env ID, split, shield file, layouts (None: the env has one)
@@ -65,6 +66,41 @@ def _conditions(args: argparse.Namespace) -> list[tuple[str, str, dict[str, Any]
         name = f"{mpc_tag}_mpc" + ("" if alpha == 0 else f"_alpha{alpha:g}")
         rows.append((f"mpc α={alpha:g}", name, {"kind": "mpc", "alpha": alpha}))
     return rows
+
+
+def _ci(delta: dict[str, Any], key: str) -> str:
+    """``+1.25 [-0.38, +3.63]`` (``ns`` when the CI holds 0) from a bootstrap or McNemar dict."""
+    suffix = "_pp" if f"{key}_pp" in delta else ""
+    text = (
+        f"{delta[key + suffix]:+.2f} [{delta['ci_low' + suffix]:+.2f}, "
+        f"{delta['ci_high' + suffix]:+.2f}]"
+    )
+    return text if delta["significant"] else f"{text} ns"
+
+
+def against_stop(runs: list[Run], env: str) -> tuple[dict[str, Any], list[str]]:
+    """Each MPC row paired against the STOP-on-veto row (the issue's "MPC beats STOP"), as
+    data and as Markdown lines: ΔDS for Driving, ΔSR and Δ agent-initiated CT for CrowdNav."""
+    stop = next(run for run in runs if run.label == "stop")
+    data: dict[str, Any] = {}
+    lines = ["", "**MPC against STOP-on-veto** (paired on the same episodes)", ""]
+    if env == "driving":
+        lines += ["| run | ΔDS [95% CI] |", "|---|---|"]
+    else:
+        lines += ["| run | ΔSR pp [95% CI] | ΔCT-agent pp [95% CI] |", "|---|---|---|"]
+    for run in runs:
+        if not run.label.startswith("mpc"):
+            continue
+        if env == "driving":
+            data[run.label] = driving_deltas(run.records, stop.records)
+            lines.append(f"| {run.label} | {_ci(data[run.label]['dDS'], 'delta')} |")
+        else:
+            data[run.label] = crowdnav_deltas(run.records, stop.records)
+            d = data[run.label]
+            lines.append(
+                f"| {run.label} | {_ci(d['dSR'], 'delta')} | {_ci(d['dCT_agent'], 'delta')} |"
+            )
+    return data, lines
 
 
 def main() -> None:
@@ -128,8 +164,12 @@ def main() -> None:
         if v not in (None, False) and k not in ("workers", "runs")
     ).replace("--stop True", "--stop")
     table["runs_files"] = {run.label: run.path for run in runs}
+    markdown = format_markdown(table)
+    if args.stop:
+        table["mpc_vs_stop"], lines = against_stop(runs, args.env)
+        markdown = markdown.rstrip("\n") + "\n" + "\n".join(lines) + "\n"
     out = Path("results") / args.name
-    atomic_write(out.with_suffix(".md"), format_markdown(table))
+    atomic_write(out.with_suffix(".md"), markdown)
     write_json(table, out.with_suffix(".json"))
     from evoplan_gym.eval.figures import comparison_figure, safety_violins
 
