@@ -17,6 +17,7 @@ conformal margin and its calibration size.
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -170,6 +171,18 @@ def held_out_robustness(result: MiningResult, formula: Formula) -> tuple[np.ndar
     return pos, neg
 
 
+def _symlog_edges(low: float, high: float, count: int) -> np.ndarray:
+    """``count`` bin edges from ``low`` to ``high``, even on a symmetric-log axis: positives
+    sit within a few hundredths above 0 while violations reach -10 and below, so linear bins
+    put every positive in one bar."""
+
+    def squash(x: float) -> float:
+        return math.copysign(math.log1p(abs(x) / _LINEAR_WITHIN), x)
+
+    squashed = np.linspace(squash(low), squash(high), count)
+    return np.sign(squashed) * np.expm1(np.abs(squashed)) * _LINEAR_WITHIN
+
+
 def _plot(result: MiningResult, path: Path) -> None:
     import matplotlib
 
@@ -183,14 +196,7 @@ def _plot(result: MiningResult, path: Path) -> None:
         scaled_pos, scaled_neg = held_out_robustness(result, formula)
         low, high = np.percentile(np.concatenate([scaled_pos, scaled_neg]), [1, 99]).tolist()
         low, high = min(low, -0.05), max(high, 0.05)  # both sides of 0, never an empty range
-
-        # Symmetric-log bins: positives sit within a few hundredths above 0 while violations
-        # reach -10 and below, so linear bins put every positive in one bar.
-        def squash(x: np.ndarray) -> np.ndarray:
-            return np.sign(x) * np.log1p(np.abs(x) / _LINEAR_WITHIN)
-
-        edges = np.linspace(squash(np.array(low)), squash(np.array(high)), 60)
-        bins = np.sign(edges) * np.expm1(np.abs(edges)) * _LINEAR_WITHIN
+        bins = _symlog_edges(low, high, 60)
         for values, label in ((scaled_pos, "D+ (held out)"), (scaled_neg, "D− (held out)")):
             share = np.full(len(values), 1.0 / max(len(values), 1))
             ax.hist(np.clip(values, low, high), bins, weights=share, alpha=0.6, label=label)
