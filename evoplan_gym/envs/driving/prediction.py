@@ -6,8 +6,8 @@ The ego follows its route's lane centres under the exact keyword latch and P-con
 (:mod:`~evoplan_gym.envs.driving.vehicles`); every other vehicle keeps its velocity (a straight
 line: a cut-in drifting into the ego's lane becomes the lead, a crossing car counts while it is
 on a route lane), or, if it is braking, keeps braking as hard until it stands (a lead braking
-hard, held at constant velocity, looked 4-5 m farther one second on than it then was, and the
-shield certified a COAST into it), and holds at a red stop line as the NPCs do; a follower
+hard, held at constant velocity, looked farther ahead than it was, and the shield certified a
+COAST into it), and holds at a red stop line as the NPCs do; a follower
 (behind the ego on its route) stays behind it, as the NPCs' IDM keeps it: at constant velocity
 it would drive through a braking ego and become a lead at a negative gap, so braking would look
 unsafe. Lights and walkers follow their exact schedules. The signals are the env's own
