@@ -4,9 +4,9 @@
 # Fit-for-use set: ... --split eval --episodes 80 --no-variation \
 #   --out results/mining_demos/driving_eval_braking.npz   (the 40 eval routes of each layout,
 #   the current expert: it plans with the predictor, whose braking-lead model moved its
-#   trajectories a little; the train corpus is the one collected before it, kept: a corpus
-#   recollected with it mined a tighter formula, ttc >= 1.49, that held on 90% of the grid
-#   routes, against this one's 97.5%)
+#   trajectories a little; the train corpus is the one collected before it, kept: logs are
+#   logs, and a corpus recollected with it, tried, mined a tighter formula that fell below the
+#   fit-for-use bar on the grid routes)
 name: driving_mined
 corpus: results/mining_demos/driving_train.npz
 validation: results/mining_demos/driving_eval_braking.npz
